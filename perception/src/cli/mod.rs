@@ -1,0 +1,4 @@
+//! Subcommands of the `perception` binary.
+pub mod bench_localize;
+pub mod bench_plan;
+pub mod lidar_dump;

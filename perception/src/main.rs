@@ -1,0 +1,47 @@
+//! The `perception` binary: lidar check, benchmarks, and (later) the per-scan process.
+
+mod cli;
+
+use clap::{Parser, Subcommand};
+
+/// Perception: lidar driver, localisation and planning.
+#[derive(Debug, Parser)]
+#[command(version, about)]
+struct Args {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Connect to a URG lidar, print its info and some scans.
+    LidarDump(cli::lidar_dump::Args),
+    /// Benchmarks that print JSON.
+    #[command(subcommand)]
+    Bench(Bench),
+}
+
+#[derive(Debug, Subcommand)]
+enum Bench {
+    /// Localisation on a CARMEN log against a map.
+    Localize(cli::bench_localize::Args),
+    /// Planning on a map.
+    Plan(cli::bench_plan::Args),
+}
+
+fn main() -> std::process::ExitCode {
+    tracing_subscriber::fmt().with_env_filter(tracing_subscriber::EnvFilter::from_default_env()).with_writer(std::io::stderr).init();
+    let args = Args::parse();
+    let result = match args.command {
+        Command::LidarDump(a) => cli::lidar_dump::run(a),
+        Command::Bench(Bench::Localize(a)) => cli::bench_localize::run(a),
+        Command::Bench(Bench::Plan(a)) => cli::bench_plan::run(a),
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("perception: error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}

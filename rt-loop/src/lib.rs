@@ -1,0 +1,1 @@
+//! rt-loop: the 1 kHz hard real-time process (thesis §8–§9).

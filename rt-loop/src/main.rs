@@ -1,0 +1,1 @@
+fn main() { eprintln!("rt-loop: not implemented yet"); std::process::exit(2) }

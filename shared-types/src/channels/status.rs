@@ -1,0 +1,76 @@
+//! `robot/status`: rt-loop's state and counters for the operator and the recorder (100 Hz).
+
+use iceoryx2::prelude::ZeroCopySend;
+
+use crate::{Channel, ChannelSpec, Pose2, Stamp};
+
+/// Why rt-loop is in [`crate::RunState::Fault`] or stopped; sent as `u32` in [`Status::reason`].
+pub mod reason {
+    /// Nothing wrong.
+    pub const NONE: u32 = 0;
+    /// Perception's heartbeat (`robot/safety`) is older than the limit.
+    pub const HEARTBEAT_LOST: u32 = 1;
+    /// No pose fix for longer than the limit while driving.
+    pub const POSE_FIX_LOST: u32 = 2;
+    /// An input message was non-finite or out of range.
+    pub const INVALID_INPUT: u32 = 3;
+    /// The operator sent stop.
+    pub const OPERATOR_STOP: u32 = 4;
+    /// Too close: an object is inside the stop zone.
+    pub const TOO_CLOSE: u32 = 5;
+    /// The motor backend failed to write.
+    pub const MOTOR_ERROR: u32 = 6;
+}
+
+/// rt-loop's state and counters.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("robot::Status")]
+pub struct Status {
+    /// When this status was written.
+    pub stamp: Stamp,
+    /// The goal in force (valid when `has_goal`).
+    pub goal: Pose2,
+    /// Model pose of `base` in `map`.
+    pub pose_in_map: Pose2,
+    /// Duty written to the left motor, 0…1 (0.5 neutral).
+    pub duty_left: f64,
+    /// Duty written to the right motor, 0…1 (0.5 neutral).
+    pub duty_right: f64,
+    /// Cycles run.
+    pub cycles: u64,
+    /// Cycles that woke after their next deadline had already passed.
+    pub overruns: u64,
+    /// Input messages rejected (non-finite, out of range, unknown enum values).
+    pub rejected_inputs: u64,
+    /// Pose fixes applied to the model.
+    pub pose_fixes_applied: u64,
+    /// The plan being followed (0: none).
+    pub plan_id: u64,
+    /// Index of the path point nearest the set point.
+    pub path_index: u32,
+    /// [`crate::RunState`] as `u8`.
+    pub run_state: u8,
+    /// A goal is known.
+    pub has_goal: bool,
+    /// Padding, zero.
+    pub reserved: [u8; 2],
+    /// One of [`reason`].
+    pub reason: u32,
+    /// Times rt-loop entered Blocked (too close).
+    pub stops: u32,
+}
+
+impl Channel for Status {
+    const SPEC: ChannelSpec = ChannelSpec {
+        name: "robot/status",
+        rate_hz: 100,
+        max_publishers: 2,
+        max_subscribers: 8,
+        subscriber_buffer: 16,
+        // A newly started operator tool sees the state at once.
+        history: 1,
+        subscriber_max_borrowed: 2,
+        max_nodes: 16,
+    };
+}

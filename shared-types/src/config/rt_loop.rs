@@ -1,0 +1,234 @@
+//! `configs/rt-loop.toml`: the 1 kHz process (thesis §8–§9).
+
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+
+use super::{Problems, RobotConfig, Validate};
+
+/// The whole file.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RtLoopConfig {
+    /// The cycle.
+    pub cycle: Cycle,
+    /// Path-following and correction loops.
+    pub control: Control,
+    /// Motion limits.
+    pub limits: Limits,
+    /// The run's phases.
+    pub run: Run,
+    /// Safety stops.
+    pub safety: Safety,
+    /// Real-time setup.
+    pub realtime: Realtime,
+    /// Where duties go.
+    pub motor: Motor,
+}
+
+/// `[cycle]`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Cycle {
+    /// Loop rate (Hz); 1000 on the robot.
+    pub rate_hz: f64,
+}
+
+/// Which loop closes the path-following control (thesis §8).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ControlMode {
+    /// PD against the model pose, model pulled to the laser pose at the scan's stamp (thesis §8).
+    Dual,
+    /// The laser pose fed straight into the PD: oscillates with dead time (kept to show why).
+    Simple,
+}
+
+/// `[control]`: the PD gains of thesis §8 and the dual loop's correction.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Control {
+    /// Dual or simple loop.
+    pub mode: ControlMode,
+    /// P on the distance error (thesis P_v = 3).
+    pub kp_v: f64,
+    /// D on the distance error (thesis D_v = 7).
+    pub kd_v: f64,
+    /// P on the heading error (thesis P_ω = 1).
+    pub kp_omega: f64,
+    /// D on the heading error (thesis D_ω = 7).
+    pub kd_omega: f64,
+    /// P gain of the correction loop, 1/s: fraction of the laser − model error fed per second into
+    /// the integrated v, ω.
+    pub correction_gain: f64,
+}
+
+/// `[limits]`: thesis §8 (v_max 22.5 mm/s, a_max = v_max/2, ω_max = 2 v_max/B1, α_max = ω_max/2).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Limits {
+    /// Forward speed (m/s).
+    pub v_max_mps: f64,
+    /// Forward acceleration (m/s²).
+    pub a_max_mps2: f64,
+    /// Yaw rate (rad/s).
+    pub omega_max_radps: f64,
+    /// Yaw acceleration (rad/s²).
+    pub alpha_max_radps2: f64,
+    /// Speed of either wheel (m/s).
+    pub wheel_speed_max_mps: f64,
+}
+
+/// `[run]`: the phases of a run, thesis §8.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Run {
+    /// Turn rate while aligning to θ_begin (thesis 0.04 rad/s).
+    pub align_rate_radps: f64,
+    /// Aligned when within this of θ_begin (thesis 5°).
+    pub align_tolerance_rad: f64,
+    /// Turn rate of the final turn to θ_end (thesis 0.05 rad/s).
+    pub final_turn_rate_radps: f64,
+    /// Done when within this of θ_end (thesis 1°).
+    pub final_tolerance_rad: f64,
+    /// At the goal when the model is this close to it (thesis 2 cells = 0.02 m).
+    pub goal_tolerance_m: f64,
+    /// The set point holds when it is this far ahead of the model (thesis "hold").
+    pub hold_distance_m: f64,
+}
+
+/// `[safety]`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Safety {
+    /// Fault when perception's heartbeat is older than this (s).
+    pub heartbeat_timeout_s: f64,
+    /// Stop when no pose fix arrived for this long while driving (s).
+    pub pose_fix_timeout_s: f64,
+    /// Pose fixes farther than this from the model are rejected as outliers (m).
+    pub max_fix_jump_m: f64,
+}
+
+/// `[realtime]`: design.md "Real-time rules".
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Realtime {
+    /// SCHED_FIFO priority, 1…99.
+    pub priority: i32,
+    /// Core to pin the loop to.
+    pub core: usize,
+    /// `mlockall` and pre-fault the stack.
+    pub lock_memory: bool,
+    /// Hold `/dev/cpu_dma_latency` at 0 while running.
+    pub cpu_dma_latency: bool,
+}
+
+/// Motor backend names.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MotorBackend {
+    /// Publish duties on `sim/motor`.
+    Sim,
+    /// Linux PWM sysfs.
+    PwmSysfs,
+    /// Discard (timing runs).
+    Null,
+}
+
+/// `[motor]`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Motor {
+    /// Which backend.
+    pub backend: MotorBackend,
+    /// Linux PWM settings (used by `pwm-sysfs`).
+    pub pwm: PwmSysfs,
+}
+
+/// `[motor.pwm]`: Linux PWM sysfs (`/sys/class/pwm/pwmchipN/pwmM/…`).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PwmSysfs {
+    /// The sysfs PWM class directory (a temp dir in tests).
+    pub sysfs_root: PathBuf,
+    /// pwmchip number.
+    pub chip: u32,
+    /// Channel of the left motor.
+    pub left_channel: u32,
+    /// Channel of the right motor.
+    pub right_channel: u32,
+    /// PWM period (ns).
+    pub period_ns: u64,
+    /// Invert polarity.
+    pub inverted: bool,
+}
+
+impl Validate for RtLoopConfig {
+    fn validate(&self, _base_dir: &Path, p: &mut Problems) {
+        p.in_range("cycle.rate_hz", self.cycle.rate_hz, 1.0, 10_000.0);
+        let c = &self.control;
+        for (key, value) in [
+            ("control.kp_v", c.kp_v),
+            ("control.kd_v", c.kd_v),
+            ("control.kp_omega", c.kp_omega),
+            ("control.kd_omega", c.kd_omega),
+            ("control.correction_gain", c.correction_gain),
+        ] {
+            p.non_negative(key, value);
+        }
+        let l = &self.limits;
+        p.positive("limits.v_max_mps", l.v_max_mps);
+        p.positive("limits.a_max_mps2", l.a_max_mps2);
+        p.positive("limits.omega_max_radps", l.omega_max_radps);
+        p.positive("limits.alpha_max_radps2", l.alpha_max_radps2);
+        p.positive("limits.wheel_speed_max_mps", l.wheel_speed_max_mps);
+        if l.wheel_speed_max_mps < l.v_max_mps {
+            p.push(
+                "limits.wheel_speed_max_mps",
+                format!("{} m/s is below v_max_mps {} m/s: the robot could never reach v_max", l.wheel_speed_max_mps, l.v_max_mps),
+            );
+        }
+        let r = &self.run;
+        p.positive("run.align_rate_radps", r.align_rate_radps);
+        p.in_range("run.align_tolerance_rad", r.align_tolerance_rad, 1e-6, 1.0);
+        p.positive("run.final_turn_rate_radps", r.final_turn_rate_radps);
+        p.in_range("run.final_tolerance_rad", r.final_tolerance_rad, 1e-6, 1.0);
+        p.positive("run.goal_tolerance_m", r.goal_tolerance_m);
+        p.positive("run.hold_distance_m", r.hold_distance_m);
+        if r.align_rate_radps > l.omega_max_radps {
+            p.push("run.align_rate_radps", format!("{} rad/s exceeds limits.omega_max_radps {}", r.align_rate_radps, l.omega_max_radps));
+        }
+        if r.final_turn_rate_radps > l.omega_max_radps {
+            p.push("run.final_turn_rate_radps", format!("{} rad/s exceeds limits.omega_max_radps {}", r.final_turn_rate_radps, l.omega_max_radps));
+        }
+        let s = &self.safety;
+        p.positive("safety.heartbeat_timeout_s", s.heartbeat_timeout_s);
+        p.positive("safety.pose_fix_timeout_s", s.pose_fix_timeout_s);
+        p.positive("safety.max_fix_jump_m", s.max_fix_jump_m);
+        if !(1..=99).contains(&self.realtime.priority) {
+            p.push("realtime.priority", format!("must be in 1…99 (SCHED_FIFO), got {}", self.realtime.priority));
+        }
+        let pwm = &self.motor.pwm;
+        if pwm.period_ns == 0 {
+            p.push("motor.pwm.period_ns", "must be > 0");
+        }
+        if pwm.left_channel == pwm.right_channel {
+            p.push("motor.pwm.right_channel", "left and right motors cannot share a PWM channel");
+        }
+    }
+}
+
+impl RtLoopConfig {
+    /// Checks the limits against the robot: the wheel-speed limit must be reachable by the motors
+    /// (duty 0 gives n_max, thesis §2). Returns the reason when it is not.
+    pub fn check_against_robot(&self, robot: &RobotConfig) -> Result<(), String> {
+        let max = robot.drive.max_wheel_speed_mps();
+        if self.limits.wheel_speed_max_mps > max * (1.0 + 1e-9) {
+            return Err(format!(
+                "limits.wheel_speed_max_mps {} m/s exceeds what the motors can do ({max:.4} m/s at n_max {} rpm)",
+                self.limits.wheel_speed_max_mps, robot.drive.motor_max_rpm
+            ));
+        }
+        Ok(())
+    }
+}

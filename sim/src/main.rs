@@ -1,0 +1,1 @@
+fn main() { eprintln!("sim: not implemented yet"); std::process::exit(2) }
