@@ -11,22 +11,24 @@ pub(super) fn line_of_offset(text: &str, offset: usize) -> usize {
 pub(super) fn key_at(text: &str, offset: usize) -> Option<String> {
     let doc = DeTable::parse(text).ok()?;
     let mut path = Vec::new();
-    find(doc.get_ref(), offset, &mut path);
-    (!path.is_empty()).then(|| path.join("."))
+    find(doc.get_ref(), offset, &mut path).then(|| path.join("."))
 }
 
-fn find(table: &DeTable<'_>, offset: usize, path: &mut Vec<String>) {
+fn find(table: &DeTable<'_>, offset: usize, path: &mut Vec<String>) -> bool {
     for (key, value) in table.iter() {
-        let in_key = key.span().contains(&offset);
-        let in_value = value.span().contains(&offset);
-        if in_key || in_value {
-            path.push(key.get_ref().to_string());
-            if let (false, DeValue::Table(inner)) = (in_key, value.get_ref()) {
-                find(inner, offset, path);
+        path.push(key.get_ref().to_string());
+        // A table opened by a `[header]` does not span its body, so look inside every table.
+        if let DeValue::Table(inner) = value.get_ref() {
+            if find(inner, offset, path) {
+                return true;
             }
-            return;
         }
+        if key.span().contains(&offset) || value.span().contains(&offset) {
+            return true;
+        }
+        path.pop();
     }
+    false
 }
 
 /// 1-based line where the dotted `key` is written (its table header for a table).

@@ -61,6 +61,17 @@ pub struct Control {
     /// P gain of the correction loop, 1/s: fraction of the laser − model error fed per second into
     /// the integrated v, ω.
     pub correction_gain: f64,
+    /// The heading set point aims at the path point this far ahead of the set point (m), so that
+    /// θ_set (thesis §8, heading towards the set point) stays defined when the model sits on it.
+    pub heading_lookahead_m: f64,
+    /// Time constant of the first-order filter on the PD's derivative terms (s); the thesis's
+    /// D gains on an unfiltered 1 kHz difference would make the discrete loop unstable.
+    pub derivative_filter_s: f64,
+    /// Seconds of model poses kept for the dead-time compensation (thesis §8; ≥ 2 s).
+    pub model_history_s: f64,
+    /// Integrate measured wheel speeds from `sim/encoder` instead of the commanded v, ω when
+    /// counts are fresh (thesis §3: optional, the real encoders were unusable).
+    pub use_encoders: bool,
 }
 
 /// `[limits]`: thesis §8 (v_max 22.5 mm/s, a_max = v_max/2, ω_max = 2 v_max/B1, α_max = ω_max/2).
@@ -176,6 +187,9 @@ impl Validate for RtLoopConfig {
         ] {
             p.non_negative(key, value);
         }
+        p.positive("control.heading_lookahead_m", c.heading_lookahead_m);
+        p.in_range("control.derivative_filter_s", c.derivative_filter_s, 1e-4, 10.0);
+        p.in_range("control.model_history_s", c.model_history_s, 2.0, 60.0);
         let l = &self.limits;
         p.positive("limits.v_max_mps", l.v_max_mps);
         p.positive("limits.a_max_mps2", l.a_max_mps2);
