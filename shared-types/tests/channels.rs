@@ -30,7 +30,7 @@ fn every_channel_round_trips_locally() {
     let pose = Pose2::new(1.5, -2.25, 0.75);
     let stamp = Stamp::from_nanos(123_456_789);
     round_trip_local(Odometry { stamp, pose_in_map: pose, v: 0.1, omega: -0.2, seq: 7, run_state: 2, reserved: [0; 7] });
-    round_trip_local(PoseFix { scan_stamp: stamp, publish_stamp: stamp, pose_in_map: pose, rms_m: 0.01, inlier_ratio: 0.9, seq: 3, degenerate: true, reserved: [0; 7] });
+    round_trip_local(PoseFix { scan_stamp: stamp, scan_received_stamp: stamp, publish_stamp: stamp, pose_in_map: pose, rms_m: 0.01, inlier_ratio: 0.9, seq: 3, degenerate: true, reserved: [0; 7] });
     let mut path = Box::new(TimedPath::EMPTY);
     path.plan_id = 9;
     path.len = PATH_CAPACITY as u32;
@@ -62,7 +62,7 @@ fn payload_layouts_are_fixed() {
     assert_eq!(size_of::<Stamp>(), 8);
     assert_eq!(size_of::<Pose2>(), 24);
     assert_eq!(size_of::<Odometry>(), 64);
-    assert_eq!(size_of::<PoseFix>(), 72);
+    assert_eq!(size_of::<PoseFix>(), 80);
     assert_eq!(size_of::<PathPoint>(), 24);
     assert_eq!(size_of::<TimedPath>(), 64 + 24 * PATH_CAPACITY);
     assert_eq!(size_of::<Safety>(), 48);

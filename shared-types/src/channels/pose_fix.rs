@@ -12,6 +12,9 @@ use crate::{Channel, ChannelSpec, Pose2, Stamp};
 pub struct PoseFix {
     /// Host time of the scan the pose belongs to (its first measured step).
     pub scan_stamp: Stamp,
+    /// Host time the scan's last byte was read from the serial line (scan → fix latency =
+    /// `publish_stamp − scan_received_stamp`).
+    pub scan_received_stamp: Stamp,
     /// Host time the fix was published.
     pub publish_stamp: Stamp,
     /// Pose of `base` in `map` at `scan_stamp`.
