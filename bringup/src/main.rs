@@ -1,2 +1,144 @@
-//! robot: the operator tool.
-fn main() { eprintln!("robot: not implemented yet"); std::process::exit(2) }
+//! `robot`: the operator tool. Launches and supervises the processes on the simulator
+//! (`robot run`), and talks to a running system (on the robot as in the simulator).
+
+mod binaries;
+mod children;
+mod link;
+mod run;
+mod stats;
+mod summary;
+
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand};
+use shared_types::channels::CommandKind;
+use shared_types::{Pose2, RunState};
+
+/// The operator tool.
+#[derive(Debug, Parser)]
+#[command(version, about)]
+struct Args {
+    /// Run prefix of the channel names (the `--prefix` the processes were started with).
+    #[arg(long, global = true, default_value = "")]
+    prefix: String,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Start sim, perception and rt-loop and drive a scenario to its goal.
+    Run(run::RunArgs),
+    /// Start (or resume) driving.
+    Start,
+    /// Stop: duties neutral until the next start.
+    Stop,
+    /// Leave the fault state.
+    Reset,
+    /// Send a new goal (m, m, rad).
+    Goal { x: f64, y: f64, theta: f64 },
+    /// Send the approximate initial pose (m, m, rad).
+    Pose { x: f64, y: f64, theta: f64 },
+    /// Print the running system's state.
+    Status {
+        /// As JSON.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+fn send(prefix: &str, kind: CommandKind, pose: Pose2) -> Result<()> {
+    let mut link = link::Link::open(prefix)?;
+    link.send(kind, pose)?;
+    // Stay until rt-loop has seen it (the status shows it) so the sample is not dropped with
+    // our process, or give up after a second and say so.
+    let deadline = Instant::now() + Duration::from_secs(1);
+    while Instant::now() < deadline {
+        if let Some(status) = link::latest(&link.status)? {
+            if status.stamp.nanos > shared_types::Stamp::now().nanos.saturating_sub(50_000_000) {
+                println!("sent; rt-loop state {}", RunState::from_u8(status.run_state).map(RunState::name).unwrap_or("?"));
+                return Ok(());
+            }
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    println!("sent; no rt-loop status seen on prefix `{prefix}` (is it running?)");
+    Ok(())
+}
+
+fn status(prefix: &str, json: bool) -> Result<()> {
+    let link = link::Link::open(prefix)?;
+    let deadline = Instant::now() + Duration::from_secs(1);
+    let status = loop {
+        if let Some(s) = link::latest(&link.status)? {
+            break s;
+        }
+        if Instant::now() > deadline {
+            anyhow::bail!("no rt-loop status on prefix `{prefix}` within 1 s (is rt-loop running?)");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let state = RunState::from_u8(status.run_state).map(RunState::name).unwrap_or("?");
+    if json {
+        let value = serde_json::json!({
+            "state": state, "reason": status.reason,
+            "pose": [status.pose_in_map.x, status.pose_in_map.y, status.pose_in_map.theta],
+            "goal": status.has_goal.then_some([status.goal.x, status.goal.y, status.goal.theta]),
+            "duty_left": status.duty_left, "duty_right": status.duty_right,
+            "plan_id": status.plan_id, "cycles": status.cycles, "overruns": status.overruns,
+            "rejected_inputs": status.rejected_inputs, "stops": status.stops,
+        });
+        println!("{value}");
+    } else {
+        println!(
+            "state {state} (reason {}), pose ({:.3}, {:.3}, {:.1}°), duties {:.3}/{:.3}, plan {}, cycles {}, overruns {}",
+            status.reason,
+            status.pose_in_map.x,
+            status.pose_in_map.y,
+            status.pose_in_map.theta.to_degrees(),
+            status.duty_left,
+            status.duty_right,
+            status.plan_id,
+            status.cycles,
+            status.overruns
+        );
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt().with_env_filter(tracing_subscriber::EnvFilter::from_default_env()).with_writer(std::io::stderr).init();
+    let args = Args::parse();
+    let none = Pose2::default();
+    let result = match args.command {
+        Command::Run(run_args) => {
+            let json = run_args.json;
+            match run::run(run_args).context("robot run") {
+                Ok(summary) => {
+                    if json {
+                        println!("{}", serde_json::to_string_pretty(&summary).unwrap_or_default());
+                    } else {
+                        summary.print_text();
+                    }
+                    return if summary.success { ExitCode::SUCCESS } else { ExitCode::FAILURE };
+                }
+                Err(e) => Err(e),
+            }
+        }
+        Command::Start => send(&args.prefix, CommandKind::Start, none),
+        Command::Stop => send(&args.prefix, CommandKind::Stop, none),
+        Command::Reset => send(&args.prefix, CommandKind::Reset, none),
+        Command::Goal { x, y, theta } => send(&args.prefix, CommandKind::SetGoal, Pose2::new(x, y, theta)),
+        Command::Pose { x, y, theta } => send(&args.prefix, CommandKind::SetInitialPose, Pose2::new(x, y, theta)),
+        Command::Status { json } => status(&args.prefix, json),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("robot: error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,302 @@
+//! `robot run <scenario>`: start sim, perception and rt-loop, drive the scenario's mission,
+//! supervise, and summarise. Exits 0 only when the goal was reached without a collision.
+
+use std::ffi::OsString;
+use std::io::{IsTerminal, Write};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context, Result};
+use shared_types::channels::{safety::flags, CommandKind, Status, Truth};
+use shared_types::config::{self, PerceptionConfig, RobotConfig, RtLoopConfig};
+use shared_types::geometry::wrap_angle;
+use shared_types::{Pose2, RunState};
+use sim::scenario::Scenario;
+
+use crate::binaries;
+use crate::children::{describe, ChildProc};
+use crate::link::{drain, latest, Link};
+use crate::stats::percentile;
+use crate::summary::Summary;
+
+/// Arguments of `robot run`.
+#[derive(Debug, clap::Args)]
+pub struct RunArgs {
+    /// Scenario file (default: the thesis run A → B).
+    pub scenario: Option<PathBuf>,
+    /// Directory with `robot.toml`, `rt-loop.toml`, `perception.toml` (default: `configs/`;
+    /// `configs/fast/` has the thesis limits ×10). Its robot.toml overrides the scenario's.
+    #[arg(long)]
+    pub config_dir: Option<PathBuf>,
+    /// Give up after this long (s).
+    #[arg(long, default_value_t = 900.0)]
+    pub timeout: f64,
+    /// Run prefix of every channel name (default: `run-<pid>`).
+    #[arg(long)]
+    pub prefix: Option<String>,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// Do not restart perception when it dies.
+    #[arg(long)]
+    pub no_restart: bool,
+}
+
+static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_signal(_: libc::c_int) {
+    INTERRUPTED.store(true, Ordering::SeqCst);
+}
+
+fn install_signal_handlers() {
+    // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
+    unsafe {
+        libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
+        libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
+    }
+}
+
+struct Paths {
+    scenario: PathBuf,
+    robot: PathBuf,
+    rt_loop: PathBuf,
+    perception: PathBuf,
+}
+
+fn resolve_paths(args: &RunArgs) -> Result<(Paths, Scenario)> {
+    let configs = binaries::configs_dir();
+    let scenario_path = args.scenario.clone().unwrap_or_else(|| configs.join("scenarios/thesis.toml"));
+    // Everything is checked before anything starts: a bad file moves nothing (issue: bring-up, test 7).
+    let scenario = Scenario::load(&scenario_path).map_err(anyhow::Error::new).context("bad scenario")?;
+    let dir = args.config_dir.clone().unwrap_or(configs);
+    let robot = if args.config_dir.is_some() {
+        dir.join("robot.toml")
+    } else {
+        config::resolve(scenario_path.parent().unwrap_or(Path::new(".")), &scenario.file.robot)
+    };
+    let paths = Paths { scenario: scenario_path, robot, rt_loop: dir.join("rt-loop.toml"), perception: dir.join("perception.toml") };
+    let robot_cfg: RobotConfig = config::load(&paths.robot).context("bad robot config")?;
+    let rt_cfg: RtLoopConfig = config::load(&paths.rt_loop).context("bad rt-loop config")?;
+    rt_cfg.check_against_robot(&robot_cfg).map_err(|reason| anyhow::anyhow!("{}: {reason}", paths.rt_loop.display()))?;
+    let _: PerceptionConfig = config::load(&paths.perception).context("bad perception config")?;
+    Ok((paths, scenario))
+}
+
+fn os(args: &[&dyn AsRef<std::ffi::OsStr>]) -> Vec<OsString> {
+    args.iter().map(|a| a.as_ref().to_os_string()).collect()
+}
+
+/// What the monitor has seen so far.
+#[derive(Default)]
+struct Seen {
+    status: Option<Status>,
+    truth: Option<Truth>,
+    first_truth: Option<Truth>,
+    driven_m: f64,
+    plan_ids: Vec<u64>,
+    first_plan_length_m: f64,
+    no_path_scans: u64,
+    no_path_now: bool,
+    scan_to_fix_ms: Vec<f64>,
+    fix_to_applied_ms: Vec<f64>,
+}
+
+impl Seen {
+    fn poll(&mut self, link: &Link) -> Result<()> {
+        if let Some(s) = latest(&link.status)? {
+            self.status = Some(s);
+        }
+        drain(&link.truth, |t| {
+            if let Some(prev) = self.truth {
+                self.driven_m += prev.pose_in_map.distance_to(&t.pose_in_map);
+            }
+            self.first_truth.get_or_insert(*t);
+            self.truth = Some(*t);
+        })?;
+        drain(&link.path, |p| {
+            if !self.plan_ids.contains(&p.plan_id) {
+                if self.plan_ids.is_empty() {
+                    self.first_plan_length_m = p.valid_points().windows(2).map(|w| (w[1].x - w[0].x).hypot(w[1].y - w[0].y)).sum();
+                }
+                self.plan_ids.push(p.plan_id);
+            }
+        })?;
+        drain(&link.safety, |s| {
+            self.no_path_now = s.flags & flags::NO_PATH != 0;
+            self.no_path_scans += u64::from(self.no_path_now);
+        })?;
+        drain(&link.pose_fix, |f| {
+            if !f.scan_received_stamp.is_zero() {
+                self.scan_to_fix_ms.push(f.publish_stamp.secs_since(f.scan_received_stamp) * 1e3);
+            }
+        })?;
+        drain(&link.timing, |batch| {
+            for r in batch.valid_records() {
+                if r.applied_pose_fix_seq != 0 && !r.pose_fix_publish_stamp.is_zero() {
+                    self.fix_to_applied_ms.push(r.wake.secs_since(r.pose_fix_publish_stamp) * 1e3);
+                }
+            }
+        })?;
+        Ok(())
+    }
+
+    fn state(&self) -> Option<RunState> {
+        self.status.and_then(|s| RunState::from_u8(s.run_state))
+    }
+}
+
+fn wait_for_plan(link: &Link, seen: &mut Seen, timeout: Duration) -> Result<()> {
+    let deadline = Instant::now() + timeout;
+    while seen.plan_ids.is_empty() {
+        seen.poll(link)?;
+        if Instant::now() > deadline {
+            bail!("perception published no path within {:.0} s{}", timeout.as_secs_f64(), if seen.no_path_now { " (it reports no path to the goal)" } else { "" });
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    Ok(())
+}
+
+/// Runs the scenario; returns the summary (also printed).
+pub fn run(args: RunArgs) -> Result<Summary> {
+    install_signal_handlers();
+    let (paths, scenario) = resolve_paths(&args)?;
+    binaries::build_if_under_cargo()?;
+    let prefix = args.prefix.clone().unwrap_or_else(|| format!("run-{}", std::process::id()));
+    let log_dir = std::env::temp_dir().join(format!("robot-{prefix}"));
+    std::fs::create_dir_all(&log_dir).with_context(|| format!("cannot create {}", log_dir.display()))?;
+    let goal = scenario.file.goal.pose();
+    let start = scenario.start();
+
+    let mut sim = ChildProc::spawn(
+        "sim",
+        &binaries::sibling("sim")?,
+        os(&[&"--scenario", &paths.scenario, &"--robot", &paths.robot, &"--prefix", &prefix]),
+        &log_dir,
+    )?;
+    let ready = sim.wait_ready("sim: ready", Duration::from_secs(30))?;
+    let lidar = ready.split_whitespace().find_map(|w| w.strip_prefix("lidar=")).context("sim's ready line names no lidar device")?.to_string();
+    let mut perception = ChildProc::spawn(
+        "perception",
+        &binaries::sibling("perception")?,
+        os(&[&"run", &"--config", &paths.perception, &"--robot", &paths.robot, &"--prefix", &prefix, &"--device", &lidar]),
+        &log_dir,
+    )?;
+    perception.wait_ready("perception: ready", Duration::from_secs(30))?;
+    let mut rt = ChildProc::spawn(
+        "rt-loop",
+        &binaries::sibling("rt-loop")?,
+        os(&[&"--config", &paths.rt_loop, &"--robot", &paths.robot, &"--prefix", &prefix, &"--motor", &"sim"]),
+        &log_dir,
+    )?;
+    rt.wait_ready("rt-loop: ready", Duration::from_secs(30))?;
+
+    let mut link = Link::open(&prefix)?;
+    let mut seen = Seen::default();
+    // The operator's approximate initial pose and the goal (thesis §8: ControlDesk inputs).
+    link.send(CommandKind::SetInitialPose, start)?;
+    link.send(CommandKind::SetGoal, goal)?;
+    wait_for_plan(&link, &mut seen, Duration::from_secs(30))?;
+    link.send(CommandKind::Start, goal)?;
+    let started = Instant::now();
+    let tty = std::io::stderr().is_terminal();
+    let mut last_progress = Instant::now();
+    let mut restarts = 0u32;
+    let outcome = loop {
+        std::thread::sleep(Duration::from_millis(20));
+        seen.poll(&link)?;
+        if INTERRUPTED.load(Ordering::SeqCst) {
+            break "interrupted".to_string();
+        }
+        if let Some(status) = rt.exited() {
+            break format!("child died: rt-loop ({})", describe(status));
+        }
+        if let Some(status) = sim.exited() {
+            break format!("child died: sim ({})", describe(status));
+        }
+        if let Some(status) = perception.exited() {
+            eprintln!("\nrobot: perception died ({}){}", describe(status), if args.no_restart { "" } else { "; restarting it" });
+            if args.no_restart {
+                break format!("child died: perception ({})", describe(status));
+            }
+            restarts += 1;
+            perception.respawn(&log_dir)?;
+            perception.wait_ready("perception: ready", Duration::from_secs(30))?;
+            // The new perception learns where the robot is from rt-loop's model and the goal
+            // from us; rt-loop left its fault state only on the operator's reset.
+            let model = seen.status.map(|s| s.pose_in_map).unwrap_or(start);
+            link.send(CommandKind::SetInitialPose, model)?;
+            link.send(CommandKind::SetGoal, goal)?;
+            link.send(CommandKind::Reset, goal)?;
+            link.send(CommandKind::Start, goal)?;
+        }
+        match seen.state() {
+            Some(RunState::Done) => break "done".to_string(),
+            Some(RunState::Fault) if restarts == 0 && args.no_restart => break "fault".to_string(),
+            _ => {}
+        }
+        if started.elapsed().as_secs_f64() > args.timeout {
+            break "timeout".to_string();
+        }
+        if last_progress.elapsed() > Duration::from_millis(if tty { 200 } else { 5000 }) {
+            last_progress = Instant::now();
+            progress(&seen, goal, started, tty);
+        }
+    };
+    // rt-loop first: it writes neutral duties before it exits; then the rest.
+    rt.terminate(Duration::from_secs(3));
+    perception.terminate(Duration::from_secs(3));
+    std::thread::sleep(Duration::from_millis(100));
+    seen.poll(&link)?;
+    sim.terminate(Duration::from_secs(3));
+    if tty {
+        eprintln!();
+    }
+    Ok(summarise(&paths.scenario, outcome, &seen, goal, started, restarts, &log_dir))
+}
+
+fn progress(seen: &Seen, goal: Pose2, started: Instant, tty: bool) {
+    let state = seen.state().map(RunState::name).unwrap_or("?");
+    let (dist, v) = seen.truth.map(|t| (t.pose_in_map.distance_to(&goal), t.v)).unwrap_or((f64::NAN, 0.0));
+    let line = format!(
+        "t={:6.1}s state={state:<10} to-goal={dist:5.2} m v={v:5.3} m/s replans={}{}",
+        started.elapsed().as_secs_f64(),
+        seen.plan_ids.len().saturating_sub(1),
+        if seen.no_path_now { " NO PATH" } else { "" }
+    );
+    let mut err = std::io::stderr();
+    let _ = if tty { write!(err, "\r{line}\x1b[K") } else { writeln!(err, "{line}") };
+    let _ = err.flush();
+}
+
+fn summarise(scenario: &Path, outcome: String, seen: &Seen, goal: Pose2, started: Instant, restarts: u32, log_dir: &Path) -> Summary {
+    let truth = seen.truth.unwrap_or_default();
+    let status = seen.status.unwrap_or_default();
+    let final_position_error_m = truth.pose_in_map.distance_to(&goal);
+    let final_heading_error_deg = wrap_angle(truth.pose_in_map.theta - goal.theta).abs().to_degrees();
+    Summary {
+        scenario: scenario.display().to_string(),
+        success: outcome == "done" && truth.collisions == 0,
+        outcome,
+        time_s: started.elapsed().as_secs_f64(),
+        planned_path_length_m: seen.first_plan_length_m,
+        driven_distance_m: seen.driven_m,
+        final_position_error_m,
+        final_heading_error_deg,
+        min_clearance_m: truth.min_clearance_m,
+        collisions: truth.collisions,
+        replans: seen.plan_ids.len().saturating_sub(1) as u64,
+        stops: status.stops,
+        loop_overruns: status.overruns,
+        loop_cycles: status.cycles,
+        pose_fixes: status.pose_fixes_applied,
+        no_path_scans: seen.no_path_scans,
+        scan_to_pose_fix_p50_ms: percentile(&seen.scan_to_fix_ms, 0.5),
+        scan_to_pose_fix_p99_ms: percentile(&seen.scan_to_fix_ms, 0.99),
+        pose_fix_to_applied_p50_ms: percentile(&seen.fix_to_applied_ms, 0.5),
+        pose_fix_to_applied_p99_ms: percentile(&seen.fix_to_applied_ms, 0.99),
+        perception_restarts: restarts,
+        log_dir: log_dir.display().to_string(),
+    }
+}

@@ -1,0 +1,71 @@
+//! What a run did, as `robot run` prints it (and `--json`).
+
+use serde::Serialize;
+
+/// The summary of one run.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Summary {
+    /// The scenario file.
+    pub scenario: String,
+    /// `done`, `timeout`, `fault`, `interrupted`, `child died: …`.
+    pub outcome: String,
+    /// Reached the goal, no collision.
+    pub success: bool,
+    /// From start command to the end (s).
+    pub time_s: f64,
+    /// Length of the first plan (m).
+    pub planned_path_length_m: f64,
+    /// Distance the robot really drove (sim/truth) (m).
+    pub driven_distance_m: f64,
+    /// |true position − goal| at the end (m).
+    pub final_position_error_m: f64,
+    /// |true heading − θ_end| at the end (deg).
+    pub final_heading_error_deg: f64,
+    /// Smallest distance from the footprint to anything (m).
+    pub min_clearance_m: f64,
+    /// Contacts with walls or obstacles.
+    pub collisions: u32,
+    /// New plans after the first.
+    pub replans: u64,
+    /// Times the robot stopped for something too close.
+    pub stops: u32,
+    /// rt-loop cycles that overran.
+    pub loop_overruns: u64,
+    /// rt-loop cycles run.
+    pub loop_cycles: u64,
+    /// Pose fixes applied by rt-loop.
+    pub pose_fixes: u64,
+    /// Scans reported "no path".
+    pub no_path_scans: u64,
+    /// Scan received → pose fix published, median (ms).
+    pub scan_to_pose_fix_p50_ms: Option<f64>,
+    /// … 99th percentile (ms).
+    pub scan_to_pose_fix_p99_ms: Option<f64>,
+    /// Pose fix published → applied in an rt-loop cycle, median (ms).
+    pub pose_fix_to_applied_p50_ms: Option<f64>,
+    /// … 99th percentile (ms).
+    pub pose_fix_to_applied_p99_ms: Option<f64>,
+    /// Child restarts.
+    pub perception_restarts: u32,
+    /// Where the children's logs are.
+    pub log_dir: String,
+}
+
+impl Summary {
+    /// The human-readable form.
+    pub fn print_text(&self) {
+        let ms = |v: Option<f64>| v.map(|v| format!("{v:.2} ms")).unwrap_or_else(|| "n/a".into());
+        println!("run {}: {}", self.scenario, if self.success { "SUCCESS" } else { "FAILED" });
+        println!("  outcome              {}", self.outcome);
+        println!("  time                 {:.1} s", self.time_s);
+        println!("  path (planned/driven) {:.2} m / {:.2} m", self.planned_path_length_m, self.driven_distance_m);
+        println!("  final error          {:.1} mm, {:.2}°", self.final_position_error_m * 1000.0, self.final_heading_error_deg);
+        println!("  min clearance        {:.3} m", self.min_clearance_m);
+        println!("  collisions           {}", self.collisions);
+        println!("  replans / stops      {} / {}", self.replans, self.stops);
+        println!("  loop overruns        {} of {} cycles", self.loop_overruns, self.loop_cycles);
+        println!("  scan → pose fix      p50 {}  p99 {}", ms(self.scan_to_pose_fix_p50_ms), ms(self.scan_to_pose_fix_p99_ms));
+        println!("  pose fix → applied   p50 {}  p99 {}", ms(self.pose_fix_to_applied_p50_ms), ms(self.pose_fix_to_applied_p99_ms));
+        println!("  logs                 {}", self.log_dir);
+    }
+}
