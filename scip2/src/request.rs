@@ -314,7 +314,7 @@ mod tests {
         assert_eq!(status(b"GDa044072501"), Err(Status::Code(*b"01")));
         assert_eq!(status(b"GD00440x2501"), Err(Status::Code(*b"02")));
         assert_eq!(status(b"MD00440725010x0"), Err(Status::Code(*b"07")));
-        assert_eq!(status(b"MD004407250x000"), Err(Status::Code(*b"06")));
+        assert_eq!(status(b"MD0044072501x00"), Err(Status::Code(*b"06")));
         assert_eq!(status(b"TM5"), Err(Status::Code(*b"01")));
         assert_eq!(status(b"QT;01234567890123456"), Err(Status::Code(*b"0G")));
         assert_eq!(status(b"QT;a-b"), Err(Status::Code(*b"0H")));
