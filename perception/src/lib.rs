@@ -3,4 +3,5 @@
 
 pub mod lidar;
 pub mod localize;
+pub mod odom_history;
 pub mod plan;
