@@ -1,1 +1,22 @@
-//! rt-loop: the 1 kHz hard real-time process (thesis §8–§9).
+//! rt-loop: the 1 kHz hard real-time process that owns the motors (thesis §8–§9).
+//!
+//! Algorithms are plain structs over plain data ([`kinematics`], [`limits`], [`model`],
+//! [`trajectory`], [`control`], [`state`], composed in [`controller`]); I/O sits at the edges
+//! ([`io`], [`motor`]); [`cycle`] is the one short file with the loop.
+
+pub mod control;
+pub mod controller;
+pub mod cycle;
+pub mod io;
+pub mod kinematics;
+pub mod limits;
+pub mod model;
+pub mod motor;
+pub mod rt_setup;
+pub mod signals;
+pub mod state;
+pub mod timing;
+pub mod trajectory;
+
+pub use controller::{Controller, Output};
+pub use cycle::{Options, RtLoop};

@@ -6,7 +6,7 @@ use shared_types::config::rt_loop::Limits;
 use crate::kinematics::Drive;
 
 /// Applies the limits cycle by cycle; remembers the last output for the acceleration bounds.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct Limiter {
     limits: Limits,
     drive: Drive,

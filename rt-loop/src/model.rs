@@ -76,9 +76,9 @@ impl Model {
         let mid_theta = self.pose.theta + 0.5 * omega * dt;
         let fraction = (self.gain * dt).min(1.0);
         let step = [self.pending[0] * fraction, self.pending[1] * fraction, self.pending[2] * fraction];
-        for k in 0..3 {
-            self.pending[k] -= step[k];
-            self.corrected[k] += step[k];
+        for ((pending, corrected), step) in self.pending.iter_mut().zip(&mut self.corrected).zip(step) {
+            *pending -= step;
+            *corrected += step;
         }
         self.pose = Pose2::new(
             self.pose.x + v * mid_theta.cos() * dt + step[0],

@@ -1,0 +1,358 @@
+//! The cycle's `update`: inputs in, duties out. Plain data, no I/O, no clock (the cycle passes
+//! `now`), so the closed-loop tests drive it with simulated time. Real-time safe after
+//! [`Controller::new`]: every method is arithmetic on preallocated state.
+
+use shared_types::channels::{Command, CommandKind, EncoderCounts, PoseFix, Safety, TimedPath};
+use shared_types::config::rt_loop::{ControlMode, Run, Safety as SafetyLimits};
+use shared_types::config::{RobotConfig, RtLoopConfig};
+use shared_types::{Pose2, RunState, Stamp};
+
+use crate::control::{turn_towards, PathPd};
+use crate::kinematics::{Drive, WheelSpeeds};
+use crate::limits::Limiter;
+use crate::model::Model;
+use crate::state::{Event, Machine};
+use crate::trajectory::Trajectory;
+
+/// Inputs farther than this from the origin are out of range (m): no room is 10 km across.
+const MAX_COORDINATE_M: f64 = 1.0e4;
+/// A message stamped further than this in the future is out of range (s).
+const MAX_FUTURE_S: f64 = 0.5;
+/// Encoder counts older than this are not used for the model (s).
+const ENCODER_FRESH_S: f64 = 0.05;
+
+/// What one cycle decided.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Output {
+    /// Left wheel duty, 0…1 (0.5 neutral).
+    pub duty_left: f64,
+    /// Right wheel duty.
+    pub duty_right: f64,
+    /// Commanded forward speed after limits, m/s.
+    pub v: f64,
+    /// Commanded yaw rate after limits, rad/s.
+    pub omega: f64,
+}
+
+/// Counters for `robot/status`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Counters {
+    /// Messages rejected as non-finite, out of range or unknown.
+    pub rejected_inputs: u64,
+    /// Pose fixes fed into the model.
+    pub pose_fixes_applied: u64,
+    /// Pose fixes dropped as outliers or outside the model history.
+    pub pose_fixes_dropped: u64,
+}
+
+/// State machine, trajectory, model, PD, limits and kinematics, composed (thesis §8–§9).
+#[derive(Debug)]
+pub struct Controller {
+    run: Run,
+    safety: SafetyLimits,
+    mode: ControlMode,
+    use_encoders: bool,
+    drive: Drive,
+    machine: Machine,
+    trajectory: Trajectory,
+    model: Model,
+    pd: PathPd,
+    limiter: Limiter,
+    /// Newest laser pose (the simple loop closes on it).
+    laser: Option<Pose2>,
+    heartbeat: Stamp,
+    last_fix: Stamp,
+    driving_since: Stamp,
+    goal: Option<Pose2>,
+    encoder: Option<(EncoderCounts, WheelSpeeds)>,
+    counters: Counters,
+    output: Output,
+}
+
+fn valid_stamp(stamp: Stamp, now: Stamp) -> bool {
+    !stamp.is_zero() && stamp.secs_since(now) <= MAX_FUTURE_S
+}
+
+fn valid_pose(p: &Pose2) -> bool {
+    p.is_finite() && p.x.abs() < MAX_COORDINATE_M && p.y.abs() < MAX_COORDINATE_M
+}
+
+impl Controller {
+    /// A controller at rest in Waiting at `pose` (allocates the path buffer and model ring).
+    pub fn new(cfg: &RtLoopConfig, robot: &RobotConfig, pose: Pose2) -> Controller {
+        let drive = Drive::from_config(robot);
+        let capacity = (cfg.control.model_history_s * cfg.cycle.rate_hz).ceil() as usize;
+        Controller {
+            run: cfg.run.clone(),
+            safety: cfg.safety.clone(),
+            mode: cfg.control.mode,
+            use_encoders: cfg.control.use_encoders,
+            drive,
+            machine: Machine::default(),
+            trajectory: Trajectory::new(cfg.run.hold_distance_m),
+            model: Model::new(pose, capacity, cfg.control.correction_gain, cfg.safety.max_fix_jump_m),
+            pd: PathPd::new(&cfg.control),
+            limiter: Limiter::new(&cfg.limits, drive),
+            laser: None,
+            heartbeat: Stamp::ZERO,
+            last_fix: Stamp::ZERO,
+            driving_since: Stamp::ZERO,
+            goal: None,
+            encoder: None,
+            counters: Counters::default(),
+            output: Output { duty_left: 0.5, duty_right: 0.5, v: 0.0, omega: 0.0 },
+        }
+    }
+
+    fn reject(&mut self) {
+        self.counters.rejected_inputs += 1;
+        self.machine.handle(Event::InvalidInput);
+    }
+
+    fn start_driving(&mut self, now: Stamp) {
+        self.driving_since = now;
+        self.pd.reset();
+    }
+
+    /// The pose the path loop is closed on: the model (dual loop) or the laser (simple loop).
+    fn actual(&self) -> Pose2 {
+        match (self.mode, self.laser) {
+            (ControlMode::Simple, Some(laser)) => laser,
+            _ => self.model.pose(),
+        }
+    }
+
+    /// An operator command (`robot/command`).
+    pub fn command(&mut self, now: Stamp, cmd: &Command) {
+        let Some(kind) = CommandKind::from_u32(cmd.kind) else { return self.reject() };
+        let needs_pose = matches!(kind, CommandKind::SetGoal | CommandKind::SetInitialPose);
+        if needs_pose && !valid_pose(&cmd.pose_in_map) {
+            return self.reject();
+        }
+        match kind {
+            CommandKind::Start => {
+                if self.machine.handle(Event::Start { has_path: self.trajectory.has_path() }).is_some() {
+                    self.trajectory.restart_at_nearest(self.model.pose());
+                    self.start_driving(now);
+                }
+            }
+            CommandKind::Stop => {
+                self.machine.handle(Event::Stop);
+            }
+            CommandKind::Reset => {
+                self.machine.handle(Event::Reset);
+            }
+            CommandKind::SetGoal => self.goal = Some(cmd.pose_in_map),
+            CommandKind::SetInitialPose => {
+                // Moving the model under a driving robot would be a jump; only at rest.
+                if self.machine.state().is_moving() {
+                    self.counters.rejected_inputs += 1;
+                } else {
+                    self.model.set_pose(cmd.pose_in_map);
+                    self.laser = None;
+                }
+            }
+        }
+    }
+
+    /// A new plan (`robot/path`); the same plan id again is ignored.
+    pub fn path(&mut self, _now: Stamp, path: &TimedPath) {
+        if path.check().is_err() {
+            return self.reject();
+        }
+        if path.plan_id == self.trajectory.plan_id() {
+            return;
+        }
+        self.trajectory.load(path, self.actual());
+        if self.machine.handle(Event::NewPlan).is_some() {
+            self.pd.reset();
+        }
+    }
+
+    /// A pose fix (`robot/pose_fix`): the dual loop's second input (thesis §8).
+    pub fn pose_fix(&mut self, now: Stamp, fix: &PoseFix) {
+        let plausible = fix.rms_m.is_finite() && fix.rms_m >= 0.0 && (0.0..=1.0).contains(&fix.inlier_ratio);
+        if !(valid_pose(&fix.pose_in_map) && valid_stamp(fix.scan_stamp, now) && plausible) {
+            return self.reject();
+        }
+        if fix.degenerate {
+            return;
+        }
+        self.last_fix = now;
+        match self.model.apply_fix(fix.scan_stamp, fix.pose_in_map) {
+            Ok(_) => {
+                self.counters.pose_fixes_applied += 1;
+                self.laser = Some(fix.pose_in_map);
+            }
+            Err(_) => self.counters.pose_fixes_dropped += 1,
+        }
+    }
+
+    /// Perception's too-close verdict and heartbeat (`robot/safety`).
+    pub fn safety(&mut self, now: Stamp, msg: &Safety) {
+        if !valid_stamp(msg.publish_stamp, now) || msg.nearest_m.is_nan() {
+            return self.reject();
+        }
+        self.heartbeat = self.heartbeat.max(msg.publish_stamp);
+        let event = if msg.too_close { Event::TooClose } else { Event::Clear };
+        let was_blocked = self.machine.state() == RunState::Blocked;
+        if self.machine.handle(event).is_some() && was_blocked {
+            // Resuming: the pose-fix timeout counts from here, not from before the stop.
+            self.start_driving(now);
+        }
+    }
+
+    /// Encoder counts (`sim/encoder`): measured wheel speeds for the model (thesis §3).
+    pub fn encoder(&mut self, now: Stamp, counts: &EncoderCounts) {
+        if !valid_stamp(counts.stamp, now) {
+            return self.reject();
+        }
+        let speeds = match self.encoder {
+            Some((last, _)) if counts.stamp > last.stamp => {
+                let dt = counts.stamp.secs_since(last.stamp);
+                let m = self.drive.metres_per_pulse();
+                WheelSpeeds {
+                    left: (counts.left_pulses - last.left_pulses) as f64 * m / dt,
+                    right: (counts.right_pulses - last.right_pulses) as f64 * m / dt,
+                }
+            }
+            Some((last, speeds)) if counts.stamp == last.stamp => speeds,
+            _ => WheelSpeeds::default(),
+        };
+        self.encoder = Some((*counts, speeds));
+    }
+
+    /// The motor backend failed: fault, neutral.
+    pub fn motor_failed(&mut self) {
+        self.machine.handle(Event::MotorError);
+    }
+
+    fn check_timeouts(&mut self, now: Stamp) {
+        if now.secs_since(self.heartbeat) > self.safety.heartbeat_timeout_s || self.heartbeat.is_zero() {
+            self.machine.handle(Event::HeartbeatLost);
+        }
+        let fix_or_start = self.last_fix.max(self.driving_since);
+        if now.secs_since(fix_or_start) > self.safety.pose_fix_timeout_s {
+            self.machine.handle(Event::PoseFixLost);
+        }
+    }
+
+    /// The requested (v, ω) of the phase in force (thesis §8 phases 1–3).
+    fn phase(&mut self, dt: f64) -> (f64, f64) {
+        let pose = self.actual();
+        match self.machine.state() {
+            RunState::Aligning => {
+                let (theta_begin, _) = self.trajectory.headings();
+                let target = if self.trajectory.index() == 0 { theta_begin } else { self.trajectory.tangent() };
+                let (omega, aligned) = turn_towards(pose.theta, target, self.run.align_rate_radps, self.run.align_tolerance_rad);
+                if aligned {
+                    self.machine.handle(Event::Aligned);
+                    self.pd.reset();
+                }
+                (0.0, omega)
+            }
+            RunState::Following => {
+                self.trajectory.advance(dt, pose);
+                let (ex, ey) = self.trajectory.end();
+                if self.trajectory.finished() && (ex - pose.x).hypot(ey - pose.y) <= self.run.goal_tolerance_m {
+                    self.machine.handle(Event::GoalReached);
+                    return (0.0, 0.0);
+                }
+                let set_point = self.trajectory.set_point();
+                let aim = self.trajectory.lookahead(self.pd.lookahead_m());
+                let (v, omega, _) = self.pd.update(pose, set_point, aim, self.trajectory.tangent(), dt);
+                (v, omega)
+            }
+            RunState::FinalTurn => {
+                let (_, theta_end) = self.trajectory.headings();
+                let (omega, done) = turn_towards(pose.theta, theta_end, self.run.final_turn_rate_radps, self.run.final_tolerance_rad);
+                if done {
+                    self.machine.handle(Event::FinalAligned);
+                }
+                (0.0, omega)
+            }
+            RunState::Waiting | RunState::Blocked | RunState::Done | RunState::Fault => (0.0, 0.0),
+        }
+    }
+
+    /// One cycle of `dt` seconds at `now`, after this cycle's inputs were passed in.
+    pub fn step(&mut self, now: Stamp, dt: f64) -> Output {
+        self.check_timeouts(now);
+        let (v_req, omega_req) = self.phase(dt);
+        let (v, omega) = if self.machine.state().is_moving() {
+            self.limiter.apply(v_req, omega_req, dt)
+        } else {
+            // Thesis §2: on stop, fault or end the duty is exactly 0.5, at once.
+            self.limiter.reset();
+            (0.0, 0.0)
+        };
+        let encoder_speeds = match self.encoder {
+            Some((counts, speeds)) if self.use_encoders && now.secs_since(counts.stamp) <= ENCODER_FRESH_S => Some(speeds),
+            _ => None,
+        };
+        let (model_v, model_omega) = encoder_speeds.map_or((v, omega), |w| self.drive.body_from_wheels(w));
+        self.model.integrate(now, model_v, model_omega, dt);
+        let wheels = self.drive.wheels_from_body(v, omega);
+        self.output = if self.machine.state().is_moving() {
+            Output {
+                duty_left: self.drive.duty_from_wheel_speed(wheels.left),
+                duty_right: self.drive.duty_from_wheel_speed(wheels.right),
+                v,
+                omega,
+            }
+        } else {
+            Output { duty_left: 0.5, duty_right: 0.5, v: 0.0, omega: 0.0 }
+        };
+        self.output
+    }
+
+    /// The state now.
+    pub fn state(&self) -> RunState {
+        self.machine.state()
+    }
+
+    /// Why the last stop or fault happened (`status::reason`).
+    pub fn reason(&self) -> u32 {
+        self.machine.reason()
+    }
+
+    /// Times Blocked was entered.
+    pub fn stops(&self) -> u32 {
+        self.machine.stops()
+    }
+
+    /// The model pose now.
+    pub fn model_pose(&self) -> Pose2 {
+        self.model.pose()
+    }
+
+    /// The model pose at a past stamp, if in history.
+    pub fn model_pose_at(&self, stamp: Stamp) -> Option<Pose2> {
+        self.model.pose_at(stamp)
+    }
+
+    /// The operator's goal, if one was set.
+    pub fn goal(&self) -> Option<Pose2> {
+        self.goal
+    }
+
+    /// The plan in force (0: none) and the index of the set point on it.
+    pub fn plan(&self) -> (u64, usize) {
+        (self.trajectory.plan_id(), self.trajectory.index())
+    }
+
+    /// The set point now.
+    pub fn set_point(&self) -> (f64, f64) {
+        self.trajectory.set_point()
+    }
+
+    /// Counters for status.
+    pub fn counters(&self) -> Counters {
+        self.counters
+    }
+
+    /// The last output.
+    pub fn output(&self) -> Output {
+        self.output
+    }
+}

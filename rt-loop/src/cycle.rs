@@ -1,0 +1,204 @@
+//! The hard loop (style.md: "one short, readable file"): `configure` once — config, channels,
+//! motor backend, real-time setup; may allocate and fail — then `read → update → write` at
+//! absolute 1 kHz deadlines on CLOCK_MONOTONIC (design.md "Real-time rules", thesis §8).
+
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use shared_types::channels::{Odometry, Status, TimingBatch, CycleRecord, TIMING_BATCH};
+use shared_types::config::rt_loop::MotorBackend;
+use shared_types::config::{RobotConfig, RtLoopConfig};
+use shared_types::{Pose2, Stamp};
+
+use crate::controller::Controller;
+use crate::io::{Io, IoError};
+use crate::motor::{Motor, OpenError, PwmSysfs, SimMotor};
+use crate::rt_setup::{self, RtError, RtGuard};
+use crate::timing::{HistogramError, TimingStats};
+
+/// Everything `configure` needs.
+#[derive(Debug, Clone)]
+pub struct Options {
+    /// `configs/rt-loop.toml`, parsed.
+    pub config: RtLoopConfig,
+    /// `configs/robot.toml`, parsed.
+    pub robot: RobotConfig,
+    /// Service name prefix.
+    pub prefix: String,
+    /// Overrides `motor.backend`.
+    pub motor: Option<MotorBackend>,
+    /// Run the real-time setup (tests in parallel switch it off).
+    pub realtime: bool,
+    /// Refuse to run without every real-time step.
+    pub require_rt: bool,
+}
+
+/// Why rt-loop could not be configured.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigureError {
+    /// Channels.
+    #[error(transparent)]
+    Io(#[from] IoError),
+    /// Motor backend.
+    #[error(transparent)]
+    Motor(#[from] OpenError),
+    /// Real-time setup with `--require-rt`.
+    #[error(transparent)]
+    Realtime(#[from] RtError),
+    /// Histograms.
+    #[error(transparent)]
+    Timing(#[from] HistogramError),
+}
+
+/// The configured loop.
+pub struct RtLoop {
+    io: Io,
+    motor: Motor,
+    controller: Controller,
+    timing: TimingStats,
+    batch: Box<TimingBatch>,
+    period_ns: u64,
+    dt: f64,
+    status_every: u64,
+    cycle: u64,
+    /// What the real-time setup did not manage (best-effort mode).
+    pub rt: RtGuard,
+}
+
+impl RtLoop {
+    /// Opens channels and the motor backend (duties neutral), then the real-time setup.
+    pub fn configure(opts: &Options) -> Result<RtLoop, ConfigureError> {
+        let cfg = &opts.config;
+        let io = Io::open(&opts.prefix)?;
+        let motor = match opts.motor.unwrap_or(cfg.motor.backend) {
+            MotorBackend::Sim => Motor::Sim(SimMotor::open(&io.node, &opts.prefix)?),
+            MotorBackend::PwmSysfs => Motor::PwmSysfs(PwmSysfs::open(&cfg.motor.pwm)?),
+            MotorBackend::Null => Motor::Null,
+        };
+        let period_ns = (1e9 / cfg.cycle.rate_hz).round() as u64;
+        let rt = if opts.realtime { rt_setup::setup(&cfg.realtime, opts.require_rt)? } else { RtGuard::default() };
+        Ok(RtLoop {
+            io,
+            motor,
+            controller: Controller::new(cfg, &opts.robot, Pose2::default()),
+            timing: TimingStats::new()?,
+            batch: Box::new(TimingBatch::EMPTY),
+            period_ns,
+            dt: period_ns as f64 * 1e-9,
+            status_every: (cfg.cycle.rate_hz / 100.0).round().max(1.0) as u64,
+            cycle: 0,
+            rt,
+        })
+    }
+
+    /// Cycles until `stop` is set or `until` passes, then writes neutral. Never allocates.
+    pub fn run(&mut self, stop: &AtomicBool, until: Option<Stamp>) {
+        let mut deadline = Stamp::now().add_nanos(self.period_ns);
+        while !stop.load(Ordering::Relaxed) && until.is_none_or(|end| deadline <= end) {
+            if !sleep_until(deadline) {
+                continue; // a signal: re-check the stop flag, else sleep on to the same deadline
+            }
+            let wake = Stamp::now();
+            self.cycle(deadline, wake);
+            let done = Stamp::now();
+            self.timing.record(wake.nanos_since(deadline), done.nanos_since(wake));
+            deadline = deadline.add_nanos(self.period_ns);
+            if done >= deadline {
+                // Overrun: skip the missed deadlines but stay on the grid (no drift).
+                let missed = done.nanos_since(deadline) / self.period_ns + 1;
+                self.timing.overruns += missed;
+                deadline = deadline.add_nanos(missed * self.period_ns);
+            }
+        }
+        self.shutdown();
+    }
+
+    /// One cycle: read → update → write.
+    pub fn cycle(&mut self, deadline: Stamp, wake: Stamp) {
+        let seen = self.io.read(wake, &mut self.controller);
+        let out = self.controller.step(wake, self.dt);
+        if self.motor.write(wake, self.cycle, out.duty_left, out.duty_right).is_err() {
+            self.controller.motor_failed();
+        }
+        let pose = self.controller.model_pose();
+        let state = self.controller.state() as u8;
+        self.io.publish_odometry(Odometry { stamp: wake, pose_in_map: pose, v: out.v, omega: out.omega, seq: self.cycle, run_state: state, reserved: [0; 7] });
+        if self.cycle.is_multiple_of(self.status_every) {
+            self.io.publish_status(self.status(wake));
+        }
+        let len = self.batch.len as usize;
+        self.batch.records[len] = CycleRecord {
+            deadline,
+            wake,
+            compute_end: Stamp::now(),
+            pose_fix_scan_stamp: seen.pose_fix.0,
+            pose_fix_publish_stamp: seen.pose_fix.1,
+            safety_scan_stamp: seen.safety_scan,
+            cycle: self.cycle,
+            applied_pose_fix_seq: seen.applied_fix_seq,
+        };
+        self.batch.len += 1;
+        if self.batch.len as usize == TIMING_BATCH {
+            self.io.publish_timing(&self.batch);
+            self.batch.len = 0;
+        }
+        self.cycle += 1;
+    }
+
+    fn status(&self, now: Stamp) -> Status {
+        let c = &self.controller;
+        let (plan_id, index) = c.plan();
+        let counters = c.counters();
+        let out = c.output();
+        Status {
+            stamp: now,
+            goal: c.goal().unwrap_or_default(),
+            pose_in_map: c.model_pose(),
+            duty_left: out.duty_left,
+            duty_right: out.duty_right,
+            cycles: self.cycle,
+            overruns: self.timing.overruns,
+            rejected_inputs: counters.rejected_inputs,
+            pose_fixes_applied: counters.pose_fixes_applied,
+            plan_id,
+            path_index: index as u32,
+            run_state: c.state() as u8,
+            has_goal: c.goal().is_some(),
+            reserved: [0; 2],
+            reason: c.reason(),
+            stops: c.stops(),
+        }
+    }
+
+    /// Neutral duties (and PWM disabled) and a last status. Called on every way out.
+    pub fn shutdown(&mut self) {
+        let now = Stamp::now();
+        let _ = self.motor.shutdown(now, self.cycle);
+        let mut status = self.status(now);
+        (status.duty_left, status.duty_right) = (0.5, 0.5);
+        self.io.publish_status(status);
+    }
+
+    /// The motor backend (for the panic hook's neutral writes).
+    pub fn motor(&self) -> &Motor {
+        &self.motor
+    }
+
+    /// The timing statistics so far.
+    pub fn timing(&self) -> &TimingStats {
+        &self.timing
+    }
+
+    /// The controller (tests inspect it).
+    pub fn controller(&self) -> &Controller {
+        &self.controller
+    }
+}
+
+/// Sleeps until the absolute `deadline`; false when a signal interrupted the sleep.
+fn sleep_until(deadline: Stamp) -> bool {
+    let ts = deadline.to_timespec();
+    // SAFETY: `ts` is a valid timespec; no remainder is needed with TIMER_ABSTIME.
+    let rc = unsafe { libc::clock_nanosleep(libc::CLOCK_MONOTONIC, libc::TIMER_ABSTIME, &ts, core::ptr::null_mut()) };
+    // EINVAL cannot happen for a normalised timespec; any other result means "go on", never spin.
+    rc != libc::EINTR
+}

@@ -1,0 +1,211 @@
+//! The run's Moore machine (thesis §9 Z1–Z5, made explicit with the phases of thesis §8).
+//! The transition table in `rt-loop/README.md` is this `match`; a unit test covers every row.
+//! Real-time safe: `Copy` enums only.
+
+use shared_types::channels::status::reason;
+use shared_types::RunState;
+
+/// What can happen to the machine in a cycle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Event {
+    /// Operator start; `has_path` says whether a plan is loaded.
+    Start {
+        /// A plan is loaded.
+        has_path: bool,
+    },
+    /// Operator stop.
+    Stop,
+    /// Operator reset (leave fault).
+    Reset,
+    /// A new plan was loaded.
+    NewPlan,
+    /// The heading is within 5° of θ_begin.
+    Aligned,
+    /// The set point is at the end and the model within 2 cm of the goal.
+    GoalReached,
+    /// The heading is within 1° of θ_end.
+    FinalAligned,
+    /// Perception says something is inside the stop zone.
+    TooClose,
+    /// Perception says the stop zone is clear.
+    Clear,
+    /// Perception's heartbeat is older than the limit.
+    HeartbeatLost,
+    /// No pose fix for longer than the limit while driving.
+    PoseFixLost,
+    /// A message was non-finite or out of range while driving.
+    InvalidInput,
+    /// The motor backend failed to write.
+    MotorError,
+}
+
+/// The machine: state, the state to resume after Blocked, and why it last stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Machine {
+    state: RunState,
+    resume: RunState,
+    reason: u32,
+    stops: u32,
+}
+
+impl Default for Machine {
+    fn default() -> Self {
+        Machine { state: RunState::Waiting, resume: RunState::Waiting, reason: reason::NONE, stops: 0 }
+    }
+}
+
+impl Machine {
+    /// The state now.
+    pub fn state(&self) -> RunState {
+        self.state
+    }
+
+    /// One of `status::reason` for the last stop or fault.
+    pub fn reason(&self) -> u32 {
+        self.reason
+    }
+
+    /// Times Blocked was entered.
+    pub fn stops(&self) -> u32 {
+        self.stops
+    }
+
+    /// Applies `event`; returns the new state when it changed.
+    pub fn handle(&mut self, event: Event) -> Option<RunState> {
+        use Event as E;
+        use RunState as S;
+        let driving = matches!(self.state, S::Aligning | S::Following | S::FinalTurn);
+        let (next, why) = match (self.state, event) {
+            (S::Waiting | S::Done, E::Start { has_path: true }) => (S::Aligning, reason::NONE),
+            (S::Aligning, E::Aligned) => (S::Following, reason::NONE),
+            (S::Following, E::GoalReached) => (S::FinalTurn, reason::NONE),
+            (S::FinalTurn, E::FinalAligned) => (S::Done, reason::NONE),
+            // A replan at the goal (new goal): drive the new path.
+            (S::FinalTurn, E::NewPlan) => (S::Following, reason::NONE),
+            (_, E::TooClose) if driving => {
+                self.resume = self.state;
+                self.stops = self.stops.saturating_add(1);
+                (S::Blocked, reason::TOO_CLOSE)
+            }
+            (S::Blocked, E::Clear) => (self.resume, reason::NONE),
+            (S::Aligning | S::Following | S::FinalTurn | S::Blocked, E::Stop) => (S::Waiting, reason::OPERATOR_STOP),
+            (S::Aligning | S::Following | S::FinalTurn | S::Blocked, E::HeartbeatLost) => (S::Fault, reason::HEARTBEAT_LOST),
+            (_, E::PoseFixLost) if driving => (S::Fault, reason::POSE_FIX_LOST),
+            (S::Aligning | S::Following | S::FinalTurn | S::Blocked, E::InvalidInput) => (S::Fault, reason::INVALID_INPUT),
+            (s, E::MotorError) if s != S::Fault => (S::Fault, reason::MOTOR_ERROR),
+            (S::Fault, E::Reset) => (S::Waiting, reason::NONE),
+            _ => return None,
+        };
+        self.state = next;
+        self.reason = why;
+        Some(next)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use Event as E;
+    use RunState as S;
+
+    /// A machine driven into `state` through legal transitions.
+    fn machine_in(state: S) -> Machine {
+        let mut m = Machine::default();
+        let path: &[E] = match state {
+            S::Waiting => &[],
+            S::Aligning => &[E::Start { has_path: true }],
+            S::Following => &[E::Start { has_path: true }, E::Aligned],
+            S::Blocked => &[E::Start { has_path: true }, E::Aligned, E::TooClose],
+            S::FinalTurn => &[E::Start { has_path: true }, E::Aligned, E::GoalReached],
+            S::Done => &[E::Start { has_path: true }, E::Aligned, E::GoalReached, E::FinalAligned],
+            S::Fault => &[E::MotorError],
+        };
+        for e in path {
+            assert!(m.handle(*e).is_some(), "setup {e:?}");
+        }
+        assert_eq!(m.state(), state);
+        m
+    }
+
+    /// Every row of the README's transition table: (from, event, to, reason).
+    const TABLE: &[(S, E, S, u32)] = &[
+        (S::Waiting, E::Start { has_path: true }, S::Aligning, reason::NONE),
+        (S::Done, E::Start { has_path: true }, S::Aligning, reason::NONE),
+        (S::Aligning, E::Aligned, S::Following, reason::NONE),
+        (S::Following, E::GoalReached, S::FinalTurn, reason::NONE),
+        (S::FinalTurn, E::FinalAligned, S::Done, reason::NONE),
+        (S::FinalTurn, E::NewPlan, S::Following, reason::NONE),
+        (S::Aligning, E::TooClose, S::Blocked, reason::TOO_CLOSE),
+        (S::Following, E::TooClose, S::Blocked, reason::TOO_CLOSE),
+        (S::FinalTurn, E::TooClose, S::Blocked, reason::TOO_CLOSE),
+        (S::Blocked, E::Clear, S::Following, reason::NONE),
+        (S::Aligning, E::Stop, S::Waiting, reason::OPERATOR_STOP),
+        (S::Following, E::Stop, S::Waiting, reason::OPERATOR_STOP),
+        (S::FinalTurn, E::Stop, S::Waiting, reason::OPERATOR_STOP),
+        (S::Blocked, E::Stop, S::Waiting, reason::OPERATOR_STOP),
+        (S::Aligning, E::HeartbeatLost, S::Fault, reason::HEARTBEAT_LOST),
+        (S::Following, E::HeartbeatLost, S::Fault, reason::HEARTBEAT_LOST),
+        (S::FinalTurn, E::HeartbeatLost, S::Fault, reason::HEARTBEAT_LOST),
+        (S::Blocked, E::HeartbeatLost, S::Fault, reason::HEARTBEAT_LOST),
+        (S::Aligning, E::PoseFixLost, S::Fault, reason::POSE_FIX_LOST),
+        (S::Following, E::PoseFixLost, S::Fault, reason::POSE_FIX_LOST),
+        (S::FinalTurn, E::PoseFixLost, S::Fault, reason::POSE_FIX_LOST),
+        (S::Aligning, E::InvalidInput, S::Fault, reason::INVALID_INPUT),
+        (S::Following, E::InvalidInput, S::Fault, reason::INVALID_INPUT),
+        (S::FinalTurn, E::InvalidInput, S::Fault, reason::INVALID_INPUT),
+        (S::Blocked, E::InvalidInput, S::Fault, reason::INVALID_INPUT),
+        (S::Waiting, E::MotorError, S::Fault, reason::MOTOR_ERROR),
+        (S::Aligning, E::MotorError, S::Fault, reason::MOTOR_ERROR),
+        (S::Following, E::MotorError, S::Fault, reason::MOTOR_ERROR),
+        (S::Blocked, E::MotorError, S::Fault, reason::MOTOR_ERROR),
+        (S::FinalTurn, E::MotorError, S::Fault, reason::MOTOR_ERROR),
+        (S::Done, E::MotorError, S::Fault, reason::MOTOR_ERROR),
+        (S::Fault, E::Reset, S::Waiting, reason::NONE),
+    ];
+
+    #[test]
+    fn every_transition_of_the_table() {
+        for &(from, event, to, why) in TABLE {
+            let mut m = machine_in(from);
+            assert_eq!(m.handle(event), Some(to), "{from:?} --{event:?}-->");
+            assert_eq!((m.state(), m.reason()), (to, why), "{from:?} --{event:?}-->");
+        }
+    }
+
+    #[test]
+    fn blocked_resumes_the_phase_it_interrupted() {
+        for phase in [S::Aligning, S::Following, S::FinalTurn] {
+            let mut m = machine_in(phase);
+            m.handle(E::TooClose);
+            assert_eq!(m.handle(E::Clear), Some(phase));
+        }
+        let mut m = machine_in(S::Following);
+        m.handle(E::TooClose);
+        m.handle(E::Clear);
+        m.handle(E::TooClose);
+        assert_eq!(m.stops(), 2);
+    }
+
+    #[test]
+    fn every_other_pair_is_ignored() {
+        let all_states = [S::Waiting, S::Aligning, S::Following, S::Blocked, S::FinalTurn, S::Done, S::Fault];
+        let all_events = [
+            E::Start { has_path: true }, E::Start { has_path: false }, E::Stop, E::Reset, E::NewPlan, E::Aligned,
+            E::GoalReached, E::FinalAligned, E::TooClose, E::Clear, E::HeartbeatLost, E::PoseFixLost,
+            E::InvalidInput, E::MotorError,
+        ];
+        for from in all_states {
+            for event in all_events {
+                let listed = TABLE.iter().any(|&(f, e, _, _)| f == from && e == event)
+                    || (from == S::Blocked && event == E::Clear);
+                let mut m = machine_in(from);
+                let before = m;
+                let changed = m.handle(event);
+                assert_eq!(changed.is_some(), listed, "{from:?} --{event:?}--> {changed:?}");
+                if !listed {
+                    assert_eq!(m, before, "an ignored event must not touch the machine");
+                }
+            }
+        }
+    }
+}
