@@ -152,6 +152,28 @@ pub struct Planner {
     pub slow_clearance_m: f64,
     /// Fraction of v_max kept at the inflation boundary, 0…1.
     pub slow_speed_factor: f64,
+    /// String pulling keeps this much beyond the safety distance where it can, so smoothing has
+    /// room to round corners without entering the inflated band (m).
+    #[serde(default = "default_smoothing_margin_m")]
+    pub smoothing_margin_m: f64,
+    /// Point spacing while smoothing (m); the result is then resampled to `path_spacing_m`.
+    #[serde(default = "default_smoothing_spacing_m")]
+    pub smoothing_spacing_m: f64,
+    /// Iterations of the thesis's gradient smoothing (§7).
+    #[serde(default = "default_smoothing_iterations")]
+    pub smoothing_iterations: u32,
+}
+
+fn default_smoothing_margin_m() -> f64 {
+    0.05
+}
+
+fn default_smoothing_spacing_m() -> f64 {
+    0.05
+}
+
+fn default_smoothing_iterations() -> u32 {
+    60
 }
 
 impl PerceptionConfig {
@@ -229,5 +251,7 @@ impl Validate for PerceptionConfig {
         p.positive("planner.wheel_speed_max_mps", pl.wheel_speed_max_mps);
         p.non_negative("planner.slow_clearance_m", pl.slow_clearance_m);
         p.in_range("planner.slow_speed_factor", pl.slow_speed_factor, 0.01, 1.0);
+        p.non_negative("planner.smoothing_margin_m", pl.smoothing_margin_m);
+        p.positive("planner.smoothing_spacing_m", pl.smoothing_spacing_m);
     }
 }

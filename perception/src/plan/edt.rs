@@ -1,0 +1,184 @@
+//! Exact squared Euclidean distance transform in linear time: Felzenszwalb & Huttenlocher,
+//! "Distance Transforms of Sampled Functions" (Theory of Computing 8, 2012), §2.1 — a 1-D lower
+//! envelope of parabolas per row over the per-column distances. Replaces the thesis's square
+//! growth (§7), which over-inflates diagonally by up to √2.
+
+/// Squared distance meaning "no obstacle anywhere in reach".
+pub const FAR: u32 = u32::MAX;
+
+/// Reusable buffers for [`squared_edt`]: the envelope's parabolas (vertex, height) and the
+/// left bound of each, sized once per row length (no allocation per call after that).
+#[derive(Debug, Default)]
+pub struct EdtScratch {
+    vertex: Vec<f64>,
+    height: Vec<f64>,
+    bound: Vec<f64>,
+}
+
+/// Squared distance (in cells², between cell centres) from each cell to the nearest cell with
+/// `is_obstacle`. `edge_is_obstacle` puts virtual obstacles just outside the grid (the map edge
+/// counts as unknown, so it inflates when unknown cells are obstacles). `out` is resized to
+/// `width × height`.
+///
+/// Exact wherever the distance is ≤ `cap` cells; elsewhere the value is only known to exceed
+/// cap² ([`FAR`] when no obstacle is near). The nearest obstacle of a cell within `cap` lies at
+/// most `cap` rows away, so column distances above `cap` can be left out of the row envelopes —
+/// the planner needs distances only up to safety distance + slow-down band, which saves most of
+/// the row pass in open space. `u32::MAX` makes it exact everywhere.
+pub fn squared_edt(
+    width: usize,
+    height: usize,
+    is_obstacle: impl Fn(usize) -> bool,
+    edge_is_obstacle: bool,
+    cap: u32,
+    out: &mut Vec<u32>,
+    scratch: &mut EdtScratch,
+) {
+    out.clear();
+    out.resize(width * height, FAR);
+    if width == 0 || height == 0 {
+        return;
+    }
+    // Column pass (F–H §2, the 1-D transform of a binary function): distance along the column
+    // to the nearest obstacle, done row by row so memory is walked in order.
+    let edge = if edge_is_obstacle { 0 } else { FAR };
+    for iy in 0..height {
+        let row = iy * width;
+        for ix in 0..width {
+            let below = if iy == 0 { edge } else { out[row - width + ix] };
+            out[row + ix] = if is_obstacle(row + ix) { 0 } else { below.saturating_add(1) };
+        }
+    }
+    for iy in (0..height).rev() {
+        let row = iy * width;
+        for ix in 0..width {
+            let above = if iy + 1 == height { edge } else { out[row + width + ix] };
+            let v = above.saturating_add(1);
+            if v < out[row + ix] {
+                out[row + ix] = v;
+            }
+        }
+    }
+    // Row pass: lower envelope of the parabolas (x − q)² + g(q)² (F–H Algorithm DT(f)), built
+    // while walking the row, so no site list is needed.
+    let s = scratch;
+    for buf in [&mut s.vertex, &mut s.height, &mut s.bound] {
+        buf.clear();
+        buf.resize(width + 2, 0.0);
+    }
+    for iy in 0..height {
+        let row = &mut out[iy * width..(iy + 1) * width];
+        let mut k = 0;
+        if edge_is_obstacle {
+            k = add_parabola(s, k, -1.0, 0.0);
+        }
+        for ix in 0..width {
+            let g = row[ix];
+            if g <= cap && g != FAR {
+                k = add_parabola(s, k, ix as f64, (g as f64) * (g as f64));
+            }
+        }
+        if edge_is_obstacle {
+            k = add_parabola(s, k, width as f64, 0.0);
+        }
+        if k == 0 {
+            row.fill(FAR);
+            continue;
+        }
+        // Between two bounds one parabola is lowest: evaluate it over that run of cells.
+        let mut x0 = 0usize;
+        for j in 0..k {
+            let x1 = if j + 1 < k { (s.bound[j + 1].floor() + 1.0).clamp(0.0, width as f64) as usize } else { width };
+            if x1 <= x0 {
+                continue;
+            }
+            let (v, h) = (s.vertex[j] as i64, s.height[j] as i64);
+            for (x, cell) in (x0 as i64..).zip(row[x0..x1].iter_mut()) {
+                let d = (x - v) * (x - v) + h;
+                *cell = d.min(FAR as i64 - 1) as u32;
+            }
+            x0 = x1;
+        }
+    }
+}
+
+/// Adds the parabola with vertex `q` and height `f` to the envelope of `k` parabolas (sites
+/// come in increasing `q`); returns the new count. Parabolas it hides are dropped (F–H eq. (4):
+/// the intersection of parabolas at q and v is ((f_q + q²) − (f_v + v²)) / (2q − 2v)).
+fn add_parabola(s: &mut EdtScratch, mut k: usize, q: f64, f: f64) -> usize {
+    let mut x = f64::NEG_INFINITY;
+    while k > 0 {
+        let v = k - 1;
+        x = ((f + q * q) - (s.height[v] + s.vertex[v] * s.vertex[v])) / (2.0 * (q - s.vertex[v]));
+        if x <= s.bound[v] {
+            k -= 1;
+        } else {
+            break;
+        }
+    }
+    if k == 0 {
+        x = f64::NEG_INFINITY;
+    }
+    s.vertex[k] = q;
+    s.height[k] = f;
+    s.bound[k] = x;
+    k + 1
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn brute(width: usize, height: usize, obstacles: &[bool], edge: bool) -> Vec<u32> {
+        let mut out = vec![FAR; width * height];
+        for iy in 0..height as i64 {
+            for ix in 0..width as i64 {
+                let mut best = u64::MAX;
+                for oy in -1..=height as i64 {
+                    for ox in -1..=width as i64 {
+                        let inside = ox >= 0 && oy >= 0 && ox < width as i64 && oy < height as i64;
+                        let obstacle = if inside { obstacles[(oy as usize) * width + ox as usize] } else { edge };
+                        if obstacle {
+                            best = best.min(((ix - ox).pow(2) + (iy - oy).pow(2)) as u64);
+                        }
+                    }
+                }
+                if best != u64::MAX {
+                    out[iy as usize * width + ix as usize] = best as u32;
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn matches_brute_force_on_pseudo_random_grids() {
+        let mut seed = 12345u64;
+        let mut scratch = EdtScratch::default();
+        for (w, h, density) in [(17, 11, 5), (1, 9, 3), (23, 1, 4), (30, 30, 40), (13, 19, 100)] {
+            let obstacles: Vec<bool> = (0..w * h)
+                .map(|_| {
+                    seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                    (seed >> 33) % density == 0
+                })
+                .collect();
+            for edge in [false, true] {
+                let mut out = Vec::new();
+                squared_edt(w, h, |i| obstacles[i], edge, FAR, &mut out, &mut scratch);
+                let mut capped = Vec::new();
+                squared_edt(w, h, |i| obstacles[i], edge, 3, &mut capped, &mut scratch);
+                for (c, e) in capped.iter().zip(&out) {
+                    assert!(if *e <= 9 { c == e } else { *c > 9 }, "capped {c} vs exact {e}");
+                }
+                assert_eq!(out, brute(w, h, &obstacles, edge), "{w}×{h} edge {edge}");
+            }
+        }
+    }
+
+    #[test]
+    fn empty_grid_is_far() {
+        let mut out = Vec::new();
+        squared_edt(4, 3, |_| false, false, FAR, &mut out, &mut EdtScratch::default());
+        assert!(out.iter().all(|&d| d == FAR));
+    }
+}
