@@ -1,1 +1,68 @@
-fn main() { eprintln!("sim: not implemented yet"); std::process::exit(2) }
+//! `sim`: the simulated hardware. `sim --scenario <toml>` runs it in real time; the subcommands
+//! make datasets, run the encoder experiment and benchmark the hot paths.
+
+use std::path::PathBuf;
+
+use anyhow::Context as _;
+use clap::{Parser, Subcommand};
+
+/// The simulated robot hardware: motor plant, world, lidar on a pty.
+#[derive(Debug, Parser)]
+#[command(name = "sim", args_conflicts_with_subcommands = true)]
+struct Cli {
+    /// Scenario to run in real time.
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+    /// Run prefix of the channel names (`<prefix>/sim/motor`, …).
+    #[arg(long, default_value = "")]
+    prefix: String,
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Write a CARMEN log of scans at random free poses.
+    Dataset {
+        /// Scenario (map, obstacles, lidar model).
+        #[arg(long)]
+        scenario: PathBuf,
+        /// Number of poses.
+        #[arg(long)]
+        poses: usize,
+        /// Seed of the poses and the noise.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Range noise standard deviation (m); default: the scenario's `lidar.range_noise_m`.
+        #[arg(long)]
+        range_noise: Option<f64>,
+        /// Maximum range (m); default: the scenario's `lidar.max_range_m`.
+        #[arg(long)]
+        max_range: Option<f64>,
+        /// Output `.clf` file.
+        #[arg(short, long)]
+        output: PathBuf,
+    },
+}
+
+fn main() -> anyhow::Result<()> {
+    let cli = Cli::parse();
+    match cli.command {
+        Some(Command::Dataset { scenario, poses, seed, range_noise, max_range, output }) => {
+            let scenario = sim::scenario::Scenario::load(&scenario)?;
+            let options = sim::dataset::DatasetOptions { poses, seed, range_noise_m: range_noise, max_range_m: max_range };
+            let samples = sim::dataset::generate(&scenario, &options)?;
+            let max_range = max_range.unwrap_or(scenario.file.lidar.max_range_m);
+            let text = sim::dataset::to_log(&scenario, &options, &samples, max_range);
+            std::fs::write(&output, text).with_context(|| format!("cannot write {}", output.display()))?;
+            eprintln!("sim dataset: {} scans written to {}", samples.len(), output.display());
+            Ok(())
+        }
+        None => {
+            let Some(_scenario) = cli.scenario else {
+                anyhow::bail!("give --scenario <toml> (or a subcommand; see --help)");
+            };
+            anyhow::bail!("real-time run not built yet")
+        }
+    }
+}

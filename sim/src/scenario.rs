@@ -274,7 +274,7 @@ impl Validate for ScenarioFile {
         p.non_negative("plant.lateral_drift_per_m", self.plant.lateral_drift_per_m);
         p.positive("plant.duty_timeout_s", self.plant.duty_timeout_s);
         for [duty, eta] in &self.plant.efficiency {
-            if !(0.0..0.5).contains(duty) || !(*eta > 0.0 && *eta <= 1.0) {
+            if !((0.0..0.5).contains(duty) && *eta > 0.0 && *eta <= 1.0) {
                 p.push("plant.efficiency", format!("rows are [duty in 0…0.5, efficiency in (0, 1]], got [{duty}, {eta}]"));
             }
         }

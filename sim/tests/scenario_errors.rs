@@ -1,0 +1,86 @@
+//! Scenario files: the shipped ones load; bad ones are refused naming file, key and reason.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test helpers outside #[test] fns
+
+mod common;
+
+use std::path::PathBuf;
+
+use sim::scenario::Scenario;
+
+fn header() -> String {
+    let repo = common::repo();
+    format!(
+        "map = \"{}\"\nrobot = \"{}\"\nstart = {{ x = 0.5, y = 1.0, theta = 0.785 }}\ngoal = {{ x = 2.0, y = 4.0, theta = 0.0 }}\n",
+        repo.join("maps/lab.yaml").display(),
+        repo.join("configs/robot.toml").display()
+    )
+}
+
+fn error_of(text: &str) -> String {
+    let path = PathBuf::from("/tmp/bad-scenario.toml");
+    match Scenario::parse(&path, text) {
+        Ok(_) => panic!("accepted:\n{text}"),
+        Err(e) => e.to_string(),
+    }
+}
+
+#[test]
+fn shipped_scenarios_load() {
+    let dir = common::repo().join("configs/scenarios");
+    let mut n = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            let s = Scenario::load(&path).unwrap_or_else(|e| panic!("{e}"));
+            assert!(s.world.footprint_free(s.start(), 0.0), "{}: start not free", path.display());
+            n += 1;
+        }
+    }
+    assert!(n >= 5, "expected the five scenarios of issue 4, found {n}");
+}
+
+#[test]
+fn unknown_key_is_named_with_its_line() {
+    let e = error_of(&format!("{}\n[lidar]\nrange_noise = 0.01\n", header()));
+    assert!(e.contains("/tmp/bad-scenario.toml:7"), "{e}");
+    assert!(e.contains("range_noise"), "{e}");
+}
+
+#[test]
+fn obstacle_off_the_map_is_refused() {
+    let e = error_of(&format!("{}\n[[obstacles]]\nname = \"crate\"\nshape = \"box\"\nsize = [0.4, 0.4]\nat = [7.0, 1.0]\n", header()));
+    assert!(e.contains("obstacles[0].at"), "{e}");
+    assert!(e.contains("`crate`") && e.contains("off the map"), "{e}");
+}
+
+#[test]
+fn start_inside_a_wall_is_refused() {
+    // (0.8, 2.5) is inside the long table of maps/lab.
+    let text = header().replace("start = { x = 0.5, y = 1.0", "start = { x = 0.8, y = 2.5");
+    let e = error_of(&text);
+    assert!(e.contains("key `start`") && e.contains("wall"), "{e}");
+    assert!(e.contains("bad-scenario.toml:3"), "{e}");
+}
+
+#[test]
+fn start_on_an_obstacle_is_refused() {
+    let e = error_of(&format!("{}\n[[obstacles]]\nname = \"bin\"\nshape = \"circle\"\nradius = 0.2\nat = [0.6, 1.1]\n", header()));
+    assert!(e.contains("key `start`") && e.contains("obstacle `bin`"), "{e}");
+}
+
+#[test]
+fn inconsistent_obstacles_are_refused() {
+    let e = error_of(&format!("{}\n[[obstacles]]\nshape = \"circle\"\nsize = [1.0, 1.0]\nat = [1.0, 1.0]\n", header()));
+    assert!(e.contains("obstacles[0].shape") && e.contains("radius"), "{e}");
+    let e = error_of(&format!("{}\n[[obstacles]]\nshape = \"circle\"\nradius = 0.1\nwaypoints = [[5, 1, 1], [2, 1, 2]]\n", header()));
+    assert!(e.contains("obstacles[0].waypoints") && e.contains("increase"), "{e}");
+    let e = error_of(&format!("{}\n[[obstacles]]\nshape = \"circle\"\nradius = 0.1\nat = [1.0, 1.0]\nappear_s = 5\ndisappear_s = 2\n", header()));
+    assert!(e.contains("obstacles[0].disappear_s"), "{e}");
+}
+
+#[test]
+fn missing_map_is_named() {
+    let text = header().replace("maps/lab.yaml", "maps/nope.yaml");
+    let e = error_of(&text);
+    assert!(e.contains("key `map`") && e.contains("nope.yaml"), "{e}");
+}
