@@ -55,6 +55,8 @@ pub struct EmulatorCounters {
     pub bytes_discarded: u64,
     /// The source returned false (no more scans).
     pub source_ended: bool,
+    /// Host time of the last replug (zero if never).
+    pub replugged_at: shared_types::Stamp,
 }
 
 /// The emulator could not start or failed while running.

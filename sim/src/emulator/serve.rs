@@ -124,7 +124,9 @@ pub fn run(config: EmulatorConfig, mut source: Box<dyn RangeSource>, pty: Pty, s
                     clock = SensorClock { origin: Stamp::now(), start_ms: 0, rate: clock.rate };
                     next_scan = Stamp::now().add_nanos(period_ns);
                     replug_at = None;
-                    lock(&shared.counters).replugs += 1;
+                    let mut c = lock(&shared.counters);
+                    c.replugs += 1;
+                    c.replugged_at = Stamp::now();
                 }
                 Err(e) => {
                     *lock(&shared.error) = Some(format!("replug: {e}"));
