@@ -68,12 +68,15 @@ impl RtLoop {
     /// Opens channels and the motor backend (duties neutral), then the real-time setup.
     pub fn configure(opts: &Options) -> Result<RtLoop, ConfigureError> {
         let cfg = &opts.config;
-        let io = Io::open(&opts.prefix)?;
-        let motor = match opts.motor.unwrap_or(cfg.motor.backend) {
-            MotorBackend::Sim => Motor::Sim(SimMotor::open(&io.node, &opts.prefix)?),
-            MotorBackend::PwmSysfs => Motor::PwmSysfs(PwmSysfs::open(&cfg.motor.pwm)?),
-            MotorBackend::Null => Motor::Null,
+        let backend = opts.motor.unwrap_or(cfg.motor.backend);
+        let mut io = Io::open(&opts.prefix, backend == MotorBackend::Sim)?;
+        let motor = match (backend, io.take_motor()) {
+            (MotorBackend::Sim, Some(duties)) => Motor::Sim(SimMotor::new(duties)),
+            (MotorBackend::Sim, None) => return Err(ConfigureError::Io(IoError::Node("no sim/motor queue".into()))),
+            (MotorBackend::PwmSysfs, _) => Motor::PwmSysfs(PwmSysfs::open(&cfg.motor.pwm)?),
+            (MotorBackend::Null, _) => Motor::Null,
         };
+        io.connect();
         let period_ns = (1e9 / cfg.cycle.rate_hz).round() as u64;
         let rt = if opts.realtime { rt_setup::setup(&cfg.realtime, opts.require_rt)? } else { RtGuard::default() };
         Ok(RtLoop {
@@ -90,10 +93,15 @@ impl RtLoop {
         })
     }
 
-    /// Cycles until `stop` is set or `until` passes, then writes neutral. Never allocates.
-    pub fn run(&mut self, stop: &AtomicBool, until: Option<Stamp>) {
+    /// Cycles until `stop` is set, `until` passes or `max_cycles` ran, then writes neutral.
+    /// Never allocates.
+    pub fn run(&mut self, stop: &AtomicBool, until: Option<Stamp>, max_cycles: Option<u64>) {
         let mut deadline = Stamp::now().add_nanos(self.period_ns);
-        while !stop.load(Ordering::Relaxed) && until.is_none_or(|end| deadline <= end) {
+        let first = self.cycle;
+        while !stop.load(Ordering::Relaxed)
+            && until.is_none_or(|end| deadline <= end)
+            && max_cycles.is_none_or(|n| self.cycle - first < n)
+        {
             if !sleep_until(deadline) {
                 continue; // a signal: re-check the stop flag, else sleep on to the same deadline
             }
@@ -176,6 +184,12 @@ impl RtLoop {
         let mut status = self.status(now);
         (status.duty_left, status.duty_right) = (0.5, 0.5);
         self.io.publish_status(status);
+    }
+
+    /// After [`RtLoop::run`]: sends what is still queued (the neutral duties among it) and stops
+    /// the publishing thread. Not real-time.
+    pub fn finish(&mut self) {
+        self.io.finish();
     }
 
     /// The motor backend (for the panic hook's neutral writes).

@@ -1,14 +1,17 @@
-//! The iceoryx2 edge of the cycle: subscribers polled once per cycle (non-blocking), publishers
-//! written with `send_copy`. Opening allocates (configure); [`Io::read`] and the `publish_*`
-//! methods are real-time safe (samples are loaned from shared memory; no `notify()`).
+//! The iceoryx2 edge of the cycle: subscribers polled once per cycle (non-blocking); outputs
+//! pushed into SPSC rings that the publishing thread sends (iceoryx2 0.10 allocates on every
+//! loan, see `publisher.rs`). Opening allocates (configure); [`Io::read`] and the `publish_*`
+//! methods are real-time safe. No `notify()` anywhere.
 
-use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
-use shared_types::channels::{Command, EncoderCounts, Odometry, PoseFix, Safety, Status, TimedPath, TimingBatch};
+use shared_types::channels::{Command, EncoderCounts, MotorDuties, Odometry, PoseFix, Safety, Status, TimedPath, TimingBatch};
 use shared_types::{Channel, Stamp};
 
 use crate::controller::Controller;
+use crate::publisher::{self, Outbox, PublisherThread};
+use crate::spsc::Producer;
 
 /// A channel could not be opened.
 #[derive(Debug, thiserror::Error)]
@@ -44,18 +47,17 @@ pub struct Seen {
     pub receive_errors: u64,
 }
 
-/// The node and every port of rt-loop.
+/// The node with rt-loop's subscribers, and the outbox of the publishing thread.
 pub struct Io {
-    /// The node (kept for the motor backend, which opens its own channel on it).
-    pub node: Node<ipc::Service>,
+    _node: Node<ipc::Service>,
     command: Subscriber<ipc::Service, Command, ()>,
     path: Subscriber<ipc::Service, TimedPath, ()>,
     pose_fix: Subscriber<ipc::Service, PoseFix, ()>,
     safety: Subscriber<ipc::Service, Safety, ()>,
     encoder: Subscriber<ipc::Service, EncoderCounts, ()>,
-    odometry: Publisher<ipc::Service, Odometry, ()>,
-    status: Publisher<ipc::Service, Status, ()>,
-    timing: Publisher<ipc::Service, TimingBatch, ()>,
+    outbox: Outbox,
+    motor: Option<Producer<MotorDuties>>,
+    thread: PublisherThread,
     seen: Seen,
 }
 
@@ -66,33 +68,48 @@ fn subscriber<T: Channel>(node: &Node<ipc::Service>, prefix: &str) -> Result<Sub
         .map_err(|e| IoError::Port { name: T::SPEC.name, port: "subscriber", reason: format!("{e:?}") })
 }
 
-fn publisher<T: Channel>(node: &Node<ipc::Service>, prefix: &str) -> Result<Publisher<ipc::Service, T, ()>, IoError> {
-    shared_types::channel::open::<ipc::Service, T>(node, prefix)?
-        .publisher_builder()
-        .create()
-        .map_err(|e| IoError::Port { name: T::SPEC.name, port: "publisher", reason: format!("{e:?}") })
-}
-
 impl Io {
     /// Creates the node (with iceoryx2's signal handling disabled: rt-loop handles SIGINT and
-    /// SIGTERM itself, to reach neutral first) and opens every channel under `prefix`.
-    pub fn open(prefix: &str) -> Result<Io, IoError> {
+    /// SIGTERM itself, to reach neutral first), opens every channel under `prefix` and starts the
+    /// publishing thread (with `sim/motor` when `with_motor`).
+    pub fn open(prefix: &str, with_motor: bool) -> Result<Io, IoError> {
         let node = NodeBuilder::new()
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<ipc::Service>()
             .map_err(|e| IoError::Node(format!("{e:?}")))?;
+        let spawned = publisher::spawn(prefix, with_motor)?;
         Ok(Io {
             command: subscriber(&node, prefix)?,
             path: subscriber(&node, prefix)?,
             pose_fix: subscriber(&node, prefix)?,
             safety: subscriber(&node, prefix)?,
             encoder: subscriber(&node, prefix)?,
-            odometry: publisher(&node, prefix)?,
-            status: publisher(&node, prefix)?,
-            timing: publisher(&node, prefix)?,
-            node,
+            _node: node,
+            outbox: spawned.outbox,
+            motor: spawned.motor,
+            thread: spawned.thread,
             seen: Seen::default(),
         })
+    }
+
+    /// The `sim/motor` producer, for the sim backend (once).
+    pub fn take_motor(&mut self) -> Option<Producer<MotorDuties>> {
+        self.motor.take()
+    }
+
+    /// Connects to every publisher that exists now, so the cycle does not do it (connecting
+    /// allocates; it happens again only when a peer process appears or restarts).
+    pub fn connect(&self) {
+        let _ = self.command.update_connections();
+        let _ = self.path.update_connections();
+        let _ = self.pose_fix.update_connections();
+        let _ = self.safety.update_connections();
+        let _ = self.encoder.update_connections();
+    }
+
+    /// Sends what is queued and stops the publishing thread (end of run; not real-time).
+    pub fn finish(&mut self) {
+        self.thread.finish();
     }
 
     /// Drains every subscriber once into `controller` (commands and fixes in order; only the
@@ -150,21 +167,24 @@ impl Io {
         self.seen
     }
 
-    /// Publishes the model pose (every cycle).
-    pub fn publish_odometry(&self, odometry: Odometry) {
-        // A full or vanished subscriber is its problem, not the cycle's: nothing to do but go on.
-        let _ = self.odometry.send_copy(odometry);
+    /// Queues the model pose (every cycle).
+    pub fn publish_odometry(&mut self, odometry: Odometry) {
+        // A full ring means the publishing thread fell behind: drop (counted), never wait.
+        self.outbox.odometry.push(odometry);
     }
 
-    /// Publishes the status (100 Hz).
-    pub fn publish_status(&self, status: Status) {
-        let _ = self.status.send_copy(status);
+    /// Queues the status (100 Hz).
+    pub fn publish_status(&mut self, status: Status) {
+        self.outbox.status.push(status);
     }
 
-    /// Publishes a batch of cycle records (every 100 cycles).
-    pub fn publish_timing(&self, batch: &TimingBatch) {
-        if let Ok(sample) = self.timing.loan_uninit() {
-            let _ = sample.write_payload(*batch).send();
-        }
+    /// Queues a batch of cycle records (every 100 cycles).
+    pub fn publish_timing(&mut self, batch: &TimingBatch) {
+        self.outbox.timing.push(*batch);
+    }
+
+    /// Outputs dropped because the publishing thread fell behind.
+    pub fn dropped_outputs(&self) -> u64 {
+        self.outbox.odometry.dropped() + self.outbox.status.dropped() + self.outbox.timing.dropped()
     }
 }

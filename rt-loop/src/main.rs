@@ -105,12 +105,14 @@ fn run(args: &Args) -> Result<()> {
     let until = args.duration.map(|d| Stamp::now().add_secs_f64(d));
     println!("rt-loop: ready");
     std::io::stdout().flush().context("stdout")?;
-    let outcome = panic::catch_unwind(AssertUnwindSafe(|| rt.run(&signals::STOP_REQUESTED, until)));
+    let outcome = panic::catch_unwind(AssertUnwindSafe(|| rt.run(&signals::STOP_REQUESTED, until, None)));
     if outcome.is_err() {
         // The loop panicked mid-cycle: neutral through the backend, then report failure.
         rt.shutdown();
+        rt.finish();
         anyhow::bail!("the cycle panicked; duties were set to neutral");
     }
+    rt.finish();
     let summary = rt.timing().summary();
     tracing::info!(cycles = summary.cycles, overruns = summary.overruns, "stopped; duties neutral");
     if let Some(path) = &args.timing_summary {

@@ -15,8 +15,8 @@ pub enum WriteError {
     /// The PWM sysfs write failed with this errno.
     #[error("PWM sysfs write failed (errno {0})")]
     Sysfs(i32),
-    /// The simulator channel refused the sample.
-    #[error("sim/motor publish failed")]
+    /// The `sim/motor` queue is full: the publishing thread stopped draining it.
+    #[error("sim/motor queue full")]
     Publish,
 }
 
@@ -36,9 +36,6 @@ pub enum OpenError {
     /// The exported channel directory never appeared.
     #[error("PWM sysfs: `{0}` did not appear after export")]
     NotExported(std::path::PathBuf),
-    /// The simulator channel could not be opened.
-    #[error("sim motor backend: {0}")]
-    Channel(String),
 }
 
 /// The selected backend.

@@ -1,31 +1,29 @@
-//! The `sim` backend: duties published on `sim/motor` where the motor pins would be.
+//! The `sim` backend: duties for `sim/motor`, where the motor pins would be. The cycle queues
+//! them; the publishing thread sends them (iceoryx2 0.10 allocates per loan, `publisher.rs`).
 
-use iceoryx2::port::publisher::Publisher;
-use iceoryx2::prelude::*;
 use shared_types::channels::MotorDuties;
 use shared_types::Stamp;
 
-use super::{OpenError, WriteError};
+use super::WriteError;
+use crate::spsc::Producer;
 
-/// Publishes every cycle's duties.
+/// Queues every cycle's duties for `sim/motor`.
 pub struct SimMotor {
-    publisher: Publisher<ipc::Service, MotorDuties, ()>,
+    duties: Producer<MotorDuties>,
 }
 
 impl SimMotor {
-    /// Opens `sim/motor` under `prefix` (configure time).
-    pub fn open(node: &Node<ipc::Service>, prefix: &str) -> Result<SimMotor, OpenError> {
-        let service = shared_types::channel::open::<ipc::Service, MotorDuties>(node, prefix)
-            .map_err(|e| OpenError::Channel(e.to_string()))?;
-        let publisher = service.publisher_builder().create().map_err(|e| OpenError::Channel(format!("{e:?}")))?;
-        Ok(SimMotor { publisher })
+    /// The backend on the publishing thread's `sim/motor` ring.
+    pub fn new(duties: Producer<MotorDuties>) -> SimMotor {
+        SimMotor { duties }
     }
 
-    /// One sample. Real-time safe (a loan from shared memory, no allocation).
+    /// Queues one sample. Real-time safe (a copy into a preallocated ring).
     pub fn write(&mut self, stamp: Stamp, seq: u64, duty_left: f64, duty_right: f64) -> Result<(), WriteError> {
-        self.publisher
-            .send_copy(MotorDuties { stamp, duty_left, duty_right, seq })
-            .map(|_| ())
-            .map_err(|_| WriteError::Publish)
+        if self.duties.push(MotorDuties { stamp, duty_left, duty_right, seq }) {
+            Ok(())
+        } else {
+            Err(WriteError::Publish)
+        }
     }
 }

@@ -1,0 +1,113 @@
+//! A fixed-capacity single-producer single-consumer ring of `Copy` values: how the cycle hands
+//! its outputs to the publishing thread without allocating or locking. (iceoryx2 0.10 allocates
+//! an `Rc` for every loaned sample, so `send` cannot run on the real-time thread; see README.)
+
+use core::cell::UnsafeCell;
+use core::mem::MaybeUninit;
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
+use std::sync::Arc;
+
+struct Ring<T> {
+    slots: Box<[UnsafeCell<MaybeUninit<T>>]>,
+    /// Next slot to write (only the producer stores it).
+    head: AtomicUsize,
+    /// Next slot to read (only the consumer stores it).
+    tail: AtomicUsize,
+    dropped: AtomicU64,
+}
+
+// SAFETY: a slot is written only by the one producer before `head` publishes it (Release), and
+// read only by the one consumer after it saw `head` (Acquire) and before it frees it via `tail`.
+unsafe impl<T: Copy + Send> Sync for Ring<T> {}
+
+/// The writing end (the real-time cycle).
+pub struct Producer<T>(Arc<Ring<T>>);
+/// The reading end (the publishing thread).
+pub struct Consumer<T>(Arc<Ring<T>>);
+
+/// A ring of `capacity` slots, allocated here (configure time).
+pub fn ring<T: Copy + Send>(capacity: usize) -> (Producer<T>, Consumer<T>) {
+    let slots = (0..capacity.max(1)).map(|_| UnsafeCell::new(MaybeUninit::uninit())).collect();
+    let ring = Arc::new(Ring { slots, head: AtomicUsize::new(0), tail: AtomicUsize::new(0), dropped: AtomicU64::new(0) });
+    (Producer(ring.clone()), Consumer(ring))
+}
+
+impl<T: Copy + Send> Producer<T> {
+    /// Appends `value`; when the ring is full the value is dropped and counted (the reader fell
+    /// behind; the cycle never waits). Real-time safe: two atomics and a copy.
+    pub fn push(&mut self, value: T) -> bool {
+        let r = &self.0;
+        let head = r.head.load(Ordering::Relaxed);
+        let tail = r.tail.load(Ordering::Acquire);
+        if head.wrapping_sub(tail) >= r.slots.len() {
+            r.dropped.fetch_add(1, Ordering::Relaxed);
+            return false;
+        }
+        // SAFETY: the slot is free (head − tail < capacity) and only this producer writes it.
+        unsafe { (*r.slots[head % r.slots.len()].get()).write(value) };
+        r.head.store(head.wrapping_add(1), Ordering::Release);
+        true
+    }
+
+    /// Values dropped because the ring was full.
+    pub fn dropped(&self) -> u64 {
+        self.0.dropped.load(Ordering::Relaxed)
+    }
+}
+
+impl<T: Copy + Send> Consumer<T> {
+    /// The oldest value, if any.
+    pub fn pop(&mut self) -> Option<T> {
+        let r = &self.0;
+        let tail = r.tail.load(Ordering::Relaxed);
+        let head = r.head.load(Ordering::Acquire);
+        if tail == head {
+            return None;
+        }
+        // SAFETY: the producer published this slot (Acquire on head) and will not touch it until
+        // `tail` moves past it below.
+        let value = unsafe { (*r.slots[tail % r.slots.len()].get()).assume_init() };
+        r.tail.store(tail.wrapping_add(1), Ordering::Release);
+        Some(value)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fifo_order_wraps_and_drops_when_full() {
+        let (mut tx, mut rx) = ring::<u64>(4);
+        for i in 0..4 {
+            assert!(tx.push(i));
+        }
+        assert!(!tx.push(99), "full");
+        assert_eq!(tx.dropped(), 1);
+        assert_eq!(rx.pop(), Some(0));
+        assert!(tx.push(4));
+        assert_eq!((1..=4).map(|_| rx.pop().unwrap()).collect::<Vec<_>>(), vec![1, 2, 3, 4]);
+        assert_eq!(rx.pop(), None);
+    }
+
+    #[test]
+    fn two_threads_see_every_value_in_order() {
+        let (mut tx, mut rx) = ring::<u64>(8);
+        let reader = std::thread::spawn(move || {
+            let mut next = 0;
+            while next < 100_000 {
+                if let Some(v) = rx.pop() {
+                    assert_eq!(v, next);
+                    next += 1;
+                }
+            }
+        });
+        let mut i = 0;
+        while i < 100_000 {
+            if tx.push(i) {
+                i += 1;
+            }
+        }
+        reader.join().unwrap();
+    }
+}
