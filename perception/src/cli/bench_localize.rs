@@ -1,10 +1,265 @@
-//! (in progress)
+//! `perception bench localize`: localisation on a CARMEN log, timed per scan (thesis §6), printed
+//! as one JSON object. Against a map (truth from `TRUEPOS` when present), or scan to scan for real
+//! logs without a map, compared with the wheel odometry.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{bail, Context};
+use rand::rngs::StdRng;
+use rand::{Rng, SeedableRng};
+use serde_json::{json, Value};
+use shared_types::carmen::{read_log, Entry, LaserScan};
+use shared_types::config::{self, PerceptionConfig, RobotConfig};
+use shared_types::geometry::wrap_angle;
+use shared_types::map::load_map;
+use shared_types::Pose2;
+
+use perception::localize::{map_cloud, LocalizeParams, Localizer, Metric, ScanGeometry, ScanOdometer};
 
 /// Arguments.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// map_server YAML to localise on (not needed with --scan-to-scan).
+    #[arg(long)]
+    map: Option<PathBuf>,
+    /// CARMEN log (`ODOM`, optional `TRUEPOS`, `RAWLASER1`/`FLASER`).
+    #[arg(long)]
+    log: PathBuf,
+    /// Initial guess = preceding TRUEPOS moved by <metres> in a random direction and turned by
+    /// ±<degrees> (fixed seed), instead of the preceding ODOM.
+    #[arg(long, value_name = "METRES,DEGREES")]
+    perturb: Option<String>,
+    /// Run the log this many times (more timing samples; the perturbations differ per pass).
+    #[arg(long, default_value_t = 1)]
+    repeat: u32,
+    /// Print one JSON object.
+    #[arg(long)]
+    json: bool,
+    /// Match each scan to the previous one instead of a map, guessing from the ODOM increments.
+    #[arg(long)]
+    scan_to_scan: bool,
+    /// Perception config (filters, obstacle filter, ICP).
+    #[arg(long, default_value = "configs/perception.toml")]
+    config: PathBuf,
+    /// Robot config (laser mount).
+    #[arg(long, default_value = "configs/robot.toml")]
+    robot: PathBuf,
+    /// Laser mount `x,y,yaw` in `base` (m, m, rad), overriding the robot config (the
+    /// mines-exp1 laser sits 0.145 m ahead of the axle).
+    #[arg(long, value_name = "X,Y,YAW")]
+    laser: Option<String>,
+    /// ICP metric: `point-to-line` (default) or `point-to-point` (the thesis).
+    #[arg(long, default_value = "point-to-line")]
+    metric: String,
+    /// Print one line per scan to stderr (points, inliers, match, error).
+    #[arg(long)]
+    trace: bool,
+    /// Seed of the perturbations.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+}
+
+/// One scan of the log with the poses that preceded it.
+struct Sample {
+    scan: LaserScan,
+    odom: Option<Pose2>,
+    truth: Option<Pose2>,
+}
 
 /// Runs the subcommand.
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("not implemented yet")
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let perception: PerceptionConfig = config::load(&args.config)?;
+    let base_from_laser = match &args.laser {
+        Some(text) => {
+            let v = parse_numbers(text, 3).with_context(|| format!("--laser `{text}`"))?;
+            Pose2::new(v[0], v[1], v[2])
+        }
+        None => config::load::<RobotConfig>(&args.robot)?.laser.base_from_laser(),
+    };
+    let perturb = match &args.perturb {
+        Some(text) => {
+            let v = parse_numbers(text, 2).with_context(|| format!("--perturb `{text}`"))?;
+            Some((v[0], v[1].to_radians()))
+        }
+        None => None,
+    };
+    if args.repeat == 0 {
+        bail!("--repeat must be ≥ 1");
+    }
+    let samples = samples(&args)?;
+    let mut params = LocalizeParams::from(&perception);
+    params.metric = match args.metric.as_str() {
+        "point-to-line" => Metric::PointToLine,
+        "point-to-point" => Metric::PointToPoint,
+        other => bail!("--metric `{other}`: expected point-to-line or point-to-point"),
+    };
+    let report = if args.scan_to_scan {
+        if perturb.is_some() {
+            bail!("--perturb needs a map and TRUEPOS; it does not apply to --scan-to-scan");
+        }
+        scan_to_scan(&samples, params, base_from_laser, args.repeat)?
+    } else {
+        let Some(map_yaml) = &args.map else { bail!("--map is required (or use --scan-to-scan)") };
+        let (_, grid) = load_map(map_yaml)?;
+        let map = map_cloud(&grid).with_context(|| format!("map {}", map_yaml.display()))?;
+        against_map(&samples, Localizer::new(map, params, base_from_laser), perturb, args.repeat, args.seed, args.trace)?
+    };
+    if args.json {
+        println!("{report}");
+    } else {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    }
+    Ok(())
+}
+
+fn parse_numbers(text: &str, n: usize) -> anyhow::Result<Vec<f64>> {
+    let v = text.split(',').map(|s| s.trim().parse::<f64>().with_context(|| format!("`{s}` is not a number"))).collect::<anyhow::Result<Vec<f64>>>()?;
+    if v.len() != n || v.iter().any(|x| !x.is_finite()) {
+        bail!("expected {n} finite comma-separated numbers");
+    }
+    Ok(v)
+}
+
+fn samples(args: &Args) -> anyhow::Result<Vec<Sample>> {
+    let mut odom = None;
+    let mut truth = None;
+    let mut out = Vec::new();
+    for entry in read_log(&args.log)? {
+        match entry {
+            Entry::Odom { pose, .. } => odom = Some(pose),
+            Entry::TruePos { truth: t, .. } => truth = Some(t),
+            Entry::Laser(scan) => out.push(Sample { odom: odom.or(scan.poses.map(|p| p.1)), truth, scan }),
+        }
+    }
+    if out.is_empty() {
+        bail!("{}: no laser scans", args.log.display());
+    }
+    Ok(out)
+}
+
+fn geometry(scan: &LaserScan) -> ScanGeometry {
+    ScanGeometry { start_angle: scan.start_angle, angle_increment: scan.angle_increment, max_range: scan.max_range }
+}
+
+fn against_map(samples: &[Sample], mut localizer: Localizer, perturb: Option<(f64, f64)>, repeat: u32, seed: u64, trace: bool) -> anyhow::Result<Value> {
+    let mut rng = StdRng::seed_from_u64(seed);
+    let (mut times, mut iterations, mut trans, mut rot) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut converged, mut rejected) = (0usize, 0usize);
+    let has_truth = samples.iter().all(|s| s.truth.is_some());
+    for _ in 0..repeat {
+        for (i, s) in samples.iter().enumerate() {
+            let guess = match perturb {
+                Some((distance, angle)) => {
+                    let Some(truth) = s.truth else { bail!("scan {i}: --perturb needs a TRUEPOS before every scan") };
+                    let direction = rng.random_range(-std::f64::consts::PI..std::f64::consts::PI);
+                    let turn = if rng.random::<bool>() { angle } else { -angle };
+                    Pose2::new(truth.x + distance * direction.cos(), truth.y + distance * direction.sin(), wrap_angle(truth.theta + turn))
+                }
+                None => s.odom.with_context(|| format!("scan {i}: no ODOM before it"))?,
+            };
+            let start = Instant::now();
+            let outcome = localizer.process(&s.scan.ranges, &geometry(&s.scan), guess).with_context(|| format!("scan {i}"))?;
+            times.push(start.elapsed().as_secs_f64() * 1e6);
+            if let Some(r) = outcome.icp {
+                iterations.push(f64::from(r.iterations));
+                converged += usize::from(r.converged);
+            }
+            rejected += usize::from(!outcome.localized);
+            if trace {
+                let error = s.truth.map(|t| (outcome.pose_in_map.distance_to(&t), wrap_angle(outcome.pose_in_map.theta - t.theta)));
+                eprintln!(
+                    "scan {i}: points {} matched {} obstacles {} icp {:?} error {error:?} {:.0} us",
+                    outcome.points_in_base.len(),
+                    outcome.matched_in_base.len(),
+                    outcome.obstacles_in_map.len(),
+                    outcome.icp,
+                    times.last().copied().unwrap_or_default()
+                );
+            }
+            if let (true, Some(truth)) = (has_truth, s.truth) {
+                trans.push(outcome.pose_in_map.distance_to(&truth));
+                rot.push(wrap_angle(outcome.pose_in_map.theta - truth.theta).abs());
+            }
+        }
+    }
+    let mut report = timing(&mut times, &mut iterations, converged, rejected);
+    report["trans_err_m_median"] = percentile(&mut trans, 0.5);
+    report["trans_err_m_p95"] = percentile(&mut trans, 0.95);
+    report["rot_err_rad_median"] = percentile(&mut rot, 0.5);
+    report["rot_err_rad_p95"] = percentile(&mut rot, 0.95);
+    Ok(report)
+}
+
+fn scan_to_scan(samples: &[Sample], params: LocalizeParams, base_from_laser: Pose2, repeat: u32) -> anyhow::Result<Value> {
+    let (mut times, mut iterations, mut rms) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut converged, mut rejected) = (0usize, 0usize);
+    let mut last = Pose2::default();
+    let (mut icp_path, mut odom_path) = (0.0, 0.0);
+    let start_pose = samples[0].odom.unwrap_or_default();
+    let end_odom = samples.last().and_then(|s| s.odom).unwrap_or_default();
+    for _ in 0..repeat {
+        let mut odometer = ScanOdometer::new(params.clone(), base_from_laser, start_pose);
+        (icp_path, odom_path) = (0.0, 0.0);
+        let mut previous: Option<&Sample> = None;
+        for (i, s) in samples.iter().enumerate() {
+            let guess = match (previous.and_then(|p| p.odom), s.odom) {
+                (Some(a), Some(b)) => {
+                    odom_path += a.distance_to(&b);
+                    a.inverse().compose(&b)
+                }
+                _ => Pose2::default(),
+            };
+            let started = Instant::now();
+            let step = odometer.step(&s.scan.ranges, &geometry(&s.scan), guess).with_context(|| format!("scan {i}"))?;
+            times.push(started.elapsed().as_secs_f64() * 1e6);
+            icp_path += step.motion.x.hypot(step.motion.y);
+            if let Some(r) = step.icp {
+                iterations.push(f64::from(r.iterations));
+                converged += usize::from(r.converged);
+                rejected += usize::from(!r.accepted);
+                if r.rms_m.is_finite() {
+                    rms.push(r.rms_m);
+                }
+            }
+            last = step.pose;
+            previous = Some(s);
+        }
+    }
+    let mut report = timing(&mut times, &mut iterations, converged, rejected);
+    for key in ["trans_err_m_median", "trans_err_m_p95", "rot_err_rad_median", "rot_err_rad_p95"] {
+        report[key] = Value::Null;
+    }
+    report["matches"] = json!(rms.len());
+    report["rms_m_median"] = percentile(&mut rms, 0.5);
+    report["rms_m_p95"] = percentile(&mut rms, 0.95);
+    report["path_m_icp"] = json!(icp_path);
+    report["path_m_odom"] = json!(odom_path);
+    report["final_pose_icp"] = json!([last.x, last.y, last.theta]);
+    report["final_pose_odom"] = json!([end_odom.x, end_odom.y, end_odom.theta]);
+    report["final_diff_m"] = json!(last.distance_to(&end_odom));
+    report["final_diff_rad"] = json!(wrap_angle(last.theta - end_odom.theta));
+    Ok(report)
+}
+
+fn timing(times: &mut [f64], iterations: &mut [f64], converged: usize, rejected: usize) -> Value {
+    json!({
+        "scans": times.len(),
+        "median_us": percentile(times, 0.5),
+        "p99_us": percentile(times, 0.99),
+        "max_us": percentile(times, 1.0),
+        "iterations_median": percentile(iterations, 0.5),
+        "converged": converged,
+        "rejected": rejected,
+    })
+}
+
+/// Nearest-rank percentile; null for no values.
+fn percentile(values: &mut [f64], q: f64) -> Value {
+    if values.is_empty() {
+        return Value::Null;
+    }
+    values.sort_unstable_by(f64::total_cmp);
+    let rank = ((q * values.len() as f64).ceil() as usize).clamp(1, values.len());
+    json!(values[rank - 1])
 }

@@ -25,17 +25,27 @@ impl std::fmt::Debug for Cloud {
 impl Cloud {
     /// Builds the tree and the normals. `what` names the cloud in errors ("map", "previous scan").
     pub fn new(points: Vec<[f64; 2]>, what: &'static str) -> Result<Cloud, LocalizeError> {
+        let tree = Self::tree(&points, what)?;
+        let mut cloud = Cloud { normals: Vec::with_capacity(points.len()), points, tree };
+        cloud.normals = (0..cloud.points.len()).map(|i| cloud.normal_at(i)).collect();
+        Ok(cloud)
+    }
+
+    /// A cloud for distance queries only: every normal is (0, 0), which the degeneracy test
+    /// reads as "constrains nothing". Saves the neighbourhood search per point.
+    pub fn without_normals(points: Vec<[f64; 2]>, what: &'static str) -> Result<Cloud, LocalizeError> {
+        let tree = Self::tree(&points, what)?;
+        Ok(Cloud { normals: vec![[0.0, 0.0]; points.len()], points, tree })
+    }
+
+    fn tree(points: &[[f64; 2]], what: &'static str) -> Result<ImmutableKdTree<f64, 2>, LocalizeError> {
         if points.is_empty() {
             return Err(LocalizeError::EmptyCloud { what });
         }
         if let Some(i) = points.iter().position(|p| !(p[0].is_finite() && p[1].is_finite())) {
             return Err(LocalizeError::NonFinitePoint { what, index: i });
         }
-        let tree = ImmutableKdTree::<f64, 2>::new_from_slice(&points)
-            .map_err(|e| LocalizeError::KdTree { what, reason: e.to_string() })?;
-        let mut cloud = Cloud { normals: Vec::with_capacity(points.len()), points, tree };
-        cloud.normals = (0..cloud.points.len()).map(|i| cloud.normal_at(i)).collect();
-        Ok(cloud)
+        ImmutableKdTree::<f64, 2>::new_from_slice(points).map_err(|e| LocalizeError::KdTree { what, reason: e.to_string() })
     }
 
     /// The points.

@@ -6,6 +6,7 @@
 //! [`points::scan_to_points`]), so ICP estimates `map_from_base` directly.
 
 pub mod align;
+pub mod align_line;
 pub mod cloud;
 pub mod degeneracy;
 pub mod icp;
@@ -19,8 +20,8 @@ pub mod scan_to_scan;
 pub mod too_close;
 
 pub use cloud::Cloud;
-pub use icp::{icp, IcpResult};
-pub use localizer::{Localizer, ScanOutcome};
+pub use icp::{icp, IcpResult, Metric};
+pub use localizer::{filtered_points, LocalizeParams, Localizer, ScanOutcome};
 pub use map_cloud::{map_cloud, map_edge_points};
 pub use median::median_filter;
 pub use obstacles::{extract_obstacles, unknown_object_filter};
