@@ -139,6 +139,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         "field_full_us": field_full_us,
         "cell_path_length_m": info.cell_path_length_m,
         "duration_s": info.duration_s,
+        "time_scale": info.time_scale,
         "start_moved_m": start_moved,
         "goal_moved_m": goal_moved,
         "safety_distance_m": planner.settings().config.safety_distance_m,

@@ -72,8 +72,7 @@ pub fn squared_edt(
         if edge_is_obstacle {
             k = add_parabola(s, k, -1.0, 0.0);
         }
-        for ix in 0..width {
-            let g = row[ix];
+        for (ix, &g) in row.iter().enumerate() {
             if g <= cap && g != FAR {
                 k = add_parabola(s, k, ix as f64, (g as f64) * (g as f64));
             }
@@ -159,7 +158,7 @@ mod tests {
             let obstacles: Vec<bool> = (0..w * h)
                 .map(|_| {
                     seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-                    (seed >> 33) % density == 0
+                    (seed >> 33).is_multiple_of(density)
                 })
                 .collect();
             for edge in [false, true] {

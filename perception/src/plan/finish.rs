@@ -60,7 +60,7 @@ impl Planner {
             let d = self.clear_sq.get(self.frame.index(p)).copied().unwrap_or(0);
             f.clearance.push((d as f64).sqrt() * res);
         }
-        time_law(&f.metres, &f.clearance, &self.settings.limits(), &mut f.timing, &mut f.times);
+        self.info.time_scale = time_law(&f.metres, &f.clearance, &self.settings.limits(), &mut f.timing, &mut f.times);
     }
 
     /// Stage 6: writes the payload. Checks everything first, so on error `out` is untouched.
@@ -70,7 +70,7 @@ impl Planner {
         if !(2..=PATH_CAPACITY).contains(&n) || f.times.len() != n {
             return Err(PlanError::Internal(format!("{n} path points for a capacity of {PATH_CAPACITY}")));
         }
-        if f.times.windows(2).any(|w| !(w[1] >= w[0])) || f.times.iter().any(|t| !t.is_finite()) {
+        if f.times.iter().any(|t| !t.is_finite()) || f.times.windows(2).any(|w| w[1] < w[0]) {
             return Err(PlanError::Internal("the time law produced decreasing or non-finite times".into()));
         }
         let heading = f
@@ -122,8 +122,8 @@ impl Planner {
         let exact_start = if start_moved == 0.0 { self.frame.to_grid(start.x, start.y) } else { None };
         let exact_goal = if goal_moved == 0.0 { self.frame.to_grid(goal.x, goal.y) } else { None };
         self.smooth_path(exact_start, exact_goal)?;
-        self.time_path();
         self.info = PlanInfo { start_moved_m: start_moved, goal_moved_m: goal_moved, ..PlanInfo::default() };
+        self.time_path();
         self.write_path(plan_id, stamp, goal.theta, out)
     }
 }

@@ -76,6 +76,9 @@ pub struct PlanInfo {
     pub points: usize,
     /// Time of the last point (s).
     pub duration_s: f64,
+    /// 1 when the time law met every limit with its local caps; > 1 when it had to slow the
+    /// whole path by this factor.
+    pub time_scale: f64,
 }
 
 /// The planner for one static map, with an obstacle overlay.

@@ -64,12 +64,14 @@ pub struct TimingScratch {
 
 /// Fills `times` (same length as `points`, metres in any rotation of `map`) for a path that
 /// starts and ends at rest. `clearance[i]` is point i's distance to the nearest obstacle (m).
-pub fn time_law(points: &[(f64, f64)], clearance: &[f64], limits: &Limits, s: &mut TimingScratch, times: &mut Vec<f64>) {
+/// Returns the final time scale (1 when the local caps sufficed, > 1 when the whole law had to
+/// be slowed to meet a limit).
+pub fn time_law(points: &[(f64, f64)], clearance: &[f64], limits: &Limits, s: &mut TimingScratch, times: &mut Vec<f64>) -> f64 {
     let n = points.len();
     times.clear();
     times.resize(n, 0.0);
     if n < 2 {
-        return;
+        return 1.0;
     }
     s.seg.clear();
     s.heading.clear();
@@ -79,7 +81,7 @@ pub fn time_law(points: &[(f64, f64)], clearance: &[f64], limits: &Limits, s: &m
         s.heading.push(dy.atan2(dx));
     }
     if s.seg.iter().sum::<f64>() <= 0.0 {
-        return;
+        return 1.0;
     }
     s.kappa.clear();
     s.kappa.resize(n, 0.0);
@@ -125,12 +127,14 @@ pub fn time_law(points: &[(f64, f64)], clearance: &[f64], limits: &Limits, s: &m
         .max(p.omega / limits.omega_max)
         .max((p.alpha / limits.alpha_max).sqrt())
         .max(p.wheel / limits.wheel_max);
-    if ratio > 1.0 {
-        let scale = ratio * (1.0 + 1e-9);
-        for t in times.iter_mut() {
-            *t *= scale;
-        }
+    if ratio <= 1.0 {
+        return 1.0;
     }
+    let scale = ratio * (1.0 + 1e-9);
+    for t in times.iter_mut() {
+        *t *= scale;
+    }
+    scale
 }
 
 /// Forward and backward acceleration passes over the caps into `speed`.
@@ -166,6 +170,8 @@ fn integrate(s: &TimingScratch, a_max: f64, times: &mut [f64]) {
     }
 }
 
+// Vertex j needs segments j − 1 and j and ω at j ± 1: indices are clearer than zipped iterators.
+#[allow(clippy::needless_range_loop)]
 /// Lowers the caps around every vertex whose discrete ω, α or wheel speed is too high.
 /// Returns whether anything was lowered.
 fn reduce_local(points: &[(f64, f64)], times: &[f64], limits: &Limits, s: &mut TimingScratch) -> bool {
@@ -175,8 +181,8 @@ fn reduce_local(points: &[(f64, f64)], times: &[f64], limits: &Limits, s: &mut T
     let mut lowered = false;
     let dt = |i: usize| times[i + 1] - times[i];
     let mut lower = |cap: &mut Vec<f64>, j: usize, factor: f64| {
-        for k in j.saturating_sub(1)..=(j + 1).min(n - 1) {
-            cap[k] *= factor;
+        for c in &mut cap[j.saturating_sub(1)..=(j + 1).min(n - 1)] {
+            *c *= factor;
         }
         lowered = true;
     };
@@ -218,6 +224,7 @@ fn vertex_rates(points: &[(f64, f64)], times: &[f64], omega: &mut Vec<f64>) {
     }
 }
 
+#[allow(clippy::needless_range_loop)] // as in `reduce_local`
 /// The peak rates of a timed polyline (see [`Peaks`]); `omega` is scratch.
 pub fn peaks(points: &[(f64, f64)], times: &[f64], track: f64, omega: &mut Vec<f64>) -> Peaks {
     let n = points.len();
