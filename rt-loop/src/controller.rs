@@ -228,11 +228,13 @@ impl Controller {
     }
 
     fn check_timeouts(&mut self, now: Stamp) {
-        if now.secs_since(self.heartbeat) > self.safety.heartbeat_timeout_s || self.heartbeat.is_zero() {
+        // In whole nanoseconds, so "older than 300 ms" means exactly that.
+        let heartbeat_limit = Stamp::from_secs_f64(self.safety.heartbeat_timeout_s).nanos;
+        if self.heartbeat.is_zero() || now.nanos_since(self.heartbeat) > heartbeat_limit {
             self.machine.handle(Event::HeartbeatLost);
         }
         let fix_or_start = self.last_fix.max(self.driving_since);
-        if now.secs_since(fix_or_start) > self.safety.pose_fix_timeout_s {
+        if now.nanos_since(fix_or_start) > Stamp::from_secs_f64(self.safety.pose_fix_timeout_s).nanos {
             self.machine.handle(Event::PoseFixLost);
         }
     }

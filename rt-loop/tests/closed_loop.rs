@@ -4,6 +4,8 @@
 //! within 2 cm without oscillating; the simple loop (laser pose straight into the PD) does not.
 //! Time is simulated: the controller takes `now` as data, so no test depends on the clock.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests may unwrap (developers' guide)
+
 use rt_loop::kinematics::Drive;
 use rt_loop::Controller;
 use shared_types::channels::{Command, CommandKind, PathPoint, PoseFix, Safety, TimedPath};

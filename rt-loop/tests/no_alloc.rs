@@ -3,6 +3,8 @@
 //! iceoryx2 channels: commands, two plans, pose fixes, heartbeats and encoder counts coming in,
 //! odometry, status, timing and sim/motor going out, read by another thread.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests may unwrap (developers' guide)
+
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -87,7 +89,7 @@ fn traffic(prefix: String, ready: Arc<Barrier>, stop: Arc<AtomicBool>) {
         if k % 100 == 1 {
             safety.send_copy(Safety { scan_stamp: now, publish_stamp: now, nearest_m: 1.0, seq: k, ..Default::default() }).unwrap();
         }
-        if k % 300 == 0 {
+        if k.is_multiple_of(300) {
             let pose_in_map = Pose2::new(0.001 * (k % 7) as f64, 0.0, 0.0);
             let scan_stamp = Stamp::from_nanos(now.nanos - 200_000_000);
             fix.send_copy(PoseFix { scan_stamp, publish_stamp: now, pose_in_map, rms_m: 0.01, inlier_ratio: 0.9, seq: k, ..Default::default() }).unwrap();

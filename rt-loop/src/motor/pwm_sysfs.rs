@@ -73,10 +73,17 @@ fn setup_write(path: &Path, bytes: &[u8], action: &'static str) -> Result<(), Op
 impl Channel {
     /// Exports (when needed) and sets up one channel disabled → period → polarity → neutral →
     /// enabled. Duty goes to 0 first so a period shorter than the old duty is accepted.
-    fn open(chip_dir: &Path, channel: u32, period_ns: u64, inverted: bool) -> Result<Channel, OpenError> {
+    /// `export` is the chip's export file, opened on first need and shared by both channels.
+    fn open(chip_dir: &Path, export: &mut Option<File>, channel: u32, period_ns: u64, inverted: bool) -> Result<Channel, OpenError> {
         let dir = chip_dir.join(format!("pwm{channel}"));
         if !dir.join("enable").exists() {
-            setup_write(&chip_dir.join("export"), format!("{channel}\n").as_bytes(), "export")?;
+            let export_path = chip_dir.join("export");
+            if export.is_none() {
+                *export = Some(open_attr(&export_path)?);
+            }
+            if let Some(file) = export {
+                setup(file, &export_path, format!("{channel}\n").as_bytes(), "export")?;
+            }
             let waited = Instant::now();
             while !dir.join("enable").exists() {
                 if waited.elapsed() > EXPORT_WAIT {
@@ -123,8 +130,9 @@ impl PwmSysfs {
     /// Opens and sets up both channels (configure time; may block up to 2 s per export).
     pub fn open(cfg: &PwmConfig) -> Result<PwmSysfs, OpenError> {
         let chip_dir = cfg.sysfs_root.join(format!("pwmchip{}", cfg.chip));
-        let left = Channel::open(&chip_dir, cfg.left_channel, cfg.period_ns, cfg.inverted)?;
-        let right = Channel::open(&chip_dir, cfg.right_channel, cfg.period_ns, cfg.inverted)?;
+        let mut export = None;
+        let left = Channel::open(&chip_dir, &mut export, cfg.left_channel, cfg.period_ns, cfg.inverted)?;
+        let right = Channel::open(&chip_dir, &mut export, cfg.right_channel, cfg.period_ns, cfg.inverted)?;
         Ok(PwmSysfs { left, right, period_ns: cfg.period_ns })
     }
 
