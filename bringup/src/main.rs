@@ -4,9 +4,11 @@
 mod binaries;
 mod children;
 mod link;
+mod record;
 mod run;
 mod stats;
 mod summary;
+mod trace;
 
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
@@ -46,6 +48,13 @@ enum Command {
         /// As JSON.
         #[arg(long)]
         json: bool,
+    },
+    /// Record every channel under `--prefix` into an MCAP file.
+    Record(record::RecordArgs),
+    /// Reports on recorded timing traces.
+    Trace {
+        #[command(subcommand)]
+        command: trace::TraceCommand,
     },
 }
 
@@ -133,6 +142,8 @@ fn main() -> ExitCode {
         Command::Goal { x, y, theta } => send(&args.prefix, CommandKind::SetGoal, Pose2::new(x, y, theta)),
         Command::Pose { x, y, theta } => send(&args.prefix, CommandKind::SetInitialPose, Pose2::new(x, y, theta)),
         Command::Status { json } => status(&args.prefix, json),
+        Command::Record(record_args) => record::record_command(&args.prefix, &record_args),
+        Command::Trace { command } => trace::trace_command(&command),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
