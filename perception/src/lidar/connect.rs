@@ -13,7 +13,7 @@ use shared_types::Stamp;
 use super::clock::{SensorClock, TimeSample};
 use super::counters::LidarCounters;
 use super::error::LidarError;
-use super::session::Session;
+use super::session::{Seen, Session};
 
 /// Reply timeout while connecting. urg_library uses 140 ms; a loaded host or a slow USB hub
 /// needs more, and a missing reply only costs this once per attempt.
@@ -58,7 +58,7 @@ fn not_urg(session: &Session, reason: impl Into<String>) -> LidarError {
 
 /// Runs the handshake on an open session; on success the sensor is streaming.
 pub fn handshake(session: &mut Session, config: &Lidar, counters: &mut LidarCounters) -> Result<(SensorInfo, SensorClock), LidarError> {
-    let mut garbage = false;
+    let mut garbage = Seen::default();
     // A partial command in the sensor's input buffer is ended by a bare LF (urg_library).
     session.write(b"\n")?;
     session.drain(Duration::from_millis(50), Duration::from_millis(400), counters)?;
@@ -87,7 +87,7 @@ pub fn handshake(session: &mut Session, config: &Lidar, counters: &mut LidarCoun
     Ok((SensorInfo { path: session.path().to_path_buf(), version, params }, clock))
 }
 
-fn ok_reply(session: &mut Session, request: &Request, counters: &mut LidarCounters, garbage: &mut bool) -> Result<scip2::Reply, LidarError> {
+fn ok_reply(session: &mut Session, request: &Request, counters: &mut LidarCounters, garbage: &mut Seen) -> Result<scip2::Reply, LidarError> {
     let reply = session.command(request, COMMAND_TIMEOUT, counters, garbage)?;
     match reply.status {
         Some(s) if s.is_ok() => Ok(reply),
@@ -97,7 +97,7 @@ fn ok_reply(session: &mut Session, request: &Request, counters: &mut LidarCounte
 }
 
 /// `QT` until it is acknowledged in SCIP 2.0, switching protocol or leaving TM mode as needed.
-fn enter_scip20(session: &mut Session, counters: &mut LidarCounters, garbage: &mut bool) -> Result<(), LidarError> {
+fn enter_scip20(session: &mut Session, counters: &mut LidarCounters, garbage: &mut Seen) -> Result<(), LidarError> {
     let mut last_error = None;
     for _attempt in 0..4 {
         match session.command(&Request::Quit, COMMAND_TIMEOUT, counters, garbage) {
@@ -122,7 +122,7 @@ fn enter_scip20(session: &mut Session, counters: &mut LidarCounters, garbage: &m
                 None => last_error = Some(not_urg(session, "QT reply without status")),
             },
             Err(e @ LidarError::Timeout { .. }) => {
-                if *garbage {
+                if garbage.only_garbage() {
                     return Err(not_urg(session, "it answers, but with lines that are not SCIP replies"));
                 }
                 // Maybe streaming at full rate or mid-reply: drain and try again.
@@ -136,7 +136,7 @@ fn enter_scip20(session: &mut Session, counters: &mut LidarCounters, garbage: &m
 }
 
 /// TM0, TM1 × n, TM2: the sensor clock against the host clock (scip2.md §3 TM).
-fn calibrate(session: &mut Session, counters: &mut LidarCounters, garbage: &mut bool) -> Result<SensorClock, LidarError> {
+fn calibrate(session: &mut Session, counters: &mut LidarCounters, garbage: &mut Seen) -> Result<SensorClock, LidarError> {
     let enter = Request::Time(TimeControl::Enter);
     let r = session.command(&enter, COMMAND_TIMEOUT, counters, garbage)?;
     match r.status {

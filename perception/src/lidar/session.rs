@@ -157,26 +157,49 @@ impl Session {
     }
 
     /// Sends `request` and waits for the reply whose echo is that request (other replies and
-    /// scans in flight are skipped, hokuyo_node's "read line after" rule). `saw_garbage` is set
-    /// when lines that are not SCIP replies arrived meanwhile.
-    pub fn command(&mut self, request: &Request, timeout: Duration, counters: &mut LidarCounters, saw_garbage: &mut bool) -> Result<scip2::Reply, LidarError> {
+    /// scans in flight are skipped, hokuyo_node's "read line after" rule). `seen` records whether
+    /// valid SCIP replies and/or other lines arrived meanwhile (to tell "not a URG" from silence).
+    pub fn command(&mut self, request: &Request, timeout: Duration, counters: &mut LidarCounters, seen: &mut Seen) -> Result<scip2::Reply, LidarError> {
         let line = request.to_line();
         let echo = &line[..line.len() - 1];
         self.send(request)?;
         let deadline = Instant::now() + timeout;
         let reply = self.next_event(deadline, counters, |event, _, _| match event {
             Event::Reply(r) if r.echo == echo => Some(r.clone()),
-            Event::Skipped => {
-                *saw_garbage = true;
+            Event::Reply(_) | Event::Scan(_) => {
+                seen.valid = true;
                 None
             }
-            _ => None,
+            Event::Skipped | Event::Dropped(_) => {
+                seen.other = true;
+                None
+            }
         })?;
-        reply.ok_or_else(|| LidarError::Timeout {
-            path: self.path.clone(),
-            command: String::from_utf8_lossy(echo).into_owned(),
-            timeout_ms: timeout.as_millis() as u64,
-        })
+        if let Some(reply) = reply {
+            seen.valid = true;
+            return Ok(reply);
+        }
+        if !self.assembler.is_idle() || self.reader.pending() > 0 {
+            // Something that looked like the start of a reply never completed.
+            seen.other = true;
+        }
+        Err(LidarError::Timeout { path: self.path.clone(), command: String::from_utf8_lossy(echo).into_owned(), timeout_ms: timeout.as_millis() as u64 })
+    }
+}
+
+/// What arrived during commands.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Seen {
+    /// Valid SCIP replies or scans.
+    pub valid: bool,
+    /// Lines that are not SCIP replies, or replies that broke off.
+    pub other: bool,
+}
+
+impl Seen {
+    /// Lines came, but never a valid SCIP reply: not a URG.
+    pub fn only_garbage(&self) -> bool {
+        self.other && !self.valid
     }
 }
 
