@@ -1,0 +1,201 @@
+//! The real binary, spawned: it prints its ready line, drives when told to, and on SIGTERM or
+//! SIGINT writes neutral duties and exits 0 (design.md: rt-loop owns the motors). Every wait has
+//! a timeout, so a hung binary fails the test instead of hanging it.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests may unwrap (developers' guide)
+
+use std::io::{BufRead, BufReader};
+use std::path::Path;
+use std::process::{Child, Command as Process, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+use iceoryx2::prelude::*;
+use shared_types::channel::open;
+use shared_types::channels::{Command, CommandKind, MotorDuties, PathPoint, Safety, TimedPath};
+use shared_types::config::repo_configs_dir;
+use shared_types::{Pose2, Stamp};
+
+fn spawn(prefix: &str, motor: &str, config: &Path) -> Child {
+    let mut child = Process::new(env!("CARGO_BIN_EXE_rt-loop"))
+        .args(["--config", config.to_str().unwrap(), "--robot", repo_configs_dir().join("robot.toml").to_str().unwrap()])
+        .args(["--prefix", prefix, "--motor", motor])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let stdout = child.stdout.take().unwrap();
+    let (tx, rx) = mpsc::channel();
+    std::thread::spawn(move || {
+        for line in BufReader::new(stdout).lines() {
+            if line.as_deref().map(|l| l.trim() == "rt-loop: ready").unwrap_or(false) {
+                let _ = tx.send(());
+            }
+        }
+    });
+    if rx.recv_timeout(Duration::from_secs(30)).is_err() {
+        let _ = child.kill();
+        let out = child.wait_with_output().unwrap();
+        panic!("no ready line; stderr: {}", String::from_utf8_lossy(&out.stderr));
+    }
+    child
+}
+
+fn wait_exit(child: &mut Child, timeout: Duration) -> std::process::ExitStatus {
+    let start = Instant::now();
+    loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            return status;
+        }
+        if start.elapsed() > timeout {
+            let _ = child.kill();
+            panic!("rt-loop did not exit within {timeout:?}");
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+fn signal(child: &Child, sig: i32) {
+    // SAFETY: plain kill(2) on our own child.
+    assert_eq!(unsafe { libc::kill(child.id() as i32, sig) }, 0);
+}
+
+/// The operator and perception: a plan along +x, start, and heartbeats for `seconds`, calling
+/// `each` every 10 ms.
+fn drive(prefix: &str, seconds: f64, mut each: impl FnMut()) {
+    let node = NodeBuilder::new().create::<ipc::Service>().unwrap();
+    let command = open::<ipc::Service, Command>(&node, prefix).unwrap().publisher_builder().create().unwrap();
+    let path_pub = open::<ipc::Service, TimedPath>(&node, prefix).unwrap().publisher_builder().create().unwrap();
+    let safety = open::<ipc::Service, Safety>(&node, prefix).unwrap().publisher_builder().create().unwrap();
+    let mut path = Box::new(TimedPath::EMPTY);
+    path.plan_id = 1;
+    path.len = 200;
+    for i in 0..200 {
+        path.points[i] = PathPoint { x: 0.01 * i as f64, y: 0.0, t: 0.5 * i as f64 };
+    }
+    path_pub.send_copy(*path).unwrap();
+    let start = Instant::now();
+    let mut k = 0;
+    while start.elapsed().as_secs_f64() < seconds {
+        let now = Stamp::now();
+        safety.send_copy(Safety { scan_stamp: now, publish_stamp: now, nearest_m: 1.0, ..Default::default() }).unwrap();
+        if k == 2 {
+            command.send_copy(Command::new(CommandKind::Start, Pose2::default(), 1)).unwrap();
+        }
+        k += 1;
+        for _ in 0..5 {
+            std::thread::sleep(Duration::from_millis(10));
+            each();
+        }
+    }
+}
+
+#[test]
+fn sigterm_writes_neutral_on_sim_motor_then_exits_0() {
+    let prefix = format!("rt_sigterm_{}", std::process::id());
+    let node = NodeBuilder::new().create::<ipc::Service>().unwrap();
+    let motor = open::<ipc::Service, MotorDuties>(&node, &prefix).unwrap().subscriber_builder().create().unwrap();
+    let mut child = spawn(&prefix, "sim", &repo_configs_dir().join("rt-loop.toml"));
+    let (mut last, mut driven) = (None, false);
+    let take = |last: &mut Option<MotorDuties>, driven: &mut bool| {
+        while let Some(s) = motor.receive().unwrap() {
+            *driven |= s.duty_left != 0.5 || s.duty_right != 0.5;
+            *last = Some(*s);
+        }
+    };
+    drive(&prefix, 1.5, || take(&mut last, &mut driven));
+    assert!(driven, "the loop never drove: {last:?}");
+    signal(&child, libc::SIGTERM);
+    let status = wait_exit(&mut child, Duration::from_secs(10));
+    take(&mut last, &mut driven);
+    assert_eq!(status.code(), Some(0), "{status:?}");
+    let last = last.unwrap();
+    assert_eq!((last.duty_left, last.duty_right), (0.5, 0.5), "the last duties were not neutral");
+}
+
+#[test]
+fn sigint_with_pwm_sysfs_leaves_neutral_and_disabled() {
+    let root = tempfile::tempdir().unwrap();
+    let chip = root.path().join("pwmchip0");
+    for ch in ["pwm0", "pwm1"] {
+        std::fs::create_dir_all(chip.join(ch)).unwrap();
+        for a in ["period", "duty_cycle", "polarity", "enable"] {
+            std::fs::write(chip.join(ch).join(a), "").unwrap();
+        }
+    }
+    let text = std::fs::read_to_string(repo_configs_dir().join("rt-loop.toml")).unwrap();
+    let text = text.replace("sysfs_root = \"/sys/class/pwm\"", &format!("sysfs_root = \"{}\"", root.path().display()));
+    let config = root.path().join("rt-loop.toml");
+    std::fs::write(&config, text).unwrap();
+    let prefix = format!("rt_sigint_{}", std::process::id());
+    let mut child = spawn(&prefix, "pwm-sysfs", &config);
+    drive(&prefix, 1.5, || {});
+    let duty = std::fs::read_to_string(chip.join("pwm0/duty_cycle")).unwrap();
+    assert!(duty.lines().any(|l| l != "0" && l != "25000"), "the loop never drove: {duty:?}");
+    signal(&child, libc::SIGINT);
+    let status = wait_exit(&mut child, Duration::from_secs(10));
+    assert_eq!(status.code(), Some(0), "{status:?}");
+    for ch in ["pwm0", "pwm1"] {
+        let duty = std::fs::read_to_string(chip.join(ch).join("duty_cycle")).unwrap();
+        let enable = std::fs::read_to_string(chip.join(ch).join("enable")).unwrap();
+        assert_eq!(duty.lines().last(), Some("25000"), "{ch}: {duty:?}");
+        assert_eq!(enable, "0\n1\n0\n", "{ch}");
+    }
+}
+
+#[test]
+fn bad_config_exits_1_naming_the_file() {
+    let out = Process::new(env!("CARGO_BIN_EXE_rt-loop"))
+        .args(["--config", "/nonexistent/rt-loop.toml", "--motor", "null"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("/nonexistent/rt-loop.toml") && stderr.contains("cannot read"), "{stderr}");
+}
+
+#[test]
+fn duration_ends_the_run_and_writes_the_timing_summary() {
+    let dir = tempfile::tempdir().unwrap();
+    let summary = dir.path().join("out.json");
+    let out = Process::new(env!("CARGO_BIN_EXE_rt-loop"))
+        .args(["--config", repo_configs_dir().join("rt-loop.toml").to_str().unwrap()])
+        .args(["--robot", repo_configs_dir().join("robot.toml").to_str().unwrap()])
+        .args(["--prefix", &format!("rt_duration_{}", std::process::id()), "--motor", "null", "--duration", "0.3"])
+        .args(["--timing-summary", summary.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("rt-loop: ready"));
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    for key in ["cycles", "overruns", "wake_p50_us", "wake_p99_us", "wake_p999_us", "wake_max_us", "compute_p50_us", "compute_p99_us", "compute_max_us"] {
+        assert!(json[key].is_number(), "{key} missing in {json}");
+    }
+    let cycles = json["cycles"].as_u64().unwrap();
+    assert!(cycles > 0 && cycles + json["overruns"].as_u64().unwrap() <= 300, "{json}");
+}
+
+#[test]
+fn require_rt_refuses_what_best_effort_warns_about() {
+    // A core that does not exist: pinning fails whatever the privileges.
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(repo_configs_dir().join("rt-loop.toml")).unwrap().replace("core = 1", "core = 4095");
+    let config = dir.path().join("rt-loop.toml");
+    std::fs::write(&config, text).unwrap();
+    let run = |extra: &[&str]| {
+        Process::new(env!("CARGO_BIN_EXE_rt-loop"))
+            .args(["--config", config.to_str().unwrap(), "--robot", repo_configs_dir().join("robot.toml").to_str().unwrap()])
+            .args(["--prefix", &format!("rt_require_{}", std::process::id()), "--motor", "null", "--duration", "0.1"])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let strict = run(&["--require-rt"]);
+    let stderr = String::from_utf8_lossy(&strict.stderr);
+    assert_eq!(strict.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("real-time setup: pin core") && stderr.contains("4095"), "{stderr}");
+    let lenient = run(&[]);
+    let stderr = String::from_utf8_lossy(&lenient.stderr);
+    assert_eq!(lenient.status.code(), Some(0), "{stderr}");
+    assert!(stderr.contains("pin core") && stderr.contains("best-effort"), "{stderr}");
+}
