@@ -249,3 +249,49 @@ fn bad_files_give_clear_errors() {
     assert!(out.status.success() && !stderr.contains("panicked"), "{stderr}");
     assert!(stderr.contains("cut.mcap") && stderr.contains("ends without its summary"), "{stderr}");
 }
+
+/// The figures on a trace recorded from the real rt-loop on this machine (`robot record` beside
+/// `rt-loop --motor null --duration 5`, see tests/data/README.md) equal the values computed here
+/// straight from its cycle records.
+#[test]
+fn committed_rt_loop_trace_figures_equal_values_from_its_records() {
+    let path = common::data_dir().join("rt-loop-null-5s.mcap");
+    let (messages, clean) = common::read_all(&path);
+    assert!(clean);
+    let mut cycles = Vec::new();
+    for m in messages.iter().filter(|m| m.topic == "robot/timing") {
+        cycles.extend(m.value["records"].as_array().unwrap().iter().cloned());
+    }
+    assert!(cycles.len() > 4000, "{} cycles", cycles.len());
+    let field = |c: &Value, k: &str| c[k].as_u64().unwrap() as i64;
+    let wake: Vec<i64> = cycles.iter().map(|c| field(c, "wake") - field(c, "deadline")).collect();
+    let compute: Vec<i64> = cycles.iter().map(|c| field(c, "compute_end") - field(c, "wake")).collect();
+    // Records arrive in order with consecutive counters, one deadline step apart unless skipped.
+    let pairs: Vec<_> = cycles.windows(2).collect();
+    assert!(pairs.iter().all(|w| field(&w[1], "cycle") == field(&w[0], "cycle") + 1));
+    let period = 1_000_000;
+    let misses: Vec<i64> = cycles.iter().filter(|c| field(c, "compute_end") >= field(c, "deadline") + period).map(|c| field(c, "cycle")).collect();
+
+    let r = report_json(&path, &[]);
+    assert_eq!(r["cycles"], json!(cycles.len()));
+    assert_eq!(r["period_ns"], json!(period));
+    for (name, values) in [("wake_latency_ns", &wake), ("compute_ns", &compute)] {
+        let s = &r[name];
+        assert_eq!(s["p50_ns"], json!(common::nearest_rank(values, 500)), "{name} p50");
+        assert_eq!(s["p99_ns"], json!(common::nearest_rank(values, 990)), "{name} p99");
+        assert_eq!(s["p999_ns"], json!(common::nearest_rank(values, 999)), "{name} p99.9");
+        assert_eq!(s["max_ns"], json!(values.iter().max().unwrap()), "{name} max");
+    }
+    assert_eq!(r["deadline_misses"], json!(misses.len()));
+    let flagged: Vec<i64> = r["anomalies"]["missed_deadlines"].as_array().unwrap().iter().map(|m| m["cycle"].as_i64().unwrap()).collect();
+    assert_eq!(flagged, misses);
+    // The recording has every channel with a schema, the map and the transforms.
+    let bytes = std::fs::read(&path).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let mut topics: Vec<&str> = summary.channels.values().map(|c| c.topic.as_str()).collect();
+    topics.sort_unstable();
+    let mut expected: Vec<&str> = shared_types::channels::ALL.iter().map(|s| s.name).chain(["robot/map", "tf"]).collect();
+    expected.sort_unstable();
+    assert_eq!(topics, expected);
+    assert!(summary.channels.values().all(|c| c.schema.as_ref().is_some_and(|s| s.encoding == "jsonschema")));
+}

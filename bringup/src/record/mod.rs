@@ -241,7 +241,7 @@ fn write_static(sink: &mut sink::Sink, prefix: &str, options: &RecordOptions) ->
     }
     let laser = options.base_from_laser.unwrap_or_default();
     let tf = sink.add_topic("tf", "foxglove.FrameTransform", &schemas::frame_transform(), BTreeMap::new())?;
-    // Stamped at zero so that it holds from the first message on.
-    sink.write(tf, Stamp::ZERO, &encode::frame_transform(Stamp::ZERO, "base", "laser", laser))?;
+    // Stamped at the start (not at zero, which would stretch a viewer's timeline back to boot).
+    sink.write(tf, now, &encode::frame_transform(now, "base", "laser", laser))?;
     Ok(())
 }

@@ -112,13 +112,18 @@ pub fn render(report: &Report, cycles: &[Cycle]) -> String {
     let compute = bucketed(cycles, start, duration, |c| Some(c.compute_end.saturating_sub(c.wake) as f64 * us));
     let y_max = nice_max(wake.iter().chain(&compute).map(|p| p.1).fold(0.0, f64::max));
     let p = Panel { top: 40.0, x_max: duration, y_max };
-    axes(&mut svg, &p, "rt-loop: wake latency (blue), compute time (green); red: missed deadline, purple: late-wake burst", "t (s)", "µs");
+    axes(&mut svg, &p, "rt-loop: wake latency (blue), compute time (green); red: missed deadline, dashed: period, purple: late-wake burst", "t (s)", "µs");
     for b in &report.anomalies.late_wake_bursts {
         band(&mut svg, &p, b.start_t_s, b.end_t_s, "purple");
     }
     for m in &report.anomalies.missed_deadlines {
         let x = p.x(m.t_s);
         let _ = writeln!(svg, r##"<line x1="{x:.1}" y1="{:.1}" x2="{x:.1}" y2="{:.1}" stroke="red"/>"##, p.top, p.top + PANEL_H);
+    }
+    if let Some(period) = report.period_ns {
+        // A cycle whose latency + compute crosses this line missed its deadline.
+        let y = p.y(period as f64 * us);
+        let _ = writeln!(svg, r##"<line x1="{LEFT}" y1="{y:.1}" x2="{:.1}" y2="{y:.1}" stroke="#c00" stroke-dasharray="4 3"/>"##, LEFT + PLOT_W);
     }
     polyline(&mut svg, &p, &wake, "#1f5fbf");
     polyline(&mut svg, &p, &compute, "#2a9d3a");
