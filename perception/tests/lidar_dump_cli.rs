@@ -1,5 +1,6 @@
 //! `perception lidar-dump` against the emulator on a pty: prints the sensor info and N scans; a
 //! missing device fails with a message naming the path.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
 
 mod lidar_support;
 

@@ -1,5 +1,6 @@
 //! Each injected fault recovers with the right counter incremented and the next good scan
 //! delivered, exactly as served (driver ↔ emulator over a real pty).
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
 
 mod lidar_support;
 

@@ -1,5 +1,6 @@
 //! Replay of the real run `mines-exp1.clf` through the emulator and the driver over a pty: every
 //! scan comes back unchanged (ranges in mm equal, error codes preserved), in order.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
 
 mod lidar_support;
 

@@ -1,5 +1,6 @@
 //! Driver ↔ emulator over a real pty: handshake, 100 streamed scans with exactly the ranges
 //! served (also from SCIP 1.1, and from a sensor stuck in time-adjust mode), and the host stamps.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
 
 mod lidar_support;
 

@@ -1,5 +1,6 @@
 //! The decoder on the real URG-04LX-UG01 reply to `GD0044072501` (scip2.md §6), and the encoder
 //! reproducing it byte for byte.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
 
 use scip2::{feed, write_scan_reply, Encoding, Event, LineReader, ReplyAssembler, Request, Status, StepRange};
 

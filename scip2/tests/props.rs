@@ -1,5 +1,6 @@
 //! Property tests: encode ∘ decode is the identity, whole scans round-trip through the line reader
 //! and assembler, and no byte sequence makes the parser panic.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
 
 use proptest::prelude::*;
 use scip2::{decode, encode_into, feed, write_scan_reply, Encoding, Event, LineReader, ReplyAssembler, Request, Status, StepRange};

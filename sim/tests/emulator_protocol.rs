@@ -1,5 +1,6 @@
 //! The emulator over a real pty: every command of issue 3 with its replies and error statuses,
 //! and the byte-for-byte reproduction of the real UG01 capture.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
 
 mod emulator_support;
 
@@ -122,7 +123,7 @@ fn tm1_reads_the_sensor_clock_from_its_start_value() {
         let t = scip2::decode(&tm1[8..12]).unwrap();
         assert!(scip2::checksum_ok(&tm1[8..13]));
         // Started 216 ms before the 24-bit wrap: either just before it or wrapped to a small value.
-        assert!(t >= 16_777_000 || t < 5000, "{t}");
+        assert!(!(5000..16_777_000).contains(&t), "{t}");
         handle.stop().unwrap();
     });
 }

@@ -181,7 +181,8 @@ mod tests {
         let offset = 7_000_000_000i64;
         let truth = |sensor_true_ms: f64| (sensor_true_ms * 1e6 * (1.0 + 200e-6)) as i64 + offset;
         let start_ms = 16_767_216u64;
-        let mut c = SensorClock::with_offset(offset, start_ms as u32);
+        // The TM calibration at connect measured the offset at the start (exactly, here).
+        let mut c = SensorClock::with_offset(truth(start_ms as f64) - start_ms as i64 * 1_000_000, start_ms as u32);
         let mut worst_late = 0i64;
         let mut seed = 1u64;
         for k in 0..1200u64 {

@@ -1,5 +1,5 @@
 //! Helpers for the driver ↔ emulator tests: watchdog, config, the pattern check.
-#![allow(dead_code)]
+#![allow(dead_code, clippy::unwrap_used, clippy::expect_used)]
 
 use std::path::Path;
 use std::sync::{Arc, Mutex};

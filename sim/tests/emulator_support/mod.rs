@@ -1,5 +1,5 @@
 //! Helpers for the emulator tests: a watchdog and a raw SCIP client on the pty.
-#![allow(dead_code)]
+#![allow(dead_code, clippy::unwrap_used, clippy::expect_used)]
 
 use std::io::{Read, Write};
 use std::os::fd::AsRawFd;
