@@ -43,6 +43,24 @@ enum Command {
         #[arg(short, long)]
         output: PathBuf,
     },
+    /// The thesis's encoder experiment: straight at one duty until the encoders report a distance.
+    Drive {
+        /// Scenario whose plant and robot to use.
+        #[arg(long, default_value_os_t = shared_types::config::repo_configs_dir().join("scenarios/thesis_a_to_b.toml"))]
+        scenario: PathBuf,
+        /// Duty on both wheels (0 ≤ duty < 0.5 drives forward).
+        #[arg(long)]
+        duty: f64,
+        /// Encoder distance to stop at (m).
+        #[arg(long)]
+        encoder_distance: f64,
+        /// Seed of the lateral drift; default: the scenario's seed.
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 fn main() -> anyhow::Result<()> {
@@ -58,11 +76,33 @@ fn main() -> anyhow::Result<()> {
             eprintln!("sim dataset: {} scans written to {}", samples.len(), output.display());
             Ok(())
         }
+        Some(Command::Drive { scenario, duty, encoder_distance, seed, json }) => {
+            let scenario = sim::scenario::Scenario::load(&scenario)?;
+            let seed = seed.unwrap_or(scenario.file.seed);
+            let r = sim::drive::drive(&scenario.robot, &scenario.file.plant, duty, encoder_distance, seed)?;
+            if json {
+                println!("{}", serde_json::to_string(&r)?);
+            } else {
+                println!("duty {:.3}: encoders {:.3} m, true {:.3} m, lateral {:+.3} m", r.duty, r.encoder_distance_m, r.true_distance_m, r.lateral_m);
+            }
+            Ok(())
+        }
         None => {
-            let Some(_scenario) = cli.scenario else {
+            let Some(path) = cli.scenario else {
                 anyhow::bail!("give --scenario <toml> (or a subcommand; see --help)");
             };
-            anyhow::bail!("real-time run not built yet")
+            let scenario = sim::scenario::Scenario::load(&path)?;
+            sim::run::install_signal_handlers().context("cannot install SIGINT/SIGTERM handlers")?;
+            let summary = sim::run::run(&scenario, &cli.prefix, &sim::run::STOP_REQUESTED, |link| {
+                use std::io::Write as _;
+                println!("sim: ready lidar={}", link.display());
+                let _ = std::io::stdout().flush();
+            })?;
+            eprintln!(
+                "sim: stopped after {:.1} s: {} collisions, {} scans, {} duty samples ({} refused), {} late cycles",
+                summary.duration_s, summary.collisions, summary.scans, summary.duties_received, summary.duties_refused, summary.overruns
+            );
+            Ok(())
         }
     }
 }

@@ -10,6 +10,7 @@ use shared_types::config::{self, ConfigError, Problems, RobotConfig, Validate};
 use shared_types::map::load_map;
 use shared_types::Pose2;
 
+use crate::emulator::EmulatorConfig;
 use crate::world::{Obstacle, Shape, World};
 
 /// The whole scenario file.
@@ -39,9 +40,9 @@ pub struct ScenarioFile {
     /// Lidar model.
     #[serde(default)]
     pub lidar: LidarConfig,
-    /// Fault injection and pty settings of the SCIP emulator, handed to it unchanged.
-    #[serde(default)]
-    pub emulator: toml::Table,
+    /// The SCIP emulator: pty symlink, device model, fault injection (`sim::emulator::EmulatorConfig`).
+    #[serde(default = "default_emulator")]
+    pub emulator: EmulatorConfig,
     /// Obstacles that are not on the map.
     #[serde(default)]
     pub obstacles: Vec<ObstacleConfig>,
@@ -126,13 +127,15 @@ pub struct LidarConfig {
     pub range_noise_m: f64,
     /// Farthest range returned; beyond it the beam reports error code 0 (m).
     pub max_range_m: f64,
-    /// Where the pty's symlink is made.
-    pub symlink: PathBuf,
+}
+
+fn default_emulator() -> EmulatorConfig {
+    EmulatorConfig::new("/tmp/sim-lidar")
 }
 
 impl Default for LidarConfig {
     fn default() -> Self {
-        LidarConfig { range_noise_m: 0.0, max_range_m: 5.6, symlink: PathBuf::from("/tmp/sim-lidar") }
+        LidarConfig { range_noise_m: 0.0, max_range_m: 5.6 }
     }
 }
 
@@ -280,6 +283,11 @@ impl Validate for ScenarioFile {
         }
         p.non_negative("lidar.range_noise_m", self.lidar.range_noise_m);
         p.in_range("lidar.max_range_m", self.lidar.max_range_m, 0.02, 5.6);
+        if let Err(reason) = self.emulator.check() {
+            // The emulator names its own sub-key first (`faults.stall.duration_s: …`).
+            let (sub, why) = reason.split_once(": ").unwrap_or(("", reason.as_str()));
+            p.push(if sub.is_empty() { "emulator".to_string() } else { format!("emulator.{sub}") }, why.to_string());
+        }
         let obstacles: Vec<_> = self.obstacles.iter().enumerate().map(|(i, o)| o.to_obstacle(i)).collect();
         for (key, reason) in obstacles.iter().filter_map(|o| o.as_ref().err()) {
             p.push(key.clone(), reason.clone());
