@@ -282,4 +282,48 @@ mod tests {
         assert_eq!(entries.len(), 3);
         assert_eq!(entries[2], Entry::Laser(scan));
     }
+
+    #[test]
+    fn short_and_oversized_scans_are_errors() {
+        let (line, reason) = parse_log("ODOM 0 0 0 0 0 0 1 h 1\nRAWLASER1 0 -2 4 0.1 5.6 0.03 0 3 1.0 2.0\n").unwrap_err();
+        assert_eq!(line, 2);
+        assert!(reason.starts_with("RAWLASER1: line ends before field 11 (range)"), "{reason}");
+        let (_, reason) = parse_log("FLASER 100001 1.0\n").unwrap_err();
+        assert!(reason.contains("exceeds 100000"), "{reason}");
+        let (_, reason) = parse_log("FLASER -3 1.0\n").unwrap_err();
+        assert!(reason.contains("not a count: `-3`"), "{reason}");
+        let (_, reason) = parse_log("TRUEPOS 1 2 3 4 5 6 7 h\n").unwrap_err();
+        assert!(reason.contains("logger_ts"), "{reason}");
+    }
+
+    #[test]
+    fn file_errors_name_the_file_and_line() {
+        let missing = Path::new("/nonexistent/log.clf");
+        let err = read_log(missing).unwrap_err();
+        assert_eq!((err.file.as_path(), err.line), (missing, 0));
+        assert!(err.to_string().starts_with("/nonexistent/log.clf:0: cannot read"), "{err}");
+        let dir = std::env::temp_dir().join(format!("carmen-test-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("bad.clf");
+        std::fs::write(&file, "# header\nODOM 0 0 0 0 0 0 1 h 1\nODOM 0 0 zero 0 0 0 1 h 1\n").unwrap();
+        let err = read_log(&file).unwrap_err();
+        assert_eq!(err.line, 3);
+        assert_eq!(err.to_string(), format!("{}:3: ODOM: field 3 (x y theta) is not a number: `zero`", file.display()));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn flaser_gets_a_half_circle_and_blank_lines_are_skipped() {
+        assert_eq!(parse_log("\n   \nFLASER 181 1.0\n").unwrap_err().0, 3, "a truncated FLASER is an error");
+        let mut text = String::from("FLASER 181");
+        for _ in 0..181 {
+            text.push_str(" 1.5");
+        }
+        text.push_str(" 0 0 0 0 0 0 5 h 5\n\n");
+        let entries = parse_log(&text).unwrap();
+        let Entry::Laser(scan) = &entries[0] else { panic!("not a scan") };
+        assert_eq!(scan.ranges.len(), 181);
+        assert_eq!(scan.start_angle, -std::f64::consts::FRAC_PI_2);
+        assert!((scan.angle_increment - std::f64::consts::PI / 180.0).abs() < 1e-15);
+    }
 }

@@ -98,7 +98,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         if perturb.is_some() {
             bail!("--perturb needs a map and TRUEPOS; it does not apply to --scan-to-scan");
         }
-        scan_to_scan(&samples, params, base_from_laser, args.repeat)?
+        scan_to_scan(&samples, params, base_from_laser, args.repeat, args.trace)?
     } else {
         let Some(map_yaml) = &args.map else { bail!("--map is required (or use --scan-to-scan)") };
         let (_, grid) = load_map(map_yaml)?;
@@ -191,7 +191,7 @@ fn against_map(samples: &[Sample], mut localizer: Localizer, perturb: Option<(f6
     Ok(report)
 }
 
-fn scan_to_scan(samples: &[Sample], params: LocalizeParams, base_from_laser: Pose2, repeat: u32) -> anyhow::Result<Value> {
+fn scan_to_scan(samples: &[Sample], params: LocalizeParams, base_from_laser: Pose2, repeat: u32, trace: bool) -> anyhow::Result<Value> {
     let (mut times, mut iterations, mut rms) = (Vec::new(), Vec::new(), Vec::new());
     let (mut converged, mut rejected) = (0usize, 0usize);
     let mut last = Pose2::default();
@@ -221,6 +221,9 @@ fn scan_to_scan(samples: &[Sample], params: LocalizeParams, base_from_laser: Pos
                 if r.rms_m.is_finite() {
                     rms.push(r.rms_m);
                 }
+            }
+            if trace {
+                eprintln!("scan {i}: guess {guess:?} motion {:?} icp {:?} pose {:?}", step.motion, step.icp, step.pose);
             }
             last = step.pose;
             previous = Some(s);

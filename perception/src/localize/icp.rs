@@ -3,6 +3,7 @@
 //! size, a full SE(2) result and a degeneracy flag.
 
 use shared_types::config::perception::Icp;
+use shared_types::geometry::wrap_angle;
 use shared_types::Pose2;
 
 use super::align::PairSums;
@@ -68,6 +69,7 @@ pub fn icp(source: &[[f64; 2]], target: &Cloud, guess: Pose2, params: &Icp, metr
     let mut converged = false;
     let mut iterations = 0;
     let mut matches = None;
+    let mut two_back: Option<Pose2> = None;
     while iterations < params.max_iterations {
         iterations += 1;
         let m = correspondences(source, target, &pose, limit, center, &mut distances);
@@ -78,14 +80,25 @@ pub fn icp(source: &[[f64; 2]], target: &Cloud, guess: Pose2, params: &Icp, metr
         center = m.line.centroid().unwrap_or(center);
         matches = Some(m);
         let Some((update, step_m)) = update else { break };
+        let before = pose;
         pose = update.compose(&pose);
         // Convergence only counts at the final limit: a small step with a wide limit may still
         // be held back by points of unknown objects.
         let small = step_m < params.converge_translation_m && update.theta.abs() < params.converge_rotation_rad;
-        if small && limit <= end {
+        // Noisy data can flip nearest neighbours back and forth: the pose then alternates
+        // between two states a fraction of a millimetre apart. That is as converged as
+        // discrete correspondences get; the optimum lies between the two.
+        let cycled = two_back.is_some_and(|p: Pose2| {
+            pose.distance_to(&p) < params.converge_translation_m && wrap_angle(pose.theta - p.theta).abs() < params.converge_rotation_rad
+        });
+        if (small || cycled) && limit <= end {
+            if cycled && !small {
+                pose = Pose2::new((pose.x + before.x) / 2.0, (pose.y + before.y) / 2.0, wrap_angle(before.theta + wrap_angle(pose.theta - before.theta) / 2.0));
+            }
             converged = true;
             break;
         }
+        two_back = Some(before);
         limit = (limit * MIN_SHRINK).min(MEDIAN_FACTOR * median_of(&mut distances)).max(end);
     }
     let count = matches.as_ref().map_or(0, |m| m.point.count());
