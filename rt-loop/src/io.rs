@@ -112,18 +112,12 @@ impl Io {
         self.thread.finish();
     }
 
-    /// Drains every subscriber once into `controller` (commands and fixes in order; only the
-    /// newest path, which is copied into the controller's preallocated buffer).
+    /// Drains every subscriber once into `controller`: the newest path (copied into the
+    /// controller's preallocated buffer), pose fixes and safety in order, encoders, then commands
+    /// in order.
     pub fn read(&mut self, now: Stamp, controller: &mut Controller) -> Seen {
         let mut errors = 0u64;
         self.seen.applied_fix_seq = 0;
-        loop {
-            match self.command.receive() {
-                Ok(Some(sample)) => controller.command(now, &sample),
-                Ok(None) => break,
-                Err(_) => { errors += 1; break }
-            }
-        }
         let mut newest_path = None;
         loop {
             match self.path.receive() {
@@ -159,6 +153,14 @@ impl Io {
         loop {
             match self.encoder.receive() {
                 Ok(Some(sample)) => controller.encoder(now, &sample),
+                Ok(None) => break,
+                Err(_) => { errors += 1; break }
+            }
+        }
+        // Commands last: a start that arrives with the first plan finds it loaded.
+        loop {
+            match self.command.receive() {
+                Ok(Some(sample)) => controller.command(now, &sample),
                 Ok(None) => break,
                 Err(_) => { errors += 1; break }
             }
