@@ -202,3 +202,34 @@ fn unplug_removes_the_link_and_replug_brings_a_new_pty_back() {
         assert!(std::fs::symlink_metadata(&link).is_err(), "stop removes the link");
     });
 }
+
+#[test]
+fn ms_with_clusters_sends_the_smallest_valid_value_of_each_group_in_two_chars() {
+    let mut r = Responder::new(Model::Urg04lxUg01, "H1510998", false);
+    let mut out = Vec::new();
+    r.handle_line(b"MS0044005203001", 0, &mut out);
+    assert_eq!(out, b"MS0044005203001\n00P\n\n");
+    let mut ranges = [0u16; STEPS];
+    // Groups of 3 from step 44: [5000, 7(err), 300], [9, 9, 9] (all errors), [4500, 4800, 30].
+    ranges[44..53].copy_from_slice(&[5000, 7, 300, 9, 9, 9, 4500, 4800, 30]);
+    out.clear();
+    assert_eq!(r.on_scan(1234, &ranges, &mut out), 1);
+    let mut values = Vec::new();
+    feed(&mut LineReader::new(), &mut ReplyAssembler::new(), &out, |e| match e {
+        Event::Scan(s) => {
+            assert_eq!(s.request, scip2::Request::Measure { encoding: scip2::Encoding::Two, range: scip2::StepRange { start: 44, end: 52, cluster: 3 }, skip: 0, scans: 0 });
+            values = s.values.to_vec();
+        }
+        other => panic!("{other:?}"),
+    });
+    assert_eq!(values, vec![300, 9, 30]);
+    // The one scan requested was sent: the stream ended and the laser is off again.
+    assert!(!r.wants_scan());
+    // Values above 4095 saturate in the 2-character encoding (GS/MS cannot carry more).
+    r.handle_line(b"BM", 0, &mut out);
+    r.handle_line(b"GS0044004400", 0, &mut out);
+    out.clear();
+    r.on_scan(0, &ranges, &mut out);
+    assert!(out.starts_with(b"GS0044004400\n00P\n"));
+    assert_eq!(scip2::decode(&out[23..25]), Ok(4095));
+}

@@ -44,6 +44,8 @@ pub struct LidarDriver {
     last_error: Option<LidarError>,
     backoff: Duration,
     next_attempt: Instant,
+    /// The device path was absent at the last failure: watch for it to reappear.
+    path_absent: bool,
     scan: Box<LidarScan>,
 }
 
@@ -62,7 +64,7 @@ impl LidarDriver {
     /// A driver for `config.device`. Nothing is opened until [`LidarDriver::poll`].
     pub fn new(config: Lidar) -> LidarDriver {
         let backoff = Duration::from_secs_f64(config.reconnect_initial_s.max(0.001));
-        LidarDriver { config, stream: None, info: None, counters: LidarCounters::default(), last_error: None, backoff, next_attempt: Instant::now(), scan: Box::new(LidarScan::empty()) }
+        LidarDriver { config, stream: None, info: None, counters: LidarCounters::default(), last_error: None, backoff, next_attempt: Instant::now(), path_absent: false, scan: Box::new(LidarScan::empty()) }
     }
 
     /// Connected or not.
@@ -96,7 +98,9 @@ impl LidarDriver {
         loop {
             let now = Instant::now();
             if self.stream.is_none() {
-                if now >= self.next_attempt {
+                // A vanished device is retried as soon as its path is back (a cheap stat every
+                // 20 ms), not only when the backoff expires: replug recovers in one handshake.
+                if now >= self.next_attempt || (self.path_absent && self.config.device.exists()) {
                     self.connect();
                     continue;
                 }
@@ -131,6 +135,7 @@ impl LidarDriver {
                 self.info = Some(info);
                 self.counters.connects += 1;
                 self.last_error = None;
+                self.path_absent = false;
                 self.backoff = Duration::from_secs_f64(self.config.reconnect_initial_s.max(0.001));
             }
             Err(e) => {
@@ -140,6 +145,7 @@ impl LidarDriver {
                 }
                 tracing::warn!(error = %e, retry_in_s = self.backoff.as_secs_f64(), "lidar connect failed");
                 self.last_error = Some(e);
+                self.path_absent = !self.config.device.exists();
                 self.next_attempt = Instant::now() + self.backoff;
                 self.backoff = (self.backoff * 2).min(Duration::from_secs_f64(self.config.reconnect_max_s.max(0.001)));
             }
@@ -153,7 +159,7 @@ impl LidarDriver {
         tracing::warn!(error = %e, "lidar stream lost, reconnecting");
         self.last_error = Some(e);
         self.stream = None;
-        // A vanished USB device needs time to come back; start with the shortest delay.
+        self.path_absent = !self.config.device.exists();
         self.next_attempt = Instant::now() + self.backoff;
     }
 
@@ -192,6 +198,8 @@ impl LidarDriver {
             Event::Scan(s) => {
                 let same = matches!((s.request, *request), (Request::Measure { encoding: a, range: ra, .. }, Request::Measure { encoding: b, range: rb, .. }) if a == b && ra == rb);
                 if !same {
+                    // An echo corrupted into another valid request: not our stream's scan.
+                    counters.malformed += 1;
                     return None;
                 }
                 let wraps = clock.wraps();
