@@ -211,6 +211,14 @@ fn count_drop(counters: &mut LidarCounters, reason: DropReason) {
     }
 }
 
+impl Drop for Session {
+    fn drop(&mut self) {
+        // serialport sets TIOCEXCL on open but does not clear it on close; a pty whose other side
+        // keeps the tty alive (the emulator) would then refuse non-root reopens with EBUSY.
+        let _ = self.port.set_exclusive(false);
+    }
+}
+
 impl Session {
     /// Restarts the silence timer (after a stream restart).
     pub fn touch(&mut self) {

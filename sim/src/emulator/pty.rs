@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 #[derive(Debug)]
 pub struct Pty {
     master: OwnedFd,
-    _slave: OwnedFd,
+    slave: OwnedFd,
     slave_path: PathBuf,
 }
 
@@ -49,13 +49,21 @@ impl Pty {
             check(libc::tcsetattr(slave.as_raw_fd(), libc::TCSANOW, &t), "tcsetattr")?;
             let flags = check(libc::fcntl(master.as_raw_fd(), libc::F_GETFL), "fcntl")?;
             check(libc::fcntl(master.as_raw_fd(), libc::F_SETFL, flags | libc::O_NONBLOCK), "fcntl O_NONBLOCK")?;
-            Ok(Pty { master, _slave: slave, slave_path })
+            Ok(Pty { master, slave, slave_path })
         }
     }
 
     /// The slave device (`/dev/pts/N`).
     pub fn slave_path(&self) -> &Path {
         &self.slave_path
+    }
+
+    /// Clears TIOCEXCL on the slave: a driver that died while holding the port exclusively would
+    /// otherwise lock non-root users out (our own slave fd keeps the tty alive, unlike a real
+    /// USB device whose tty goes away with its last fd).
+    pub fn clear_exclusive(&self) {
+        // SAFETY: TIOCNXCL takes no argument; the fd is ours and open.
+        unsafe { libc::ioctl(self.slave.as_raw_fd(), libc::TIOCNXCL) };
     }
 
     /// The master fd.

@@ -186,6 +186,7 @@ pub fn run(config: EmulatorConfig, mut source: Box<dyn RangeSource>, pty: Pty, s
             while next_scan <= now {
                 next_scan = next_scan.add_nanos(period_ns);
             }
+            dev.pty.clear_exclusive();
             if dev.responder.wants_scan() {
                 if source.fill(scan_start, &mut ranges) {
                     reply.clear();
