@@ -40,7 +40,10 @@ fn mines_exp1_round_trips_through_emulator_and_driver() {
         let mut config = EmulatorConfig::new(&link);
         config.scan_period_s = 0.01; // 10× real time, to keep the test short
         let emulator = Emulator::start(config, Box::new(CarmenReplay::open(&path, false).unwrap())).unwrap();
-        let mut driver = LidarDriver::new(lidar_config(&link));
+        // A loaded CI machine must not trigger a stall restart here (that would lose scans).
+        let mut driver_config = lidar_config(&link);
+        driver_config.stall_periods = 20;
+        let mut driver = LidarDriver::new(driver_config);
         let mut codes_received = 0;
         for (i, want) in logged.iter().enumerate() {
             let scan = match driver.poll(Duration::from_secs(5)) {

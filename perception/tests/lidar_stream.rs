@@ -22,7 +22,9 @@ fn stream_100(start_in_scip11: bool) {
     let starts = Arc::new(Mutex::new(Vec::new()));
     let source = Recording { inner: PatternSource::new(), starts: Arc::clone(&starts) };
     let emulator = Emulator::start(config, Box::new(source)).unwrap();
-    let mut driver = LidarDriver::new(lidar_config(&link));
+    let mut driver_config = lidar_config(&link);
+    driver_config.stall_periods = 20; // no stall restart on a loaded machine: none may be lost
+    let mut driver = LidarDriver::new(driver_config);
     let mut indices = Vec::new();
     let mut worst_stamp_error_s: f64 = 0.0;
     let mut last_unwrapped = 0;
