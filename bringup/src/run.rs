@@ -66,7 +66,7 @@ struct Paths {
 
 fn resolve_paths(args: &RunArgs) -> Result<(Paths, Scenario)> {
     let configs = binaries::configs_dir();
-    let scenario_path = args.scenario.clone().unwrap_or_else(|| configs.join("scenarios/thesis.toml"));
+    let scenario_path = args.scenario.clone().unwrap_or_else(|| configs.join("scenarios/thesis_a_to_b.toml"));
     // Everything is checked before anything starts: a bad file moves nothing (issue: bring-up, test 7).
     let scenario = Scenario::load(&scenario_path).map_err(anyhow::Error::new).context("bad scenario")?;
     let dir = args.config_dir.clone().unwrap_or(configs);
@@ -169,12 +169,12 @@ pub fn run(args: RunArgs) -> Result<Summary> {
     let goal = scenario.file.goal.pose();
     let start = scenario.start();
 
-    let mut sim = ChildProc::spawn(
-        "sim",
-        &binaries::sibling("sim")?,
-        os(&[&"--scenario", &paths.scenario, &"--robot", &paths.robot, &"--prefix", &prefix]),
-        &log_dir,
-    )?;
+    let mut sim_args = os(&[&"--scenario", &paths.scenario, &"--prefix", &prefix]);
+    if args.config_dir.is_some() {
+        // The plant must be the robot the controllers are configured for.
+        sim_args.extend(os(&[&"--robot", &paths.robot]));
+    }
+    let mut sim = ChildProc::spawn("sim", &binaries::sibling("sim")?, sim_args, &log_dir)?;
     let ready = sim.wait_ready("sim: ready", Duration::from_secs(30))?;
     let lidar = ready.split_whitespace().find_map(|w| w.strip_prefix("lidar=")).context("sim's ready line names no lidar device")?.to_string();
     let mut perception = ChildProc::spawn(

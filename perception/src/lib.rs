@@ -4,4 +4,5 @@
 pub mod lidar;
 pub mod localize;
 pub mod odom_history;
+pub mod pipeline;
 pub mod plan;

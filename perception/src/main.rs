@@ -14,6 +14,8 @@ struct Args {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// The perception process: lidar → localisation → planning, on iceoryx2.
+    Run(cli::run::Args),
     /// Connect to a URG lidar, print its info and some scans.
     LidarDump(cli::lidar_dump::Args),
     /// Benchmarks that print JSON.
@@ -32,7 +34,9 @@ enum Bench {
 fn main() -> std::process::ExitCode {
     tracing_subscriber::fmt().with_env_filter(tracing_subscriber::EnvFilter::from_default_env()).with_writer(std::io::stderr).init();
     let args = Args::parse();
+    shared_types::channel::init_iceoryx_logging();
     let result = match args.command {
+        Command::Run(a) => cli::run::run(a),
         Command::LidarDump(a) => cli::lidar_dump::run(a),
         Command::Bench(Bench::Localize(a)) => cli::bench_localize::run(a),
         Command::Bench(Bench::Plan(a)) => cli::bench_plan::run(a),

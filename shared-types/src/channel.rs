@@ -93,3 +93,9 @@ pub fn open<S: Service, T: Channel>(
         .open_or_create()
         .map_err(|e| ChannelError::Open { name, reason: format!("{e:?}") })
 }
+
+/// iceoryx2 logs to stderr on its own; every binary calls this once at start so only errors show
+/// (a machine without an iceoryx2 config file is normal here). `IOX2_LOG_LEVEL` still overrides.
+pub fn init_iceoryx_logging() {
+    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
+}

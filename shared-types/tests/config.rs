@@ -156,3 +156,46 @@ fn toml_syntax_error_gives_line() {
     let e = parse_as::<RobotConfig>("robot.toml", "[geometry]\ntrack_m = = 1\n");
     assert_eq!(e.line, Some(2), "{e}");
 }
+
+#[test]
+fn fast_configs_differ_from_the_thesis_ones_only_in_speed() {
+    let base = repo_configs_dir();
+    let fast = base.join("fast");
+    let robot: RobotConfig = config::load(&base.join("robot.toml")).unwrap();
+    let mut robot_fast: RobotConfig = config::load(&fast.join("robot.toml")).unwrap();
+    assert_eq!(robot_fast.drive.motor_max_rpm, 10.0 * robot.drive.motor_max_rpm);
+    robot_fast.drive.motor_max_rpm = robot.drive.motor_max_rpm;
+    assert_eq!(robot_fast, robot);
+
+    let rt: RtLoopConfig = config::load(&base.join("rt-loop.toml")).unwrap();
+    let mut rt_fast: RtLoopConfig = config::load(&fast.join("rt-loop.toml")).unwrap();
+    let robot_fast: RobotConfig = config::load(&fast.join("robot.toml")).unwrap();
+    rt_fast.check_against_robot(&robot_fast).unwrap();
+    let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * b.abs().max(1.0);
+    assert!(close(rt_fast.limits.v_max_mps, 10.0 * rt.limits.v_max_mps));
+    assert!(close(rt_fast.limits.a_max_mps2, 10.0 * rt.limits.a_max_mps2));
+    assert!(close(rt_fast.limits.omega_max_radps, 10.0 * rt.limits.omega_max_radps));
+    assert!(close(rt_fast.limits.alpha_max_radps2, 10.0 * rt.limits.alpha_max_radps2));
+    assert!(close(rt_fast.limits.wheel_speed_max_mps, 10.0 * rt.limits.wheel_speed_max_mps));
+    assert!(close(rt_fast.run.align_rate_radps, 10.0 * rt.run.align_rate_radps));
+    assert!(close(rt_fast.run.final_turn_rate_radps, 10.0 * rt.run.final_turn_rate_radps));
+    rt_fast.limits = rt.limits.clone();
+    rt_fast.run.align_rate_radps = rt.run.align_rate_radps;
+    rt_fast.run.final_turn_rate_radps = rt.run.final_turn_rate_radps;
+    rt_fast.run.hold_distance_m = rt.run.hold_distance_m;
+    rt_fast.safety.pose_fix_timeout_s = rt.safety.pose_fix_timeout_s;
+    assert_eq!(rt_fast, rt, "configs/fast/rt-loop.toml differs from configs/rt-loop.toml in more than speed");
+
+    let p: PerceptionConfig = config::load(&base.join("perception.toml")).unwrap();
+    let mut p_fast: PerceptionConfig = config::load(&fast.join("perception.toml")).unwrap();
+    assert_eq!(p_fast.map_yaml(&fast).canonicalize().unwrap(), p.map_yaml(&base).canonicalize().unwrap());
+    assert!(close(p_fast.planner.v_max_mps, 10.0 * p.planner.v_max_mps));
+    assert!(close(p_fast.planner.wheel_speed_max_mps, 10.0 * p.planner.wheel_speed_max_mps));
+    p_fast.planner.v_max_mps = p.planner.v_max_mps;
+    p_fast.planner.a_max_mps2 = p.planner.a_max_mps2;
+    p_fast.planner.omega_max_radps = p.planner.omega_max_radps;
+    p_fast.planner.alpha_max_radps2 = p.planner.alpha_max_radps2;
+    p_fast.planner.wheel_speed_max_mps = p.planner.wheel_speed_max_mps;
+    p_fast.map = p.map.clone();
+    assert_eq!(p_fast, p, "configs/fast/perception.toml differs from configs/perception.toml in more than speed");
+}

@@ -87,19 +87,25 @@ pub struct RecordOptions {
 }
 
 impl RecordOptions {
-    /// Everything from a config directory: `robot.toml`, `rt-loop.toml`, `perception.toml` attached;
-    /// the map from perception.toml's `[map] yaml` (its YAML and image attached too) and the laser
-    /// mount from robot.toml. A missing or bad file is an error naming it.
+    /// Everything from a config directory: `robot.toml`, `rt-loop.toml`, `perception.toml`
+    /// (see [`RecordOptions::from_config_files`]).
     pub fn from_config_dir(dir: &Path) -> Result<RecordOptions, RecordError> {
+        RecordOptions::from_config_files(&dir.join("robot.toml"), &dir.join("rt-loop.toml"), &dir.join("perception.toml"))
+    }
+
+    /// The three config files attached (as `configs/<file name>`); the map from perception's
+    /// `[map] yaml` (its YAML and image attached too) and the laser mount from the robot config.
+    /// A missing or bad file is an error naming it.
+    pub fn from_config_files(robot: &Path, rt_loop: &Path, perception: &Path) -> Result<RecordOptions, RecordError> {
         let mut options = RecordOptions::default();
-        for name in ["robot.toml", "rt-loop.toml", "perception.toml"] {
-            options.attachments.push((format!("configs/{name}"), dir.join(name)));
+        for file in [robot, rt_loop, perception] {
+            let name = file.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            options.attachments.push((format!("configs/{name}"), file.to_path_buf()));
         }
-        let robot: RobotConfig = config::load(&dir.join("robot.toml")).map_err(|e| RecordError::Config(e.to_string()))?;
-        options.base_from_laser = Some(robot.laser.base_from_laser());
-        let perception_path = dir.join("perception.toml");
-        let perception: PerceptionConfig = config::load(&perception_path).map_err(|e| RecordError::Config(e.to_string()))?;
-        options.set_map(&perception.map_yaml(dir));
+        let robot_cfg: RobotConfig = config::load(robot).map_err(|e| RecordError::Config(e.to_string()))?;
+        options.base_from_laser = Some(robot_cfg.laser.base_from_laser());
+        let perception_cfg: PerceptionConfig = config::load(perception).map_err(|e| RecordError::Config(e.to_string()))?;
+        options.set_map(&perception_cfg.map_yaml(perception.parent().unwrap_or(Path::new("."))));
         Ok(options)
     }
 

@@ -2,3 +2,4 @@
 pub mod bench_localize;
 pub mod bench_plan;
 pub mod lidar_dump;
+pub mod run;

@@ -1,0 +1,333 @@
+//! `perception run`: the perception process. One composition file (style.md): the lidar driver on
+//! its own thread, the per-scan [`Pipeline`] on the main thread, iceoryx2 at the edges.
+//!
+//! Publishes `robot/safety` every scan (the heartbeat; also every 50 ms while the lidar is down,
+//! with `LIDAR_OK` cleared), `robot/pose_fix` per accepted match, `robot/path` per plan and
+//! `robot/scan` per scan. Reads `robot/odometry` (the ICP guess at the scan's stamp),
+//! `robot/command` (goal, initial pose) and `robot/status` (the robot's path index).
+
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{sync_channel, RecvTimeoutError, TrySendError};
+use std::sync::Arc;
+use std::time::Duration;
+
+use anyhow::{Context, Result};
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::prelude::*;
+use perception::lidar::{LidarDriver, LidarScan, LidarState};
+use perception::localize::ScanGeometry;
+use perception::odom_history::OdomHistory;
+use perception::pipeline::{Pipeline, ScanInput, ScanResult};
+use shared_types::channel::open;
+use shared_types::channels::{safety::flags, Command, CommandKind, Odometry, PoseFix, Safety, ScanRecord, Status, TimedPath, SCAN_CAPACITY};
+use shared_types::config::{self, PerceptionConfig, RobotConfig};
+use shared_types::map::load_map;
+use shared_types::{Pose2, Stamp};
+
+/// Arguments of `perception run`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// perception.toml.
+    #[arg(long, default_value_os_t = config::repo_configs_dir().join("perception.toml"))]
+    pub config: PathBuf,
+    /// robot.toml (footprint, laser mount, track).
+    #[arg(long, default_value_os_t = config::repo_configs_dir().join("robot.toml"))]
+    pub robot: PathBuf,
+    /// Run prefix of the channel names.
+    #[arg(long, default_value = "")]
+    pub prefix: String,
+    /// Serial device; overrides `[lidar] device`.
+    #[arg(long)]
+    pub device: Option<PathBuf>,
+}
+
+/// Model poses older than this are forgotten; rt-loop's own ring is ≥ 2 s (design.md).
+const HISTORY_S: f64 = 5.0;
+/// A scan later than the newest model pose by more than this gets no model guess.
+const MAX_EXTRAPOLATION_S: f64 = 0.25;
+/// Heartbeat period while no scans arrive.
+const HEARTBEAT_S: f64 = 0.05;
+
+static STOP: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_signal(_: libc::c_int) {
+    STOP.store(true, Ordering::SeqCst);
+}
+
+/// What the lidar thread tells the main thread.
+enum LidarEvent {
+    Scan(Box<LidarScan>),
+    State(LidarState),
+}
+
+fn spawn_lidar(mut driver: LidarDriver, stop: Arc<AtomicBool>) -> Result<std::sync::mpsc::Receiver<LidarEvent>> {
+    // Two scans of slack: if the pipeline falls behind, fresh scans are dropped rather than queued
+    // (a late scan is worth less than the next one).
+    let (tx, rx) = sync_channel(2);
+    std::thread::Builder::new().name("lidar".into()).spawn(move || {
+        let mut state = driver.state();
+        while !stop.load(Ordering::SeqCst) && !STOP.load(Ordering::SeqCst) {
+            let scan = driver.poll(Duration::from_millis(50)).map(|s| Box::new(s.clone()));
+            if driver.state() != state {
+                state = driver.state();
+                if let Some(e) = driver.last_error() {
+                    tracing::warn!("{driver:?}: {e}");
+                }
+                if tx.send(LidarEvent::State(state)).is_err() {
+                    break;
+                }
+            }
+            if let Some(scan) = scan {
+                match tx.try_send(LidarEvent::Scan(scan)) {
+                    Ok(()) | Err(TrySendError::Full(_)) => {}
+                    Err(TrySendError::Disconnected(_)) => break,
+                }
+            }
+        }
+    })?;
+    Ok(rx)
+}
+
+struct Outputs {
+    pose_fix: Publisher<ipc::Service, PoseFix, ()>,
+    safety: Publisher<ipc::Service, Safety, ()>,
+    path: Publisher<ipc::Service, TimedPath, ()>,
+    scan: Publisher<ipc::Service, ScanRecord, ()>,
+    fix_seq: u64,
+    safety_seq: u64,
+    last_safety: Safety,
+}
+
+impl Outputs {
+    fn safety(&mut self, mut safety: Safety) -> Result<()> {
+        self.safety_seq += 1;
+        safety.seq = self.safety_seq;
+        safety.publish_stamp = Stamp::now();
+        self.safety.loan_uninit()?.write_payload(safety).send()?;
+        self.last_safety = safety;
+        Ok(())
+    }
+
+    fn path(&mut self, path: &TimedPath) -> Result<()> {
+        let mut sample = self.path.loan_uninit()?;
+        // SAFETY: `path` is a valid TimedPath; the copy initialises the whole payload.
+        let sample = unsafe {
+            sample.payload_mut().as_mut_ptr().copy_from_nonoverlapping(path, 1);
+            sample.assume_init()
+        };
+        sample.send()?;
+        Ok(())
+    }
+}
+
+/// Runs the process until SIGINT/SIGTERM.
+pub fn run(args: Args) -> Result<()> {
+    let config: PerceptionConfig = config::load(&args.config)?;
+    let robot: RobotConfig = config::load(&args.robot)?;
+    let base_dir = args.config.parent().unwrap_or(std::path::Path::new("."));
+    let map_yaml = config.map_yaml(base_dir);
+    let (_, grid) = load_map(&map_yaml)?;
+    let mut pipeline = Pipeline::new(&grid, &config, &robot).context("cannot set up the scan pipeline")?;
+    let mut lidar = config.lidar.clone();
+    if let Some(device) = &args.device {
+        lidar.device = device.clone();
+    }
+    // SAFETY: the handler only stores to an atomic.
+    unsafe {
+        libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
+        libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
+    }
+    let node = NodeBuilder::new().signal_handling_mode(SignalHandlingMode::Disabled).create::<ipc::Service>()?;
+    let p = &args.prefix;
+    let mut out = Outputs {
+        pose_fix: open::<_, PoseFix>(&node, p)?.publisher_builder().create()?,
+        safety: open::<_, Safety>(&node, p)?.publisher_builder().create()?,
+        path: open::<_, TimedPath>(&node, p)?.publisher_builder().create()?,
+        scan: open::<_, ScanRecord>(&node, p)?.publisher_builder().create()?,
+        fix_seq: 0,
+        safety_seq: 0,
+        last_safety: Safety::default(),
+    };
+    let odometry = open::<_, Odometry>(&node, p)?.subscriber_builder().create()?;
+    let commands = open::<_, Command>(&node, p)?.subscriber_builder().create()?;
+    let status = open::<_, Status>(&node, p)?.subscriber_builder().create()?;
+
+    let stop = Arc::new(AtomicBool::new(false));
+    let events = spawn_lidar(LidarDriver::new(lidar.clone()), stop.clone())?;
+    let mut history = OdomHistory::new(HISTORY_S);
+    let mut initial_pose: Option<Pose2> = None;
+    let mut last_fix: Option<Pose2> = None;
+    let mut path_index = 0usize;
+    let mut lidar_ok = false;
+    let mut ready = false;
+    let mut last_flags = 0u32;
+    let mut record = Box::new(ScanRecord::EMPTY);
+
+    while !STOP.load(Ordering::SeqCst) {
+        let event = match events.recv_timeout(Duration::from_millis(20)) {
+            Ok(event) => Some(event),
+            Err(RecvTimeoutError::Timeout) => None,
+            Err(RecvTimeoutError::Disconnected) => anyhow::bail!("the lidar thread ended"),
+        };
+        while let Some(sample) = odometry.receive()? {
+            let o = sample.payload();
+            history.push(o.stamp, o.pose_in_map);
+        }
+        while let Some(sample) = status.receive()? {
+            path_index = sample.payload().path_index as usize;
+        }
+        while let Some(sample) = commands.receive()? {
+            let c = *sample.payload();
+            match CommandKind::from_u32(c.kind) {
+                Some(CommandKind::SetInitialPose) if c.pose_in_map.is_finite() => {
+                    initial_pose = Some(c.pose_in_map);
+                    last_fix = None;
+                    history.clear();
+                    pipeline.reset_localization();
+                }
+                Some(CommandKind::SetGoal) if c.pose_in_map.is_finite() => {
+                    let from = last_fix.or(history.latest().map(|(_, p)| p)).or(initial_pose).unwrap_or(c.pose_in_map);
+                    match pipeline.set_goal(c.pose_in_map, from, Stamp::now()) {
+                        Ok(()) => out.path(pipeline.path())?,
+                        Err(e) => tracing::warn!("goal {:?}: {e}", c.pose_in_map),
+                    }
+                }
+                Some(_) => {}
+                None => tracing::warn!("robot/command: unknown kind {} ignored", c.kind),
+            }
+        }
+        match event {
+            Some(LidarEvent::State(state)) => lidar_ok = state == LidarState::Streaming,
+            Some(LidarEvent::Scan(scan)) => {
+                lidar_ok = true;
+                if !ready {
+                    println!("perception: ready lidar={}", lidar.device.display());
+                    use std::io::Write as _;
+                    let _ = std::io::stdout().flush();
+                    ready = true;
+                }
+                let picked = Stamp::now();
+                let guess = if last_fix.is_some() {
+                    history.at(scan.scan_stamp, MAX_EXTRAPOLATION_S).or(last_fix)
+                } else {
+                    initial_pose
+                };
+                let Some(guess) = guess else {
+                    // No initial pose yet: only the safety verdict can be given.
+                    let result = pipeline.process(&input(&scan, Pose2::default(), path_index));
+                    publish_safety(&mut out, &scan, &result, false, lidar_ok)?;
+                    continue;
+                };
+                let result = pipeline.process(&input(&scan, guess, path_index));
+                if let (Some(pose), Some(icp)) = (result.pose_fix, result.icp) {
+                    last_fix = Some(pose);
+                    out.fix_seq += 1;
+                    let fix = PoseFix {
+                        scan_stamp: scan.scan_stamp,
+                        scan_received_stamp: scan.received_stamp,
+                        publish_stamp: Stamp::now(),
+                        pose_in_map: pose,
+                        rms_m: icp.rms_m,
+                        inlier_ratio: icp.inlier_ratio,
+                        seq: out.fix_seq,
+                        degenerate: icp.degenerate,
+                        reserved: [0; 7],
+                    };
+                    out.pose_fix.loan_uninit()?.write_payload(fix).send()?;
+                }
+                if result.new_plan {
+                    out.path(pipeline.path())?;
+                }
+                last_flags = publish_safety(&mut out, &scan, &result, true, lidar_ok)?;
+                fill_record(&mut record, &scan, guess, &result, picked);
+                out.scan.loan_uninit()?.write_payload(*record).send()?;
+            }
+            None => {}
+        }
+        if Stamp::now().secs_since(out.last_safety.publish_stamp) > HEARTBEAT_S {
+            // No scan: keep rt-loop informed that we live and whether the lidar does. The
+            // too-close verdict of the last scan stands (a blind robot does not get "clear").
+            let mut beat = out.last_safety;
+            beat.flags = if lidar_ok { last_flags } else { last_flags & !flags::LIDAR_OK };
+            out.safety(beat)?;
+        }
+    }
+    stop.store(true, Ordering::SeqCst);
+    Ok(())
+}
+
+fn input<'a>(scan: &'a LidarScan, guess: Pose2, path_index: usize) -> ScanInput<'a> {
+    let front = f64::from(scan.front_step);
+    let cluster = f64::from(scan.cluster.max(1));
+    // Beam i covers steps first + i·cluster …; its angle is that of the group's centre step.
+    let first = f64::from(scan.first_step) + (cluster - 1.0) / 2.0;
+    let geometry = ScanGeometry {
+        start_angle: (first - front) * scan.step_angle_rad,
+        angle_increment: cluster * scan.step_angle_rad,
+        max_range: 0.0,
+    };
+    ScanInput { ranges_mm: scan.ranges(), geometry, scan_stamp: scan.scan_stamp, guess, path_index }
+}
+
+fn publish_safety(out: &mut Outputs, scan: &LidarScan, result: &ScanResult, posed: bool, lidar_ok: bool) -> Result<u32> {
+    let verdict = result.too_close;
+    let mut f = 0;
+    if result.pose_fix.is_some() && posed {
+        f |= flags::LOCALIZED;
+    }
+    if result.no_path {
+        f |= flags::NO_PATH;
+    }
+    if lidar_ok {
+        f |= flags::LIDAR_OK;
+    }
+    if result.obstacle_on_path {
+        f |= flags::OBSTACLE_ON_PATH;
+    }
+    let safety = Safety {
+        scan_stamp: scan.scan_stamp,
+        publish_stamp: Stamp::ZERO,
+        nearest_m: verdict.map_or(f64::INFINITY, |v| v.nearest_m),
+        beams_inside: verdict.map_or(0, |v| v.beams_inside),
+        flags: f,
+        seq: 0,
+        too_close: verdict.is_some_and(|v| v.too_close),
+        reserved: [0; 7],
+    };
+    out.safety(safety)?;
+    Ok(f)
+}
+
+fn fill_record(record: &mut ScanRecord, scan: &LidarScan, guess: Pose2, result: &ScanResult, picked: Stamp) {
+    let geometry = input(scan, guess, 0).geometry;
+    let ranges = scan.ranges();
+    let n = ranges.len().min(SCAN_CAPACITY);
+    record.scan_stamp = scan.scan_stamp;
+    record.decoded_stamp = scan.received_stamp;
+    record.guess_in_map = guess;
+    record.pose_in_map = result.pose_in_map;
+    record.angle_min = geometry.start_angle;
+    record.angle_increment = geometry.angle_increment;
+    record.decode_ns = picked.nanos_since(scan.received_stamp);
+    record.filter_ns = result.localize_ns;
+    record.icp_ns = 0;
+    record.plan_ns = result.plan_ns;
+    record.seq = scan.seq;
+    record.sensor_ms = scan.sensor_ms;
+    record.ranges_len = n as u32;
+    record.ranges_mm[..n].copy_from_slice(&ranges[..n]);
+    let np = result.points_in_map.len().min(SCAN_CAPACITY);
+    for (dst, src) in record.points.iter_mut().zip(&result.points_in_map[..np]) {
+        *dst = [src[0] as f32, src[1] as f32];
+    }
+    record.points_len = np as u32;
+    let no = result.obstacles_in_map.len().min(SCAN_CAPACITY);
+    for (dst, src) in record.obstacles.iter_mut().zip(&result.obstacles_in_map[..no]) {
+        *dst = [src[0] as f32, src[1] as f32];
+    }
+    record.obstacles_len = no as u32;
+    record.rms_m = result.icp.map_or(f64::NAN, |r| r.rms_m);
+    record.localized = result.pose_fix.is_some();
+    record.publish_stamp = Stamp::now();
+}

@@ -1,0 +1,251 @@
+//! The per-scan pipeline of the perception process, in thesis order (§6–§7): too-close check on
+//! the raw ranges → filters → unknown-obstacle filter → ICP → obstacle points → replanning.
+//! Plain data in (ranges, the model pose at the scan's stamp, the robot's path index), plain data
+//! out; the process file (`cli::run`) does the I/O. `perception replay` runs the same code.
+
+use std::time::Instant;
+
+use shared_types::channels::TimedPath;
+use shared_types::config::{PerceptionConfig, RobotConfig};
+use shared_types::map::OccupancyGrid;
+use shared_types::{Pose2, Stamp};
+
+use crate::localize::{map_cloud, IcpResult, LocalizeError, LocalizeParams, Localizer, ScanGeometry, TooCloseVerdict, TooCloseZone};
+use crate::plan::{Decision, PlanError, PlanSettings, Replanner};
+
+/// One scan as the pipeline needs it.
+#[derive(Debug, Clone, Copy)]
+pub struct ScanInput<'a> {
+    /// Ranges in mm as the sensor sent them (values below 20 are error codes).
+    pub ranges_mm: &'a [u16],
+    /// Beam angles.
+    pub geometry: ScanGeometry,
+    /// Host time of the scan's first measured step.
+    pub scan_stamp: Stamp,
+    /// ICP initial guess: the model pose at `scan_stamp` (`map_from_base`).
+    pub guess: Pose2,
+    /// The robot's index on the path in force (from rt-loop's status).
+    pub path_index: usize,
+}
+
+/// What one scan gave.
+#[derive(Debug, Clone, Default)]
+pub struct ScanResult {
+    /// The too-close verdict (thesis §6 step 2).
+    pub too_close: Option<TooCloseVerdict>,
+    /// The match, when one was attempted.
+    pub icp: Option<IcpResult>,
+    /// Accepted match: the pose to publish as a fix.
+    pub pose_fix: Option<Pose2>,
+    /// The pose the scan was placed with (fix or guess).
+    pub pose_in_map: Pose2,
+    /// Filtered points, in `map` by `pose_in_map`.
+    pub points_in_map: Vec<[f64; 2]>,
+    /// Unknown-object points in `map` (thesis §6 step 7).
+    pub obstacles_in_map: Vec<[f64; 2]>,
+    /// A new plan was written into the pipeline's path this scan.
+    pub new_plan: bool,
+    /// The planner has no path to the goal (kept the old one, or has none).
+    pub no_path: bool,
+    /// An obstacle lies on the path ahead.
+    pub obstacle_on_path: bool,
+    /// Filters + obstacle filter + ICP time (ns).
+    pub localize_ns: u64,
+    /// Replanning time (ns).
+    pub plan_ns: u64,
+    /// Why the scan could not be used, if it could not.
+    pub error: Option<String>,
+}
+
+/// Offsets tried around the operator's pose when the first match fails (thesis §8: the scan
+/// must start close to the truth; a bounded search widens "close").
+const SEARCH_OFFSETS_M: [f64; 3] = [0.0, 0.15, 0.3];
+const SEARCH_TURNS_RAD: [f64; 5] = [0.0, -0.2, 0.2, -0.4, 0.4];
+
+/// The state kept between scans.
+pub struct Pipeline {
+    localizer: Localizer,
+    replanner: Replanner,
+    robot: RobotConfig,
+    config: PerceptionConfig,
+    zone: Option<(ScanGeometry, usize, TooCloseZone)>,
+    path: Box<TimedPath>,
+    goal: Option<Pose2>,
+    localized_once: bool,
+    ranges_m: Vec<f64>,
+}
+
+impl Pipeline {
+    /// A pipeline on `grid` with the perception and robot configs (may allocate; not per scan).
+    pub fn new(grid: &OccupancyGrid, config: &PerceptionConfig, robot: &RobotConfig) -> Result<Pipeline, PipelineError> {
+        let cloud = map_cloud(grid)?;
+        let localizer = Localizer::new(cloud, LocalizeParams::from(config), robot.laser.base_from_laser());
+        let settings = PlanSettings::new(&config.planner, robot.geometry.track_m)?;
+        let replanner = Replanner::new(grid, settings)?;
+        Ok(Pipeline {
+            localizer,
+            replanner,
+            robot: robot.clone(),
+            config: config.clone(),
+            zone: None,
+            path: Box::new(TimedPath::EMPTY),
+            goal: None,
+            localized_once: false,
+            ranges_m: Vec::with_capacity(crate::lidar::MAX_BEAMS),
+        })
+    }
+
+    /// The plan in force (valid when `has_path`).
+    pub fn path(&self) -> &TimedPath {
+        &self.path
+    }
+
+    /// A plan exists.
+    pub fn has_path(&self) -> bool {
+        self.path.plan_id != 0
+    }
+
+    /// The goal, once set.
+    pub fn goal(&self) -> Option<Pose2> {
+        self.goal
+    }
+
+    /// The operator moved the robot or gave its pose: match from scratch around it.
+    pub fn reset_localization(&mut self) {
+        self.localized_once = false;
+        self.localizer.forget_previous();
+    }
+
+    /// A new goal: plan from `from` at once (thesis §7). On failure the goal is kept and every
+    /// scan tries again (the room may open).
+    pub fn set_goal(&mut self, goal: Pose2, from: Pose2, stamp: Stamp) -> Result<(), PlanError> {
+        self.goal = Some(goal);
+        self.replanner.plan_to(from, goal, stamp, &mut self.path).map(|_| ())
+    }
+
+    /// One scan.
+    pub fn process(&mut self, scan: &ScanInput<'_>) -> ScanResult {
+        let mut out = ScanResult { pose_in_map: scan.guess, ..ScanResult::default() };
+        self.ranges_m.clear();
+        self.ranges_m.extend(scan.ranges_mm.iter().map(|&mm| f64::from(mm) * 1e-3));
+        self.refresh_zone(&scan.geometry, scan.ranges_mm.len());
+        out.too_close = self.zone.as_ref().map(|(_, _, zone)| zone.check(&self.ranges_m));
+
+        let started = Instant::now();
+        match self.localize(&scan.geometry, scan.guess) {
+            Ok(outcome) => {
+                out.icp = outcome.icp;
+                out.pose_in_map = outcome.pose_in_map;
+                out.pose_fix = outcome.localized.then_some(outcome.pose_in_map);
+                out.points_in_map = outcome.points_in_base.iter().map(|p| to_map(&outcome.pose_in_map, p)).collect();
+                out.obstacles_in_map = if outcome.localized { outcome.obstacles_in_map } else { Vec::new() };
+            }
+            Err(e) => out.error = Some(e.to_string()),
+        }
+        out.localize_ns = started.elapsed().as_nanos() as u64;
+
+        let started = Instant::now();
+        self.replan(scan, &mut out);
+        out.plan_ns = started.elapsed().as_nanos() as u64;
+        out
+    }
+
+    /// The boundary scan depends only on the beam geometry: built once, rebuilt if it changes.
+    fn refresh_zone(&mut self, geometry: &ScanGeometry, beams: usize) {
+        if matches!(&self.zone, Some((g, n, _)) if g == geometry && *n == beams) {
+            return;
+        }
+        let zone = TooCloseZone::new(
+            &self.robot.geometry,
+            &self.robot.laser.base_from_laser(),
+            geometry,
+            beams,
+            &self.config.too_close,
+            self.config.filters.self_hit_radius_m,
+        );
+        self.zone = Some((*geometry, beams, zone));
+    }
+
+    fn localize(&mut self, geometry: &ScanGeometry, guess: Pose2) -> Result<crate::localize::ScanOutcome, LocalizeError> {
+        let first = self.localizer.process(&self.ranges_m, geometry, guess)?;
+        if first.localized || self.localized_once {
+            self.localized_once |= first.localized;
+            return Ok(first);
+        }
+        // Not localised yet: a bounded search around the operator's pose, best RMS wins.
+        let mut best: Option<crate::localize::ScanOutcome> = None;
+        for &d in &SEARCH_OFFSETS_M {
+            for k in 0..if d == 0.0 { 1 } else { 8 } {
+                let a = k as f64 * std::f64::consts::FRAC_PI_4;
+                for &turn in &SEARCH_TURNS_RAD {
+                    let candidate = Pose2::new(guess.x + d * a.cos(), guess.y + d * a.sin(), guess.theta + turn);
+                    self.localizer.forget_previous();
+                    let outcome = self.localizer.process(&self.ranges_m, geometry, candidate)?;
+                    let better = match (&best, outcome.icp) {
+                        (_, None) => false,
+                        (None, Some(_)) => true,
+                        (Some(b), Some(r)) => outcome.localized && (!b.localized || r.rms_m < b.icp.map_or(f64::INFINITY, |x| x.rms_m)),
+                    };
+                    if better {
+                        best = Some(outcome);
+                    }
+                }
+            }
+        }
+        let best = best.unwrap_or(first);
+        self.localized_once = best.localized;
+        if !best.localized {
+            self.localizer.forget_previous();
+        }
+        Ok(best)
+    }
+
+    fn replan(&mut self, scan: &ScanInput<'_>, out: &mut ScanResult) {
+        let Some(goal) = self.goal else { return };
+        let obstacles: Vec<(f64, f64)> = out.obstacles_in_map.iter().map(|p| (p[0], p[1])).collect();
+        if !self.has_path() {
+            // No plan yet (the goal was unreachable): try again from where the robot is.
+            if out.pose_fix.is_some() {
+                match self.replanner.plan_to(out.pose_in_map, goal, scan.scan_stamp, &mut self.path) {
+                    Ok(_) => out.new_plan = true,
+                    Err(_) => out.no_path = true,
+                }
+            } else {
+                out.no_path = true;
+            }
+            return;
+        }
+        if out.pose_fix.is_none() {
+            // Obstacle points are only placed by a good match (thesis §6 step 7).
+            return;
+        }
+        let decision = self.replanner.on_scan(scan.scan_stamp.as_secs_f64(), &obstacles, out.pose_in_map, scan.path_index, scan.scan_stamp, &mut self.path);
+        match decision {
+            Decision::Keep | Decision::KeepObstacleAtGoal => {}
+            Decision::NewPlan { reason, .. } => {
+                out.new_plan = true;
+                out.obstacle_on_path = reason == crate::plan::ReplanReason::Obstacle;
+            }
+            Decision::NoPath(_) => {
+                out.no_path = true;
+                out.obstacle_on_path = true;
+            }
+        }
+    }
+}
+
+fn to_map(pose: &Pose2, p: &[f64; 2]) -> [f64; 2] {
+    let (x, y) = pose.transform_point(p[0], p[1]);
+    [x, y]
+}
+
+/// Why a pipeline could not be built.
+#[derive(Debug, thiserror::Error)]
+pub enum PipelineError {
+    /// The map cloud or a localisation parameter.
+    #[error("localisation: {0}")]
+    Localize(#[from] LocalizeError),
+    /// A planner setting or the map.
+    #[error("planner: {0}")]
+    Plan(#[from] PlanError),
+}
