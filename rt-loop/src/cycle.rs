@@ -69,14 +69,15 @@ impl RtLoop {
     pub fn configure(opts: &Options) -> Result<RtLoop, ConfigureError> {
         let cfg = &opts.config;
         let backend = opts.motor.unwrap_or(cfg.motor.backend);
-        let mut io = Io::open(&opts.prefix, backend == MotorBackend::Sim)?;
+        // The relay runs below the cycle's priority, so it never delays a cycle.
+        let relay_priority = opts.realtime.then_some((cfg.realtime.priority - 10).max(1));
+        let mut io = Io::open(&opts.prefix, backend == MotorBackend::Sim, relay_priority)?;
         let motor = match (backend, io.take_motor()) {
             (MotorBackend::Sim, Some(duties)) => Motor::Sim(SimMotor::new(duties)),
             (MotorBackend::Sim, None) => return Err(ConfigureError::Io(IoError::Node("no sim/motor queue".into()))),
             (MotorBackend::PwmSysfs, _) => Motor::PwmSysfs(PwmSysfs::open(&cfg.motor.pwm)?),
             (MotorBackend::Null, _) => Motor::Null,
         };
-        io.connect();
         let period_ns = (1e9 / cfg.cycle.rate_hz).round() as u64;
         let rt = if opts.realtime { rt_setup::setup(&cfg.realtime, opts.require_rt)? } else { RtGuard::default() };
         Ok(RtLoop {

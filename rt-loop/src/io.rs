@@ -1,22 +1,18 @@
-//! The iceoryx2 edge of the cycle: subscribers polled once per cycle (non-blocking); outputs
-//! pushed into SPSC rings that the publishing thread sends (iceoryx2 0.10 allocates on every
-//! loan, see `publisher.rs`). Opening allocates (configure); [`Io::read`] and the `publish_*`
-//! methods are real-time safe. No `notify()` anywhere.
+//! The cycle's edge: inputs popped from the relay's rings (non-blocking, once per cycle) into
+//! the controller; outputs pushed into rings the relay sends (`relay.rs`). Opening allocates
+//! (configure); [`Io::read`] and the `publish_*` methods are real-time safe: atomics and copies.
 
-use iceoryx2::port::subscriber::Subscriber;
-use iceoryx2::port::update_connections::UpdateConnections;
-use iceoryx2::prelude::*;
-use shared_types::channels::{Command, EncoderCounts, MotorDuties, Odometry, PoseFix, Safety, Status, TimedPath, TimingBatch};
-use shared_types::{Channel, Stamp};
+use shared_types::channels::{MotorDuties, Odometry, Status, TimingBatch};
+use shared_types::Stamp;
 
 use crate::controller::Controller;
-use crate::publisher::{self, Outbox, PublisherThread};
+use crate::relay::{self, CycleSide, RelayThread};
 use crate::spsc::Producer;
 
 /// A channel could not be opened.
 #[derive(Debug, thiserror::Error)]
 pub enum IoError {
-    /// The node.
+    /// The node or the relay thread.
     #[error("iceoryx2 node: {0}")]
     Node(String),
     /// A service.
@@ -41,152 +37,78 @@ pub struct Seen {
     pub pose_fix: (Stamp, Stamp),
     /// Scan stamp of the newest safety message.
     pub safety_scan: Stamp,
-    /// Seq of a pose fix received this cycle (0: none).
+    /// Seq of the last pose fix received this cycle (0: none).
     pub applied_fix_seq: u64,
-    /// Receive errors so far.
-    pub receive_errors: u64,
 }
 
-/// The node with rt-loop's subscribers, and the outbox of the publishing thread.
+/// The cycle's ends of the relay rings, and the relay thread.
 pub struct Io {
-    _node: Node<ipc::Service>,
-    command: Subscriber<ipc::Service, Command, ()>,
-    path: Subscriber<ipc::Service, TimedPath, ()>,
-    pose_fix: Subscriber<ipc::Service, PoseFix, ()>,
-    safety: Subscriber<ipc::Service, Safety, ()>,
-    encoder: Subscriber<ipc::Service, EncoderCounts, ()>,
-    outbox: Outbox,
-    motor: Option<Producer<MotorDuties>>,
-    thread: PublisherThread,
+    rings: CycleSide,
+    thread: RelayThread,
     seen: Seen,
 }
 
-fn subscriber<T: Channel>(node: &Node<ipc::Service>, prefix: &str) -> Result<Subscriber<ipc::Service, T, ()>, IoError> {
-    shared_types::channel::open::<ipc::Service, T>(node, prefix)?
-        .subscriber_builder()
-        .create()
-        .map_err(|e| IoError::Port { name: T::SPEC.name, port: "subscriber", reason: format!("{e:?}") })
-}
-
 impl Io {
-    /// Creates the node (with iceoryx2's signal handling disabled: rt-loop handles SIGINT and
-    /// SIGTERM itself, to reach neutral first), opens every channel under `prefix` and starts the
-    /// publishing thread (with `sim/motor` when `with_motor`).
-    pub fn open(prefix: &str, with_motor: bool) -> Result<Io, IoError> {
-        let node = NodeBuilder::new()
-            .signal_handling_mode(SignalHandlingMode::Disabled)
-            .create::<ipc::Service>()
-            .map_err(|e| IoError::Node(format!("{e:?}")))?;
-        let spawned = publisher::spawn(prefix, with_motor)?;
-        Ok(Io {
-            command: subscriber(&node, prefix)?,
-            path: subscriber(&node, prefix)?,
-            pose_fix: subscriber(&node, prefix)?,
-            safety: subscriber(&node, prefix)?,
-            encoder: subscriber(&node, prefix)?,
-            _node: node,
-            outbox: spawned.outbox,
-            motor: spawned.motor,
-            thread: spawned.thread,
-            seen: Seen::default(),
-        })
+    /// Starts the relay thread, which opens every channel under `prefix` (with `sim/motor` when
+    /// `with_motor`) and connects to the peers that exist now.
+    pub fn open(prefix: &str, with_motor: bool, relay_priority: Option<i32>) -> Result<Io, IoError> {
+        let (rings, thread) = relay::spawn(prefix, with_motor, relay_priority)?;
+        Ok(Io { rings, thread, seen: Seen::default() })
     }
 
     /// The `sim/motor` producer, for the sim backend (once).
     pub fn take_motor(&mut self) -> Option<Producer<MotorDuties>> {
-        self.motor.take()
+        self.rings.motor.take()
     }
 
-    /// Connects to every publisher that exists now, so the cycle does not do it (connecting
-    /// allocates; it happens again only when a peer process appears or restarts).
-    pub fn connect(&self) {
-        let _ = self.command.update_connections();
-        let _ = self.path.update_connections();
-        let _ = self.pose_fix.update_connections();
-        let _ = self.safety.update_connections();
-        let _ = self.encoder.update_connections();
-    }
-
-    /// Sends what is queued and stops the publishing thread (end of run; not real-time).
+    /// Sends what is queued and stops the relay thread (end of run; not real-time).
     pub fn finish(&mut self) {
         self.thread.finish();
     }
 
-    /// Drains every subscriber once into `controller`: the newest path (copied into the
-    /// controller's preallocated buffer), pose fixes and safety in order, encoders, then commands
-    /// in order.
+    /// Everything the relay queued since the last cycle, into `controller`: plans (read in
+    /// place, copied once into the controller's buffer), pose fixes and safety in order,
+    /// encoders, then commands in order (a start that comes with the first plan finds it).
     pub fn read(&mut self, now: Stamp, controller: &mut Controller) -> Seen {
-        let mut errors = 0u64;
+        let r = &mut self.rings;
+        while r.path.pop_with(|path| controller.path(now, path)).is_some() {}
         self.seen.applied_fix_seq = 0;
-        let mut newest_path = None;
-        loop {
-            match self.path.receive() {
-                Ok(Some(sample)) => newest_path = Some(sample),
-                Ok(None) => break,
-                Err(_) => { errors += 1; break }
-            }
+        while let Some(fix) = r.pose_fix.pop() {
+            controller.pose_fix(now, &fix);
+            self.seen.pose_fix = self.seen.pose_fix.max((fix.scan_stamp, fix.publish_stamp));
+            self.seen.applied_fix_seq = fix.seq;
         }
-        if let Some(sample) = newest_path {
-            controller.path(now, &sample);
+        while let Some(safety) = r.safety.pop() {
+            controller.safety(now, &safety);
+            self.seen.safety_scan = self.seen.safety_scan.max(safety.scan_stamp);
         }
-        loop {
-            match self.pose_fix.receive() {
-                Ok(Some(sample)) => {
-                    controller.pose_fix(now, &sample);
-                    self.seen.pose_fix = self.seen.pose_fix.max((sample.scan_stamp, sample.publish_stamp));
-                    self.seen.applied_fix_seq = sample.seq;
-                }
-                Ok(None) => break,
-                Err(_) => { errors += 1; break }
-            }
+        while let Some(counts) = r.encoder.pop() {
+            controller.encoder(now, &counts);
         }
-        loop {
-            match self.safety.receive() {
-                Ok(Some(sample)) => {
-                    controller.safety(now, &sample);
-                    self.seen.safety_scan = self.seen.safety_scan.max(sample.scan_stamp);
-                }
-                Ok(None) => break,
-                Err(_) => { errors += 1; break }
-            }
+        while let Some(command) = r.command.pop() {
+            controller.command(now, &command);
         }
-        loop {
-            match self.encoder.receive() {
-                Ok(Some(sample)) => controller.encoder(now, &sample),
-                Ok(None) => break,
-                Err(_) => { errors += 1; break }
-            }
-        }
-        // Commands last: a start that arrives with the first plan finds it loaded.
-        loop {
-            match self.command.receive() {
-                Ok(Some(sample)) => controller.command(now, &sample),
-                Ok(None) => break,
-                Err(_) => { errors += 1; break }
-            }
-        }
-        self.seen.receive_errors += errors;
         self.seen
     }
 
-    /// Queues the model pose (every cycle).
+    /// Queues the model pose (every cycle). A full ring means the relay fell behind: the value
+    /// is dropped and counted, the cycle never waits.
     pub fn publish_odometry(&mut self, odometry: Odometry) {
-        // A full ring means the publishing thread fell behind: drop (counted), never wait.
-        self.outbox.odometry.push(odometry);
+        self.rings.odometry.push(odometry);
     }
 
     /// Queues the status (100 Hz).
     pub fn publish_status(&mut self, status: Status) {
-        self.outbox.status.push(status);
+        self.rings.status.push(status);
     }
 
     /// Queues a batch of cycle records (every 100 cycles).
     pub fn publish_timing(&mut self, batch: &TimingBatch) {
-        self.outbox.timing.push(*batch);
+        self.rings.timing.push(*batch);
     }
 
-    /// Outputs dropped because the publishing thread fell behind.
+    /// Outputs dropped because the relay fell behind.
     pub fn dropped_outputs(&self) -> u64 {
-        self.outbox.odometry.dropped() + self.outbox.status.dropped() + self.outbox.timing.dropped()
+        self.rings.odometry.dropped() + self.rings.status.dropped() + self.rings.timing.dropped()
     }
 }

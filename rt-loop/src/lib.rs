@@ -12,7 +12,7 @@ pub mod kinematics;
 pub mod limits;
 pub mod model;
 pub mod motor;
-pub mod publisher;
+pub mod relay;
 pub mod rt_setup;
 pub mod signals;
 pub mod spsc;

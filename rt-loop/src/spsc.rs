@@ -1,6 +1,7 @@
-//! A fixed-capacity single-producer single-consumer ring of `Copy` values: how the cycle hands
-//! its outputs to the publishing thread without allocating or locking. (iceoryx2 0.10 allocates
-//! an `Rc` for every loaned sample, so `send` cannot run on the real-time thread; see README.)
+//! A fixed-capacity single-producer single-consumer ring of `Copy` values: how the cycle and the
+//! relay thread hand messages to each other without allocating or locking. (iceoryx2 0.10
+//! allocates an `Rc` for every loaned sample and opens files when a peer connects, so it does
+//! not run on the real-time thread; see README.)
 
 use core::cell::UnsafeCell;
 use core::mem::MaybeUninit;
@@ -49,6 +50,12 @@ impl<T: Copy + Send> Producer<T> {
         true
     }
 
+    /// True when a push would be dropped.
+    pub fn is_full(&self) -> bool {
+        let r = &self.0;
+        r.head.load(Ordering::Relaxed).wrapping_sub(r.tail.load(Ordering::Acquire)) >= r.slots.len()
+    }
+
     /// Values dropped because the ring was full.
     pub fn dropped(&self) -> u64 {
         self.0.dropped.load(Ordering::Relaxed)
@@ -56,6 +63,21 @@ impl<T: Copy + Send> Producer<T> {
 }
 
 impl<T: Copy + Send> Consumer<T> {
+    /// Calls `f` on the oldest value in place (no copy out: paths are 120 kB) and frees its
+    /// slot; `None` when empty. Real-time safe.
+    pub fn pop_with<R>(&mut self, f: impl FnOnce(&T) -> R) -> Option<R> {
+        let r = &self.0;
+        let tail = r.tail.load(Ordering::Relaxed);
+        let head = r.head.load(Ordering::Acquire);
+        if tail == head {
+            return None;
+        }
+        // SAFETY: as in `pop`; the reference does not outlive this call.
+        let result = f(unsafe { (*r.slots[tail % r.slots.len()].get()).assume_init_ref() });
+        r.tail.store(tail.wrapping_add(1), Ordering::Release);
+        Some(result)
+    }
+
     /// The oldest value, if any.
     pub fn pop(&mut self) -> Option<T> {
         let r = &self.0;

@@ -1,7 +1,8 @@
 //! design.md "Real-time rules": after `configure` the cycle allocates nothing. A counting global
-//! allocator counts allocations made on the loop's thread while it runs > 10,000 cycles with live
-//! iceoryx2 channels: commands, two plans, pose fixes, heartbeats and encoder counts coming in,
-//! odometry, status, timing and sim/motor going out, read by another thread.
+//! allocator counts allocations made on the loop's thread while it runs 10,500 cycles with live
+//! iceoryx2 channels (`ipc::Service`): commands, two plans, pose fixes, heartbeats and encoder
+//! counts coming in, odometry, status, timing and sim/motor going out, read by another thread.
+//! The first allocation, if any, is printed with its backtrace.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests may unwrap (developers' guide)
 
@@ -131,14 +132,13 @@ fn ten_thousand_cycles_with_live_channels_allocate_nothing() {
     let robot = config::load(&repo_configs_dir().join("robot.toml")).unwrap();
     let opts = Options { config, robot, prefix: prefix.clone(), motor: Some(MotorBackend::Sim), realtime: false, require_rt: false };
 
-    // The peers' ports exist before configure, which connects to them (connecting allocates;
-    // it is configure-time work and happens again only when a peer restarts).
+    let mut rt = RtLoop::configure(&opts).unwrap();
+    // The peers start after configure, as perception and the recorder may: connecting to them is
+    // the relay thread's work, never the cycle's.
     let ready = Arc::new(Barrier::new(3));
     let stop = Arc::new(AtomicBool::new(false));
     let t = { let (p, r, s) = (prefix.clone(), ready.clone(), stop.clone()); std::thread::spawn(move || traffic(p, r, s)) };
     let d = { let (p, r, s) = (prefix.clone(), ready.clone(), stop.clone()); std::thread::spawn(move || drain(p, r, s)) };
-    std::thread::sleep(Duration::from_millis(200));
-    let mut rt = RtLoop::configure(&opts).unwrap();
     ready.wait();
 
     let never = AtomicBool::new(false);
