@@ -298,3 +298,23 @@ fn configs_and_map_are_attached_and_the_map_is_a_grid() {
     let laser = messages.iter().find(|m| m.topic == "tf" && m.value["child_frame_id"] == json!("laser")).expect("base → laser");
     assert_eq!(laser.value["parent_frame_id"], json!("base"));
 }
+
+#[test]
+fn sigterm_finishes_the_file() {
+    let prefix = unique_prefix("rec-term");
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("term.mcap");
+    let child = spawn_recorder(&prefix, &path, &["--no-configs"]);
+    let node = node();
+    let status = publisher::<Status>(&node, &prefix);
+    for k in 1..=5 {
+        send(&status, &Status { stamp: Stamp::from_nanos(k), cycles: k, ..Default::default() });
+    }
+    signal(&child, libc::SIGTERM);
+    let out = wait_with_watchdog(child, Duration::from_secs(30));
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let (messages, clean) = read_all(&path);
+    assert!(clean);
+    let cycles: Vec<u64> = messages.iter().filter(|m| m.topic == "robot/status").map(|m| m.value["cycles"].as_u64().unwrap()).collect();
+    assert_eq!(cycles, vec![1, 2, 3, 4, 5]);
+}
