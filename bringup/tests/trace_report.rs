@@ -162,6 +162,7 @@ fn injected_anomalies_are_flagged_with_counts_and_times() {
     assert_close(misses, "0.t_s", 0.700);
     assert_eq!((&misses[1]["cycle"], &misses[1]["late_by_ns"], &misses[1]["deadlines_skipped"]), (&json!(2500), &json!(300 * US), &json!(1)));
     assert_close(misses, "1.t_s", 2.502); // two deadlines skipped at 700, so cycle 2500 is due at 2502 ms
+    assert_eq!((&misses[0]["woke_after_next_deadline"], &misses[1]["woke_after_next_deadline"]), (&json!(false), &json!(true)));
 
     // Age 1 s + i ms + 20 µs > 1.5 s from cycle 500 to 999; after the 2 deadlines skipped at 700
     // cycle 999 is due at 1001 ms, so the oldest is 1 s + 1001 ms + 20 µs.

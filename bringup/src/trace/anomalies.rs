@@ -42,6 +42,8 @@ pub struct Miss {
     pub late_by_ns: u64,
     /// Grid deadlines it cost (as rt-loop's `overruns` counts them).
     pub deadlines_skipped: u64,
+    /// It woke only after its next deadline (else it woke in time and computed too long).
+    pub woke_after_next_deadline: bool,
 }
 
 /// A run of consecutive cycles with a condition.
@@ -131,6 +133,7 @@ pub fn find(cycles: &[Cycle], period_ns: Option<u64>, thresholds: &Thresholds) -
                     compute_end_ns: c.compute_end,
                     late_by_ns: late_by,
                     deadlines_skipped: late_by / period + 1,
+                    woke_after_next_deadline: c.wake >= next,
                 });
             }
         }

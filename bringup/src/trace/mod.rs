@@ -106,7 +106,8 @@ fn print_text(r: &Report) {
     let a = &r.anomalies;
     println!("deadline misses: {} ({} deadlines skipped)", r.deadline_misses, r.deadlines_skipped);
     for m in a.missed_deadlines.iter().take(20) {
-        println!("  cycle {} at t = {:.4} s, {:.1} µs past the next deadline", m.cycle, m.t_s, m.late_by_ns as f64 * 1e-3);
+        let why = if m.woke_after_next_deadline { "woke after the next deadline" } else { "computed past the next deadline" };
+        println!("  cycle {} at t = {:.4} s, {:.1} µs past the next deadline ({why})", m.cycle, m.t_s, m.late_by_ns as f64 * 1e-3);
     }
     println!("stale pose fixes (> {:.2} s): {}", a.thresholds.stale_fix_ns as f64 * 1e-9, a.stale_fix_count);
     for e in a.stale_fixes.iter().take(20) {

@@ -8,7 +8,7 @@
 //! - a **missed deadline** is a cycle whose compute ended at or after its *next* deadline
 //!   (`compute_end ≥ deadline + period`) — a cycle that woke after the next deadline is one of
 //!   these, since `compute_end ≥ wake`. `deadlines_skipped` counts the grid deadlines lost, as
-//!   rt-loop's own `overruns` counter does.
+//!   rt-loop's own `overruns` counter does; `woke_after_next_deadline` tells the two causes apart.
 //! - scan → fix = `publish − scan_received` per pose fix; fix → applied = `wake − fix publish`
 //!   of the cycle that applied it (`applied_pose_fix_seq ≠ 0`); age at use = `wake − fix scan
 //!   stamp` of that cycle; fix age = the same on every cycle that knows a fix.
