@@ -237,6 +237,8 @@ impl Responder {
         write_kv("SCSP", "Initial(600[rpm])<-Default setting by user", out);
         write_kv("MESM", if self.stream.is_some() { "Measuring by Normal Mode" } else { "IDLE" }, out);
         write_kv("SBPS", "19200[bps]<-Default setting by user", out);
+        // The real II example shows `TIME:081615`; we send the ms clock as 6 hex digits (an
+        // assumption: the Spec's format is not in scip2.md; no driver reads this field).
         write_kv("TIME", &format!("{:06X}", now_ms & 0x00FF_FFFF), out);
         write_kv("STAT", "Sensor works well.", out);
     }
