@@ -4,7 +4,7 @@
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use shared_types::channels::{Odometry, Status, TimingBatch, CycleRecord, TIMING_BATCH};
+use shared_types::channels::{CycleRecord, Odometry, Status, TIMING_BATCH};
 use shared_types::config::rt_loop::MotorBackend;
 use shared_types::config::{RobotConfig, RtLoopConfig};
 use shared_types::{Pose2, Stamp};
@@ -55,7 +55,8 @@ pub struct RtLoop {
     motor: Motor,
     controller: Controller,
     timing: TimingStats,
-    batch: Box<TimingBatch>,
+    /// Records in the timing batch being filled.
+    batch_fill: usize,
     period_ns: u64,
     dt: f64,
     status_every: u64,
@@ -85,7 +86,7 @@ impl RtLoop {
             motor,
             controller: Controller::new(cfg, &opts.robot, Pose2::default()),
             timing: TimingStats::new()?,
-            batch: Box::new(TimingBatch::EMPTY),
+            batch_fill: 0,
             period_ns,
             dt: period_ns as f64 * 1e-9,
             status_every: (cfg.cycle.rate_hz / 100.0).round().max(1.0) as u64,
@@ -134,8 +135,7 @@ impl RtLoop {
         if self.cycle.is_multiple_of(self.status_every) {
             self.io.publish_status(self.status(wake));
         }
-        let len = self.batch.len as usize;
-        self.batch.records[len] = CycleRecord {
+        let record = CycleRecord {
             deadline,
             wake,
             compute_end: Stamp::now(),
@@ -145,10 +145,17 @@ impl RtLoop {
             cycle: self.cycle,
             applied_pose_fix_seq: seen.applied_fix_seq,
         };
-        self.batch.len += 1;
-        if self.batch.len as usize == TIMING_BATCH {
-            self.io.publish_timing(&self.batch);
-            self.batch.len = 0;
+        // Filled in place, one record per cycle: no 6.4 kB copy in any one cycle.
+        if let Some(batch) = self.io.timing_batch() {
+            batch.len = (self.batch_fill + 1) as u32;
+            batch.records[self.batch_fill] = record;
+            self.batch_fill += 1;
+            if self.batch_fill == TIMING_BATCH {
+                self.io.publish_timing();
+                self.batch_fill = 0;
+            }
+        } else {
+            self.batch_fill = 0; // the recorder fell behind: this batch is lost
         }
         self.cycle += 1;
     }

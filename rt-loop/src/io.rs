@@ -102,9 +102,14 @@ impl Io {
         self.rings.status.push(status);
     }
 
-    /// Queues a batch of cycle records (every 100 cycles).
-    pub fn publish_timing(&mut self, batch: &TimingBatch) {
-        self.rings.timing.push(*batch);
+    /// The timing batch being filled, in place in its ring slot (`None`: the relay fell behind).
+    pub fn timing_batch(&mut self) -> Option<&mut TimingBatch> {
+        self.rings.timing.slot()
+    }
+
+    /// Queues the filled timing batch (every 100 cycles).
+    pub fn publish_timing(&mut self) {
+        self.rings.timing.commit();
     }
 
     /// Outputs dropped because the relay fell behind.

@@ -158,15 +158,15 @@ pub struct RelayThread {
 /// Opens all ports on a new thread (SCHED_FIFO at `priority` when given, best effort) and
 /// returns once they exist or failed. Configure time.
 pub fn spawn(prefix: &str, with_motor: bool, priority: Option<i32>) -> Result<(CycleSide, RelayThread), IoError> {
-    let (command_tx, command) = ring(64);
-    let (path_tx, path) = ring(2);
-    let (pose_fix_tx, pose_fix) = ring(64);
-    let (safety_tx, safety) = ring(64);
-    let (encoder_tx, encoder) = ring(64);
-    let (odometry, odometry_rx) = ring(1024);
-    let (status, status_rx) = ring(64);
-    let (timing, timing_rx) = ring(16);
-    let (motor, motor_rx) = ring(1024);
+    let (command_tx, command) = ring(64, Command::default());
+    let (path_tx, path) = ring(2, TimedPath::EMPTY);
+    let (pose_fix_tx, pose_fix) = ring(64, PoseFix::default());
+    let (safety_tx, safety) = ring(64, Safety::default());
+    let (encoder_tx, encoder) = ring(64, EncoderCounts::default());
+    let (odometry, odometry_rx) = ring(1024, Odometry::default());
+    let (status, status_rx) = ring(64, Status::default());
+    let (timing, timing_rx) = ring(16, TimingBatch::EMPTY);
+    let (motor, motor_rx) = ring(1024, MotorDuties::default());
     let mut relay = RelaySide {
         command: command_tx,
         path: path_tx,

@@ -4,12 +4,12 @@
 //! not run on the real-time thread; see README.)
 
 use core::cell::UnsafeCell;
-use core::mem::MaybeUninit;
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::Arc;
 
 struct Ring<T> {
-    slots: Box<[UnsafeCell<MaybeUninit<T>>]>,
+    /// Always initialised (filled at creation), so a slot can be filled in place.
+    slots: Box<[UnsafeCell<T>]>,
     /// Next slot to write (only the producer stores it).
     head: AtomicUsize,
     /// Next slot to read (only the consumer stores it).
@@ -26,9 +26,9 @@ pub struct Producer<T>(Arc<Ring<T>>);
 /// The reading end (the publishing thread).
 pub struct Consumer<T>(Arc<Ring<T>>);
 
-/// A ring of `capacity` slots, allocated here (configure time).
-pub fn ring<T: Copy + Send>(capacity: usize) -> (Producer<T>, Consumer<T>) {
-    let slots = (0..capacity.max(1)).map(|_| UnsafeCell::new(MaybeUninit::uninit())).collect();
+/// A ring of `capacity` slots, each set to `fill`, allocated and touched here (configure time).
+pub fn ring<T: Copy + Send>(capacity: usize, fill: T) -> (Producer<T>, Consumer<T>) {
+    let slots = (0..capacity.max(1)).map(|_| UnsafeCell::new(fill)).collect();
     let ring = Arc::new(Ring { slots, head: AtomicUsize::new(0), tail: AtomicUsize::new(0), dropped: AtomicU64::new(0) });
     (Producer(ring.clone()), Consumer(ring))
 }
@@ -45,9 +45,31 @@ impl<T: Copy + Send> Producer<T> {
             return false;
         }
         // SAFETY: the slot is free (head − tail < capacity) and only this producer writes it.
-        unsafe { (*r.slots[head % r.slots.len()].get()).write(value) };
+        unsafe { *r.slots[head % r.slots.len()].get() = value };
         r.head.store(head.wrapping_add(1), Ordering::Release);
         true
+    }
+
+    /// The next free slot, to fill in place over several cycles (a 6.4 kB timing batch is not
+    /// copied at once); `None` when the ring is full. Nothing is sent until [`Producer::commit`].
+    pub fn slot(&mut self) -> Option<&mut T> {
+        let r = &self.0;
+        let head = r.head.load(Ordering::Relaxed);
+        if head.wrapping_sub(r.tail.load(Ordering::Acquire)) >= r.slots.len() {
+            return None;
+        }
+        // SAFETY: the slot is free and only this producer touches it until `commit`; the borrow
+        // of `self` keeps a second `slot`/`push` from aliasing it.
+        Some(unsafe { &mut *r.slots[head % r.slots.len()].get() })
+    }
+
+    /// Sends the slot filled through [`Producer::slot`] (no-op when the ring is full).
+    pub fn commit(&mut self) {
+        let r = &self.0;
+        let head = r.head.load(Ordering::Relaxed);
+        if head.wrapping_sub(r.tail.load(Ordering::Acquire)) < r.slots.len() {
+            r.head.store(head.wrapping_add(1), Ordering::Release);
+        }
     }
 
     /// True when a push would be dropped.
@@ -73,7 +95,7 @@ impl<T: Copy + Send> Consumer<T> {
             return None;
         }
         // SAFETY: as in `pop`; the reference does not outlive this call.
-        let result = f(unsafe { (*r.slots[tail % r.slots.len()].get()).assume_init_ref() });
+        let result = f(unsafe { &*r.slots[tail % r.slots.len()].get() });
         r.tail.store(tail.wrapping_add(1), Ordering::Release);
         Some(result)
     }
@@ -88,7 +110,7 @@ impl<T: Copy + Send> Consumer<T> {
         }
         // SAFETY: the producer published this slot (Acquire on head) and will not touch it until
         // `tail` moves past it below.
-        let value = unsafe { (*r.slots[tail % r.slots.len()].get()).assume_init() };
+        let value = unsafe { *r.slots[tail % r.slots.len()].get() };
         r.tail.store(tail.wrapping_add(1), Ordering::Release);
         Some(value)
     }
@@ -100,7 +122,7 @@ mod tests {
 
     #[test]
     fn fifo_order_wraps_and_drops_when_full() {
-        let (mut tx, mut rx) = ring::<u64>(4);
+        let (mut tx, mut rx) = ring::<u64>(4, 0);
         for i in 0..4 {
             assert!(tx.push(i));
         }
@@ -113,8 +135,19 @@ mod tests {
     }
 
     #[test]
+    fn slot_fills_in_place_and_commits() {
+        let (mut tx, mut rx) = ring::<[u32; 4]>(1, [0; 4]);
+        tx.slot().unwrap()[0] = 7;
+        assert_eq!(rx.pop(), None, "not sent before commit");
+        tx.slot().unwrap()[3] = 9;
+        tx.commit();
+        assert!(tx.slot().is_none(), "full");
+        assert_eq!(rx.pop_with(|v| *v), Some([7, 0, 0, 9]));
+    }
+
+    #[test]
     fn two_threads_see_every_value_in_order() {
-        let (mut tx, mut rx) = ring::<u64>(8);
+        let (mut tx, mut rx) = ring::<u64>(8, 0);
         let reader = std::thread::spawn(move || {
             let mut next = 0;
             while next < 100_000 {
