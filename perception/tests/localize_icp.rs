@@ -123,3 +123,23 @@ fn scan_to_scan_recovers_the_motion_between_two_scans() {
     let points = filtered_points(&fx::scan(&lab, second, fx::laser_mount(), 0.01, 2), &fx::GEOMETRY, &fx::laser_mount(), &cfg.filters).unwrap();
     assert_eq!(icp(&points, &previous, Pose2::default(), &cfg.icp, Metric::default()).pose, step1.motion);
 }
+
+#[test]
+fn localizer_recovers_from_a_guess_0_3_m_and_15_degrees_off() {
+    use perception::localize::Localizer;
+    let cfg = fx::perception_config();
+    let lab = fx::lab();
+    let mut localizer = Localizer::new(map_cloud(&lab).unwrap(), LocalizeParams::from(&cfg), fx::laser_mount());
+    let truths = [Pose2::new(0.6, 1.2, 0.8), Pose2::new(2.1, 3.9, -0.3), Pose2::new(1.3, 4.4, 2.5), Pose2::new(2.0, 1.6, -2.2)];
+    for (k, truth) in truths.into_iter().enumerate() {
+        let ranges = fx::scan(&lab, truth, fx::laser_mount(), 0.01, k as u64);
+        let direction = k as f64 * 1.7;
+        let turn = if k % 2 == 0 { 0.26 } else { -0.26 };
+        let guess = Pose2::new(truth.x + 0.3 * direction.cos(), truth.y + 0.3 * direction.sin(), truth.theta + turn);
+        localizer.forget_previous();
+        let out = localizer.process(&ranges, &fx::GEOMETRY, guess).unwrap();
+        let (dt, dr) = errors(out.pose_in_map, truth);
+        assert!(out.localized && dt < 0.005 && dr < 0.003, "pose {k}: off by {dt} m, {dr} rad: {:?}", out.icp);
+        assert!(out.obstacles_in_map.is_empty(), "pose {k}: the empty lab has no obstacles: {:?}", out.obstacles_in_map);
+    }
+}

@@ -145,6 +145,7 @@ fn geometry(scan: &LaserScan) -> ScanGeometry {
 fn against_map(samples: &[Sample], mut localizer: Localizer, perturb: Option<(f64, f64)>, repeat: u32, seed: u64, trace: bool) -> anyhow::Result<Value> {
     let mut rng = StdRng::seed_from_u64(seed);
     let (mut times, mut iterations, mut trans, mut rot) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut cpu = Vec::new();
     let (mut converged, mut rejected) = (0usize, 0usize);
     let has_truth = samples.iter().all(|s| s.truth.is_some());
     for _ in 0..repeat {
@@ -158,9 +159,10 @@ fn against_map(samples: &[Sample], mut localizer: Localizer, perturb: Option<(f6
                 }
                 None => s.odom.with_context(|| format!("scan {i}: no ODOM before it"))?,
             };
-            let start = Instant::now();
+            let (start, cpu_start) = (Instant::now(), thread_cpu_us());
             let outcome = localizer.process(&s.scan.ranges, &geometry(&s.scan), guess).with_context(|| format!("scan {i}"))?;
             times.push(start.elapsed().as_secs_f64() * 1e6);
+            cpu.push(thread_cpu_us() - cpu_start);
             if let Some(r) = outcome.icp {
                 iterations.push(f64::from(r.iterations));
                 converged += usize::from(r.converged);
@@ -183,7 +185,7 @@ fn against_map(samples: &[Sample], mut localizer: Localizer, perturb: Option<(f6
             }
         }
     }
-    let mut report = timing(&mut times, &mut iterations, converged, rejected);
+    let mut report = timing(&mut times, &mut cpu, &mut iterations, converged, rejected);
     report["trans_err_m_median"] = percentile(&mut trans, 0.5);
     report["trans_err_m_p95"] = percentile(&mut trans, 0.95);
     report["rot_err_rad_median"] = percentile(&mut rot, 0.5);
@@ -193,6 +195,7 @@ fn against_map(samples: &[Sample], mut localizer: Localizer, perturb: Option<(f6
 
 fn scan_to_scan(samples: &[Sample], params: LocalizeParams, base_from_laser: Pose2, repeat: u32, trace: bool) -> anyhow::Result<Value> {
     let (mut times, mut iterations, mut rms) = (Vec::new(), Vec::new(), Vec::new());
+    let mut cpu = Vec::new();
     let (mut converged, mut rejected) = (0usize, 0usize);
     let mut last = Pose2::default();
     let (mut icp_path, mut odom_path) = (0.0, 0.0);
@@ -210,9 +213,10 @@ fn scan_to_scan(samples: &[Sample], params: LocalizeParams, base_from_laser: Pos
                 }
                 _ => Pose2::default(),
             };
-            let started = Instant::now();
+            let (started, cpu_start) = (Instant::now(), thread_cpu_us());
             let step = odometer.step(&s.scan.ranges, &geometry(&s.scan), guess).with_context(|| format!("scan {i}"))?;
             times.push(started.elapsed().as_secs_f64() * 1e6);
+            cpu.push(thread_cpu_us() - cpu_start);
             icp_path += step.motion.x.hypot(step.motion.y);
             if let Some(r) = step.icp {
                 iterations.push(f64::from(r.iterations));
@@ -229,7 +233,7 @@ fn scan_to_scan(samples: &[Sample], params: LocalizeParams, base_from_laser: Pos
             previous = Some(s);
         }
     }
-    let mut report = timing(&mut times, &mut iterations, converged, rejected);
+    let mut report = timing(&mut times, &mut cpu, &mut iterations, converged, rejected);
     for key in ["trans_err_m_median", "trans_err_m_p95", "rot_err_rad_median", "rot_err_rad_p95"] {
         report[key] = Value::Null;
     }
@@ -245,8 +249,11 @@ fn scan_to_scan(samples: &[Sample], params: LocalizeParams, base_from_laser: Pos
     Ok(report)
 }
 
-fn timing(times: &mut [f64], iterations: &mut [f64], converged: usize, rejected: usize) -> Value {
+/// The listed fields first; `cpu_*_us` (thread CPU time) are extra.
+fn timing(times: &mut [f64], cpu: &mut [f64], iterations: &mut [f64], converged: usize, rejected: usize) -> Value {
     json!({
+        "cpu_median_us": percentile(cpu, 0.5),
+        "cpu_p99_us": percentile(cpu, 0.99),
         "scans": times.len(),
         "median_us": percentile(times, 0.5),
         "p99_us": percentile(times, 0.99),
@@ -255,6 +262,18 @@ fn timing(times: &mut [f64], iterations: &mut [f64], converged: usize, rejected:
         "converged": converged,
         "rejected": rejected,
     })
+}
+
+/// CPU time of this thread (µs): unlike the wall clock it does not count the time other processes
+/// on a shared machine hold the core, so both are reported.
+fn thread_cpu_us() -> f64 {
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: `ts` is a valid, writable timespec; the clock id is a constant Linux knows.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    if rc != 0 {
+        return f64::NAN;
+    }
+    ts.tv_sec as f64 * 1e6 + ts.tv_nsec as f64 / 1e3
 }
 
 /// Nearest-rank percentile; null for no values.

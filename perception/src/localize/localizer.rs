@@ -12,6 +12,17 @@ use super::{Cloud, IcpResult, LocalizeError, Metric, ScanGeometry};
 /// Below this fraction of points kept by the unknown-object filter the guess is distrusted.
 const MIN_KEPT_FRACTION: f64 = 0.5;
 
+/// A match with fewer inliers than this (or rejected) is tried again from turned guesses; a
+/// correct match in a known room has nearly all points within the final limit.
+const RETRY_BELOW_INLIER_RATIO: f64 = 0.9;
+/// The turn of the retried guesses (rad): half the 15° a bad odometry guess can be off.
+const RETRY_TURN_RAD: f64 = 0.13;
+
+/// Accepted beats rejected, then more inliers, then lower RMS.
+fn better(a: &IcpResult, b: &IcpResult) -> bool {
+    (a.accepted, a.inlier_ratio, -a.rms_m) > (b.accepted, b.inlier_ratio, -b.rms_m)
+}
+
 /// The parts of `perception.toml` localisation uses.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LocalizeParams {
@@ -67,7 +78,7 @@ pub struct Localizer {
 }
 
 impl Localizer {
-    /// A localiser on `map` (see [`super::map_cloud`]) for a laser mounted at `base_from_laser`.
+    /// A localiser on `map` (see [`super::map_cloud()`]) for a laser mounted at `base_from_laser`.
     pub fn new(map: Cloud, params: LocalizeParams, base_from_laser: Pose2) -> Localizer {
         Localizer { map, params, base_from_laser, previous_in_map: None }
     }
@@ -81,6 +92,19 @@ impl Localizer {
     /// filtered against the map alone).
     pub fn forget_previous(&mut self) {
         self.previous_in_map = None;
+    }
+
+    /// ICP from the guess; when that match is doubtful, also from the guess turned by
+    /// ±[`RETRY_TURN_RAD`], keeping the best. A heading error moves far walls out of the first
+    /// correspondence limit and ICP then settles on the near walls' nearest local minimum; a
+    /// start nearer the true heading sees the whole room.
+    fn match_with_retries(&self, points: &[[f64; 2]], guess: Pose2) -> IcpResult {
+        let attempt = |turn: f64| icp(points, &self.map, Pose2::new(guess.x, guess.y, guess.theta + turn), &self.params.icp, self.params.metric);
+        let first = attempt(0.0);
+        if first.accepted && first.inlier_ratio >= RETRY_BELOW_INLIER_RATIO {
+            return first;
+        }
+        [RETRY_TURN_RAD, -RETRY_TURN_RAD].into_iter().map(attempt).fold(first, |best, r| if better(&r, &best) { r } else { best })
     }
 
     /// One scan: `ranges` (m, raw, error codes included) with their `geometry`, and the initial
@@ -98,7 +122,7 @@ impl Localizer {
         if (matched_in_base.len() as f64) < MIN_KEPT_FRACTION * points_in_base.len() as f64 {
             matched_in_base.clone_from(&points_in_base);
         }
-        let icp = (matched_in_base.len() >= 3).then(|| icp(&matched_in_base, &self.map, guess, &self.params.icp, self.params.metric));
+        let icp = (matched_in_base.len() >= 3).then(|| self.match_with_retries(&matched_in_base, guess));
         let localized = icp.is_some_and(|r| r.accepted);
         let pose_in_map = match icp {
             Some(r) if r.accepted => r.pose,

@@ -4,6 +4,13 @@
 //!
 //! Frames (REP 103): scan points are expressed in `base` (the laser mount applied once in
 //! [`points::scan_to_points`]), so ICP estimates `map_from_base` directly.
+//!
+//! Per scan, the perception process calls [`TooCloseZone::check`] on the raw ranges (§6 step 2)
+//! and [`Localizer::process`] (steps 1, 3–7), which returns the filtered points, the match and
+//! the obstacle points in `map`. [`ScanOdometer`] chains scan-to-scan matches instead.
+//!
+//! ICP defaults to the point-to-line metric ([`Metric`]); the thesis's point-to-point SVD is
+//! kept and selectable, but it settles too slowly for the 30-iteration, 0.1 mm limits.
 
 pub mod align;
 pub mod align_line;
