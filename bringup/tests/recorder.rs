@@ -318,3 +318,22 @@ fn sigterm_finishes_the_file() {
     let cycles: Vec<u64> = messages.iter().filter(|m| m.topic == "robot/status").map(|m| m.value["cycles"].as_u64().unwrap()).collect();
     assert_eq!(cycles, vec![1, 2, 3, 4, 5]);
 }
+
+#[test]
+fn unwritable_output_and_bad_configs_are_clear_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let missing_dir = dir.path().join("no/such/dir/run.mcap");
+    let out = common::run_robot(&["--prefix", &unique_prefix("rec-bad"), "record", "-o", missing_dir.to_str().unwrap(), "--no-configs", "--duration", "1"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("no/such/dir/run.mcap") && !stderr.contains("panicked"), "{stderr}");
+
+    let configs = dir.path().join("configs");
+    std::fs::create_dir(&configs).unwrap();
+    std::fs::write(configs.join("robot.toml"), "this is = not [valid toml\n").unwrap();
+    let out_file = dir.path().join("run.mcap");
+    let out = common::run_robot(&["--prefix", &unique_prefix("rec-bad"), "record", "-o", out_file.to_str().unwrap(), "--config-dir", configs.to_str().unwrap(), "--duration", "1"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("robot.toml") && !stderr.contains("panicked"), "{stderr}");
+}
