@@ -172,6 +172,7 @@ fn records_every_channel_with_schemas_and_contents() {
     assert_eq!(scan_value["ranges_mm"], json!([1500, 7, 2500]));
     assert_eq!((&scan_value["start_angle"], &scan_value["frame_id"]), (&json!(-2.0), &json!("laser")));
     assert!((scan_value["end_angle"].as_f64().unwrap() + 1.98).abs() < 1e-12);
+    assert_eq!((&scan_value["angle_min"], &scan_value["angle_increment"]), (&json!(-2.0), &json!(0.01)));
     assert_eq!((&scan_value["points"], &scan_value["icp_ns"]), (&json!([[0.5, -0.25]]), &json!(12_345)));
     assert_eq!(on("robot/command").next().unwrap().value["kind"], json!(3));
     assert_eq!(on("sim/encoder").next().unwrap().value["right_pulses"], json!(34));

@@ -137,6 +137,8 @@ impl Recordable for ScanRecord {
         json!({
             "timestamp": fox_time(self.scan_stamp), "frame_id": "laser", "pose": fox_pose(Pose2::default()),
             "start_angle": self.angle_min, "end_angle": end_angle, "ranges": ranges, "intensities": [],
+            // Exact, for replay: end_angle is derived and may round.
+            "angle_min": self.angle_min, "angle_increment": self.angle_increment,
             "scan_stamp": self.scan_stamp.nanos, "decoded_stamp": self.decoded_stamp.nanos,
             "publish_stamp": self.publish_stamp.nanos, "guess_in_map": pose2(self.guess_in_map),
             "pose_in_map": pose2(self.pose_in_map), "decode_ns": self.decode_ns, "filter_ns": self.filter_ns,

@@ -10,6 +10,8 @@ mod map;
 mod schemas;
 mod sink;
 mod taps;
+#[cfg(test)]
+mod tests;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -140,22 +142,38 @@ pub struct RecordStats {
     pub duration_s: f64,
 }
 
-/// A running recorder; [`RecorderHandle::stop`] finishes the file.
+/// A running recorder; [`RecorderHandle::stop`] finishes the file. Dropping the handle stops
+/// and finishes it too (so an early `?` in the caller still leaves a complete recording).
 pub struct RecorderHandle {
     stop: Arc<AtomicBool>,
-    thread: JoinHandle<Result<RecordStats, RecordError>>,
+    thread: Option<JoinHandle<Result<RecordStats, RecordError>>>,
 }
 
 impl RecorderHandle {
     /// Drains what is left, writes the summary and footer, and returns the counts.
-    pub fn stop(self) -> Result<RecordStats, RecordError> {
-        self.stop.store(true, Ordering::SeqCst);
-        self.thread.join().map_err(|e| RecordError::Thread(format!("{e:?}")))?
+    pub fn stop(mut self) -> Result<RecordStats, RecordError> {
+        self.finish()
     }
 
     /// False once the recorder thread has ended (after an error); `stop` then returns it.
     pub fn is_running(&self) -> bool {
-        !self.thread.is_finished()
+        self.thread.as_ref().is_some_and(|t| !t.is_finished())
+    }
+
+    fn finish(&mut self) -> Result<RecordStats, RecordError> {
+        self.stop.store(true, Ordering::SeqCst);
+        let thread = self.thread.take().ok_or_else(|| RecordError::Thread("already stopped".into()))?;
+        thread.join().map_err(|e| RecordError::Thread(format!("{e:?}")))?
+    }
+}
+
+impl Drop for RecorderHandle {
+    fn drop(&mut self) {
+        if self.thread.is_some() {
+            if let Err(e) = self.finish() {
+                tracing::warn!("recorder: {e}");
+            }
+        }
     }
 }
 
@@ -171,7 +189,7 @@ pub fn start(prefix: &str, path: &Path, options: RecordOptions) -> Result<Record
         .spawn(move || record_loop(&prefix, &path, &options, &thread_stop, ready_tx))
         .map_err(|e| RecordError::Thread(e.to_string()))?;
     match ready_rx.recv() {
-        Ok(Ok(())) => Ok(RecorderHandle { stop, thread }),
+        Ok(Ok(())) => Ok(RecorderHandle { stop, thread: Some(thread) }),
         Ok(Err(e)) => Err(e),
         Err(_) => Err(match thread.join() {
             Ok(Err(e)) => e,

@@ -124,6 +124,8 @@ pub fn scan() -> Value {
         ("end_angle", number("Bearing of last point, radians")),
         ("ranges", array(json!({ "type": "number" }), "metres; 0 where the sensor sent an error code")),
         ("intensities", array(json!({ "type": "number" }), "empty (the URG sends none)")),
+        ("angle_min", number("first beam in the laser frame, radians (as the record has it)")),
+        ("angle_increment", number("between beams, radians")),
         ("scan_stamp", stamp("first measured step")),
         ("decoded_stamp", stamp("line complete and decoded")),
         ("publish_stamp", stamp("record published")),
