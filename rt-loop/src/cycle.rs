@@ -111,13 +111,9 @@ impl RtLoop {
             self.cycle(deadline, wake);
             let done = Stamp::now();
             self.timing.record(wake.nanos_since(deadline), done.nanos_since(wake));
-            deadline = deadline.add_nanos(self.period_ns);
-            if done >= deadline {
-                // Overrun: skip the missed deadlines but stay on the grid (no drift).
-                let missed = done.nanos_since(deadline) / self.period_ns + 1;
-                self.timing.overruns += missed;
-                deadline = deadline.add_nanos(missed * self.period_ns);
-            }
+            let missed;
+            (deadline, missed) = next_deadline(deadline, done, self.period_ns);
+            self.timing.overruns += missed;
         }
         self.shutdown();
     }
@@ -210,10 +206,26 @@ impl RtLoop {
         &self.timing
     }
 
+    /// Outputs dropped because the relay thread fell behind.
+    pub fn dropped_outputs(&self) -> u64 {
+        self.io.dropped_outputs()
+    }
+
     /// The controller (tests inspect it).
     pub fn controller(&self) -> &Controller {
         &self.controller
     }
+}
+
+/// The deadline after `deadline` that is still ahead of `done`, and how many were missed: a
+/// late cycle skips deadlines but stays on the grid, so overruns never turn into drift.
+pub fn next_deadline(deadline: Stamp, done: Stamp, period_ns: u64) -> (Stamp, u64) {
+    let next = deadline.add_nanos(period_ns);
+    if done < next {
+        return (next, 0);
+    }
+    let missed = done.nanos_since(next) / period_ns + 1;
+    (next.add_nanos(missed * period_ns), missed)
 }
 
 /// Sleeps until the absolute `deadline`; false when a signal interrupted the sleep.
@@ -223,4 +235,20 @@ fn sleep_until(deadline: Stamp) -> bool {
     let rc = unsafe { libc::clock_nanosleep(libc::CLOCK_MONOTONIC, libc::TIMER_ABSTIME, &ts, core::ptr::null_mut()) };
     // EINVAL cannot happen for a normalised timespec; any other result means "go on", never spin.
     rc != libc::EINTR
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn overruns_skip_deadlines_on_the_grid() {
+        let ms = 1_000_000;
+        let t0 = Stamp::from_nanos(1_000 * ms);
+        assert_eq!(next_deadline(t0, t0.add_nanos(ms / 2), ms), (t0.add_nanos(ms), 0));
+        // Done exactly at the next deadline: it is missed (cannot be slept until).
+        assert_eq!(next_deadline(t0, t0.add_nanos(ms), ms), (t0.add_nanos(2 * ms), 1));
+        // 3.5 periods late: three deadlines missed, the next is still on the 1 ms grid.
+        assert_eq!(next_deadline(t0, t0.add_nanos(3 * ms + ms / 2), ms), (t0.add_nanos(4 * ms), 3));
+    }
 }

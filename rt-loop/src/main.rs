@@ -74,6 +74,8 @@ fn main() {
         .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()))
         .with_writer(std::io::stderr)
         .init();
+    // iceoryx2 logs through its own logger; only errors unless IOX2_LOG_LEVEL says otherwise.
+    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
     match run(&args) {
         Ok(()) => std::process::exit(0),
         Err(e) => {
@@ -114,7 +116,7 @@ fn run(args: &Args) -> Result<()> {
     }
     rt.finish();
     let summary = rt.timing().summary();
-    tracing::info!(cycles = summary.cycles, overruns = summary.overruns, "stopped; duties neutral");
+    tracing::info!(cycles = summary.cycles, overruns = summary.overruns, dropped_outputs = rt.dropped_outputs(), "stopped; duties neutral");
     if let Some(path) = &args.timing_summary {
         let json = serde_json::to_string_pretty(&summary)?;
         std::fs::write(path, json + "\n").with_context(|| format!("writing {}", path.display()))?;
