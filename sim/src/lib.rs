@@ -9,8 +9,10 @@
 //! - [`source`], [`run`]: the raycast behind the emulator; the real-time process.
 //! - [`dataset`]: `sim dataset`, CARMEN logs at random free poses.
 //! - [`drive`]: `sim drive`, the thesis's encoder experiment.
+//! - [`bench`]: `sim bench`, the hot paths timed.
 //! - [`emulator`]: the SCIP 2.0 emulator on a pty (issue 3).
 
+pub mod bench;
 pub mod dataset;
 pub mod drive;
 pub mod efficiency;

@@ -61,6 +61,15 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Time one 682-beam raycast on the scenario's map and one plant step (use --release).
+    Bench {
+        /// Scenario (map, obstacles, plant).
+        #[arg(long, default_value_os_t = shared_types::config::repo_configs_dir().join("scenarios/thesis_a_to_b.toml"))]
+        scenario: PathBuf,
+        /// Random free poses to cast from.
+        #[arg(long, default_value_t = 2000)]
+        poses: usize,
+    },
 }
 
 fn main() -> anyhow::Result<()> {
@@ -85,6 +94,15 @@ fn main() -> anyhow::Result<()> {
             } else {
                 println!("duty {:.3}: encoders {:.3} m, true {:.3} m, lateral {:+.3} m", r.duty, r.encoder_distance_m, r.true_distance_m, r.lateral_m);
             }
+            Ok(())
+        }
+        Some(Command::Bench { scenario, poses }) => {
+            let scenario = sim::scenario::Scenario::load(&scenario)?;
+            let r = sim::bench::run(&scenario, poses)?;
+            println!(
+                "raycast (682 beams, {} poses on {}): mean {:.1} µs, median {:.1} µs, max {:.1} µs\nplant step: {:.3} µs\nfootprint clearance: {:.1} µs",
+                r.poses, scenario.file.map.display(), r.raycast_mean_us, r.raycast_median_us, r.raycast_max_us, r.plant_step_us, r.clearance_us
+            );
             Ok(())
         }
         None => {

@@ -9,7 +9,7 @@ use shared_types::map::OccupancyGrid;
 /// Cells at or above this value are walls (map_server trinary maps store 100; scale maps 1…99).
 const OCCUPIED_FROM: i8 = 50;
 /// Free-space skips shorter than this many cells are done as cell walks instead.
-const SKIP_MIN_CELLS: f32 = 3.0;
+const SKIP_MIN_CELLS: f32 = 1.0;
 
 /// Walls and the distance from every cell centre to the nearest wall cell centre.
 #[derive(Debug, Clone)]
@@ -143,7 +143,7 @@ impl DistanceField {
             if self.occupied[i] {
                 return Walk::Hit(t_enter);
             }
-            if self.distance[i] - (1.5 * res) as f32 > 2.0 * SKIP_MIN_CELLS * res as f32 {
+            if self.distance[i] - (1.5 * res) as f32 > SKIP_MIN_CELLS * res as f32 {
                 // Resume sphere tracing from inside this cell (a hair past its edge).
                 return Walk::Open(t_enter + 1e-9);
             }

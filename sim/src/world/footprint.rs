@@ -29,6 +29,19 @@ impl Footprint {
         [(c + l, w), (c - l, w), (c - l, -w), (c + l, -w)].map(|(x, y)| map_from_base.transform_point(x, y))
     }
 
+    /// Points on the outline, about `spacing` apart, in `map`.
+    pub fn outline(&self, map_from_base: Pose2, spacing: f64) -> impl Iterator<Item = (f64, f64)> + '_ {
+        let corners = self.corners(map_from_base);
+        (0..4).flat_map(move |i| {
+            let (a, b) = (corners[i], corners[(i + 1) % 4]);
+            let n = (((b.0 - a.0).hypot(b.1 - a.1) / spacing).ceil() as usize).max(1);
+            (0..n).map(move |k| {
+                let f = k as f64 / n as f64;
+                (a.0 + f * (b.0 - a.0), a.1 + f * (b.1 - a.1))
+            })
+        })
+    }
+
     /// Points on the outline and inside, about `spacing` apart, in `map`.
     pub fn samples(&self, map_from_base: Pose2, spacing: f64) -> impl Iterator<Item = (f64, f64)> + '_ {
         let nx = ((2.0 * self.half_length / spacing).ceil() as usize).max(1);

@@ -13,8 +13,11 @@ pub use field::DistanceField;
 pub use footprint::Footprint;
 pub use obstacle::{Obstacle, Placed, Shape};
 
-/// Spacing of the footprint samples checked against the wall grid (m); about a cell.
+/// Spacing of the outline samples checked against the wall grid (m); about a cell.
 const FOOTPRINT_SAMPLE_M: f64 = 0.01;
+/// Spacing of the interior samples (m). Moving continuously, the body meets a wall at its
+/// outline first; the interior only matters for placed poses, so it is sampled coarser.
+const INTERIOR_SAMPLE_M: f64 = 0.02;
 
 /// Map, obstacles and the robot's outline.
 #[derive(Debug, Clone)]
@@ -83,8 +86,15 @@ impl World {
     }
 
     fn wall_clearance(&self, map_from_base: Pose2) -> f64 {
+        let inside_wall = self.footprint.samples(map_from_base, INTERIOR_SAMPLE_M).any(|(x, y)| {
+            let (gx, gy) = self.grid_from_map.transform_point(x, y);
+            self.field.occupied_at(gx, gy).unwrap_or(true)
+        });
+        if inside_wall {
+            return 0.0;
+        }
         let mut best = f64::INFINITY;
-        for (x, y) in self.footprint.samples(map_from_base, FOOTPRINT_SAMPLE_M) {
+        for (x, y) in self.footprint.outline(map_from_base, FOOTPRINT_SAMPLE_M) {
             let (gx, gy) = self.grid_from_map.transform_point(x, y);
             // Off the map counts as touching: the robot has left the world.
             let c = self.field.clearance_at(gx, gy).unwrap_or(0.0);
