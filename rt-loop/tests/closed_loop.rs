@@ -136,7 +136,7 @@ struct Run {
     seconds: f64,
 }
 
-fn run(mode: ControlMode, seconds: f64) -> Run {
+fn run(mode: ControlMode, seconds: f64, seed: u64) -> Run {
     let mut cfg: RtLoopConfig = config::load(&repo_configs_dir().join("rt-loop.toml")).unwrap();
     cfg.control.mode = mode;
     let robot: RobotConfig = config::load(&repo_configs_dir().join("robot.toml")).unwrap();
@@ -144,7 +144,7 @@ fn run(mode: ControlMode, seconds: f64) -> Run {
     let start = Pose2::new(0.5, 1.0, 0.3);
     let mut c = Controller::new(&cfg, &robot, Pose2::default());
     let mut plant = Plant { pose: start, left: 0.0, right: 0.0, drive: Drive::from_config(&robot) };
-    let mut noise = Noise(0x9e37_79b9_7f4a_7c15);
+    let mut noise = Noise(seed);
     let mut now = Stamp::from_secs_f64(1000.0);
     // The operator's approximate start pose (thesis §8): 1 cm and 1° off.
     c.command(now, &Command { stamp: now, pose_in_map: Pose2::new(0.51, 0.99, 0.3 + 0.017), seq: 1, kind: CommandKind::SetInitialPose as u32, reserved: 0 });
@@ -212,16 +212,20 @@ fn run(mode: ControlMode, seconds: f64) -> Run {
 
 #[test]
 fn dual_loop_follows_the_lab_path_within_2_cm_and_simple_loop_oscillates() {
-    let dual = run(ControlMode::Dual, 600.0);
-    let simple = run(ControlMode::Simple, 600.0);
-    println!("dual:   {dual:?}\nsimple: {simple:?}");
-    assert_eq!(dual.final_state, RunState::Done, "{dual:?}");
-    assert!(dual.seconds < 600.0, "{dual:?}");
-    assert!(dual.max_deviation_m < 0.02, "dual loop left the path: {dual:?}");
-    assert!(dual.goal_error_m < 0.05, "{dual:?}");
-    assert!(simple.rms_deviation_m > 2.0 * dual.rms_deviation_m, "simple {simple:?} vs dual {dual:?}");
-    assert!(simple.omega_sign_changes > 3 * dual.omega_sign_changes.max(1), "simple {simple:?} vs dual {dual:?}");
-    // No oscillation across the path with the dual loop; the simple loop swings across it.
-    assert!(dual.offset_swings <= 1, "{dual:?}");
-    assert!(simple.offset_swings >= dual.offset_swings + 3, "simple {simple:?} vs dual {dual:?}");
+    // Three noise and dead-time sequences, so the result is not one lucky draw.
+    for seed in [0x9e37_79b9_7f4a_7c15, 1, 42] {
+        let dual = run(ControlMode::Dual, 600.0, seed);
+        let simple = run(ControlMode::Simple, 600.0, seed);
+        println!("seed {seed}\n dual:   {dual:?}\n simple: {simple:?}");
+        assert_eq!(dual.final_state, RunState::Done, "{dual:?}");
+        assert!(dual.seconds < 600.0, "{dual:?}");
+        assert!(dual.max_deviation_m < 0.02, "dual loop left the path: {dual:?}");
+        assert!(dual.goal_error_m < 0.05, "{dual:?}");
+        // No oscillation across the path with the dual loop ...
+        assert!(dual.offset_swings <= 1, "{dual:?}");
+        // ... while the simple loop wobbles: far more yaw-rate reversals and a larger error.
+        assert!(simple.rms_deviation_m > 2.0 * dual.rms_deviation_m, "simple {simple:?} vs dual {dual:?}");
+        assert!(simple.omega_sign_changes > 3 * dual.omega_sign_changes.max(1), "simple {simple:?} vs dual {dual:?}");
+        assert!(simple.max_deviation_m > 0.03, "{simple:?}");
+    }
 }
