@@ -84,3 +84,23 @@ fn missing_map_is_named() {
     let e = error_of(&text);
     assert!(e.contains("key `map`") && e.contains("nope.yaml"), "{e}");
 }
+
+#[test]
+fn emulator_faults_are_checked_with_their_key() {
+    let e = error_of(&format!("{}\n[emulator]\nlink_path = \"/tmp/x\"\n[emulator.faults]\ncorrupt_line_fraction = 2.0\n", header()));
+    assert!(e.contains("emulator.faults.corrupt_line_fraction") && e.contains("0…1"), "{e}");
+    assert!(e.contains("bad-scenario.toml:9"), "{e}");
+    let e = error_of(&format!("{}\n[emulator]\nlink_path = \"/tmp/x\"\nbaud = 3\n", header()));
+    assert!(e.contains("baud"), "{e}");
+}
+
+#[test]
+fn the_process_refuses_a_bad_scenario_with_the_message() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("bad.toml");
+    std::fs::write(&path, format!("{}\n[plant]\nrate_hz = 100\n", header())).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_sim")).arg("--scenario").arg(&path).output().unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("bad.toml:7") && err.contains("plant.rate_hz") && err.contains("1000"), "{err}");
+}

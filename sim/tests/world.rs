@@ -136,3 +136,26 @@ fn a_turning_robot_skews_the_sweep() {
     let differs = (44..=725).filter(|&s| m.measure(sim.world(), still, s, 2.0) != ranges[s]).count();
     assert!(differs > 100, "only {differs} steps differ from a frozen pose");
 }
+
+#[test]
+fn driving_into_the_table_is_one_collision_with_its_place() {
+    // Lockstep: from (0.8, 1.6) straight north into the long table (y = 2.2 in maps/lab).
+    let dir = tempfile::tempdir().unwrap();
+    let path = common::lab_scenario(dir.path(), "crash", "");
+    let text = std::fs::read_to_string(&path).unwrap().replace("start = { x = 0.5, y = 1.0, theta = 0.7853981633974483 }", "start = { x = 0.8, y = 1.6, theta = 1.5707963267948966 }");
+    std::fs::write(&path, text).unwrap();
+    let scenario = Scenario::load(&path).unwrap();
+    let mut sim = Simulation::new(&scenario, Stamp::from_secs_f64(50.0));
+    for _ in 0..20_000 {
+        sim.command(0.1, 0.1);
+        sim.step(0.001);
+    }
+    let truth = sim.truth();
+    assert_eq!(truth.collisions, 1, "one contact, counted once although it lasts");
+    // The front edge (0.215 m ahead of base) met the table's edge at y = 2.2 (to a cell).
+    let y = truth.last_collision_pose.y;
+    assert!((y + 0.215 - 2.2).abs() < 0.02, "contact at base y = {y}");
+    assert!(truth.last_collision_stamp > Stamp::from_secs_f64(50.0));
+    assert_eq!(truth.clearance_m, 0.0);
+    assert_eq!(truth.min_clearance_m, 0.0);
+}
