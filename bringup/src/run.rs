@@ -15,6 +15,7 @@ use shared_types::{Pose2, RunState};
 use sim::scenario::Scenario;
 
 use crate::binaries;
+use crate::record;
 use crate::children::{describe, ChildProc};
 use crate::link::{drain, latest, Link};
 use crate::stats::percentile;
@@ -41,6 +42,9 @@ pub struct RunArgs {
     /// Do not restart perception when it dies.
     #[arg(long)]
     pub no_restart: bool,
+    /// Record every channel to this MCAP file (see `robot record`).
+    #[arg(long)]
+    pub record: Option<PathBuf>,
 }
 
 static INTERRUPTED: AtomicBool = AtomicBool::new(false);
@@ -168,6 +172,15 @@ pub fn run(args: RunArgs) -> Result<Summary> {
     std::fs::create_dir_all(&log_dir).with_context(|| format!("cannot create {}", log_dir.display()))?;
     let goal = scenario.file.goal.pose();
     let start = scenario.start();
+    // The recorder subscribes before anything publishes, so the recording starts with the run.
+    let recorder = match &args.record {
+        Some(file) => {
+            let mut options = record::RecordOptions::from_config_files(&paths.robot, &paths.rt_loop, &paths.perception)?;
+            options.attachments.push(("scenario.toml".into(), paths.scenario.clone()));
+            Some(record::start(&prefix, file, options)?)
+        }
+        None => None,
+    };
 
     let mut sim_args = os(&[&"--scenario", &paths.scenario, &"--prefix", &prefix]);
     if args.config_dir.is_some() {
@@ -250,6 +263,10 @@ pub fn run(args: RunArgs) -> Result<Summary> {
     std::thread::sleep(Duration::from_millis(100));
     seen.poll(&link)?;
     sim.terminate(Duration::from_secs(3));
+    if let Some(recorder) = recorder {
+        let stats = recorder.stop()?;
+        eprintln!("robot: recorded {} messages in {:.1} s to {}", stats.messages, stats.duration_s, stats.path.display());
+    }
     if tty {
         eprintln!();
     }

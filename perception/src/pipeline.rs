@@ -123,12 +123,22 @@ impl Pipeline {
         self.replanner.plan_to(from, goal, stamp, &mut self.path).map(|_| ())
     }
 
-    /// One scan.
-    pub fn process(&mut self, scan: &ScanInput<'_>) -> ScanResult {
-        let mut out = ScanResult { pose_in_map: scan.guess, ..ScanResult::default() };
+    /// The too-close verdict alone (no initial pose yet, so nothing to match from).
+    pub fn check_only(&mut self, scan: &ScanInput<'_>) -> ScanResult {
+        self.load_ranges(scan);
+        ScanResult { too_close: self.zone.as_ref().map(|(_, _, zone)| zone.check(&self.ranges_m)), pose_in_map: scan.guess, ..ScanResult::default() }
+    }
+
+    fn load_ranges(&mut self, scan: &ScanInput<'_>) {
         self.ranges_m.clear();
         self.ranges_m.extend(scan.ranges_mm.iter().map(|&mm| f64::from(mm) * 1e-3));
         self.refresh_zone(&scan.geometry, scan.ranges_mm.len());
+    }
+
+    /// One scan.
+    pub fn process(&mut self, scan: &ScanInput<'_>) -> ScanResult {
+        let mut out = ScanResult { pose_in_map: scan.guess, ..ScanResult::default() };
+        self.load_ranges(scan);
         out.too_close = self.zone.as_ref().map(|(_, _, zone)| zone.check(&self.ranges_m));
 
         let started = Instant::now();

@@ -1,6 +1,8 @@
 //! Helpers for the cross-process tests in `tests/tests/`: find (or build) the real binaries, run
 //! them with a hard timeout, and read what they print.
 
+pub mod observe;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};

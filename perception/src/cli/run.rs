@@ -214,9 +214,11 @@ pub fn run(args: Args) -> Result<()> {
                     initial_pose
                 };
                 let Some(guess) = guess else {
-                    // No initial pose yet: only the safety verdict can be given.
-                    let result = pipeline.process(&input(&scan, Pose2::default(), path_index));
-                    publish_safety(&mut out, &scan, &result, false, lidar_ok)?;
+                    // No initial pose yet: the too-close verdict and the raw scan, no match.
+                    let result = pipeline.check_only(&input(&scan, Pose2::default(), path_index));
+                    last_flags = publish_safety(&mut out, &scan, &result, false, lidar_ok)?;
+                    fill_record(&mut record, &scan, Pose2::default(), &result, picked);
+                    out.scan.loan_uninit()?.write_payload(*record).send()?;
                     continue;
                 };
                 let result = pipeline.process(&input(&scan, guess, path_index));
