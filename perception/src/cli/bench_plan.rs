@@ -90,9 +90,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     planner.set_overlay(&overlay);
     let mut out = Box::new(TimedPath::EMPTY);
     let mut samples: [Vec<f64>; 6] = Default::default();
+    let mut cpu_samples = Vec::with_capacity(args.repeat);
     let mut info = None;
     for r in 0..args.repeat {
         planner.invalidate();
+        let cpu0 = thread_cpu_s();
         let t0 = Instant::now();
         planner.rebuild_inflation();
         let t1 = Instant::now();
@@ -108,6 +110,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         planner.time_path();
         let written = planner.write_path(r as u64 + 1, Stamp::ZERO, 0.0, &mut out)?;
         let t5 = Instant::now();
+        cpu_samples.push((thread_cpu_s() - cpu0) * 1e6);
         for (k, (a, b)) in [(t0, t1), (t1, t2), (t2, t3), (t3, t4), (t4, t5), (t0, t5)].into_iter().enumerate() {
             samples[k].push(b.duration_since(a).as_secs_f64() * 1e6);
         }
@@ -137,6 +140,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         "path_length_m": info.length_m,
         "path_points": info.points,
         "field_full_us": field_full_us,
+        "total_cpu_us": median(cpu_samples),
+        "load_avg_1min": load_avg(),
         "cell_path_length_m": info.cell_path_length_m,
         "duration_s": info.duration_s,
         "time_scale": info.time_scale,
@@ -243,6 +248,20 @@ fn generate_floor(side_m: f64) -> anyhow::Result<OccupancyGrid> {
         }
     }
     Ok(grid)
+}
+
+/// CPU time of this thread (s): unlike wall time it does not count waiting for a core while
+/// other jobs share the machine.
+fn thread_cpu_s() -> f64 {
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: `ts` is a valid, writable timespec; the clock id is a constant Linux provides.
+    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
+}
+
+/// The 1-minute load average, to judge how much the wall times were shared with other jobs.
+fn load_avg() -> Option<f64> {
+    std::fs::read_to_string("/proc/loadavg").ok()?.split_whitespace().next()?.parse().ok()
 }
 
 /// VmHWM (peak resident set) of this process in MB, from /proc/self/status; None when unreadable.

@@ -7,12 +7,13 @@
 pub const FAR: u32 = u32::MAX;
 
 /// Reusable buffers for [`squared_edt`]: the envelope's parabolas (vertex, height) and the
-/// left bound of each, sized once per row length (no allocation per call after that).
+/// left bound of each as a fraction, sized once per row length (no allocation per call after).
 #[derive(Debug, Default)]
 pub struct EdtScratch {
-    vertex: Vec<f64>,
-    height: Vec<f64>,
-    bound: Vec<f64>,
+    vertex: Vec<i64>,
+    height: Vec<i64>,
+    bound_num: Vec<i64>,
+    bound_den: Vec<i64>,
 }
 
 /// Squared distance (in cells², between cell centres) from each cell to the nearest cell with
@@ -60,67 +61,65 @@ pub fn squared_edt(
         }
     }
     // Row pass: lower envelope of the parabolas (x − q)² + g(q)² (F–H Algorithm DT(f)), built
-    // while walking the row, so no site list is needed.
+    // while walking the row, so no site list is needed. Everything is integer: the bounds are
+    // kept as fractions and compared by cross-multiplication (no division in the loop; the
+    // products stay below 2⁶³ for rows up to 10⁵ cells).
     let s = scratch;
-    for buf in [&mut s.vertex, &mut s.height, &mut s.bound] {
+    for buf in [&mut s.vertex, &mut s.height, &mut s.bound_num, &mut s.bound_den] {
         buf.clear();
-        buf.resize(width + 2, 0.0);
+        buf.resize(width + 2, 0);
     }
     for iy in 0..height {
         let row = &mut out[iy * width..(iy + 1) * width];
         let mut k = 0;
         if edge_is_obstacle {
-            k = add_parabola(s, k, -1.0, 0.0);
+            k = add_parabola(s, k, -1, 0);
         }
         for (ix, &g) in row.iter().enumerate() {
             if g <= cap && g != FAR {
-                k = add_parabola(s, k, ix as f64, (g as f64) * (g as f64));
+                k = add_parabola(s, k, ix as i64, (g as i64) * (g as i64));
             }
         }
         if edge_is_obstacle {
-            k = add_parabola(s, k, width as f64, 0.0);
+            k = add_parabola(s, k, width as i64, 0);
         }
         if k == 0 {
             row.fill(FAR);
             continue;
         }
-        // Between two bounds one parabola is lowest: evaluate it over that run of cells.
-        let mut x0 = 0usize;
-        for j in 0..k {
-            let x1 = if j + 1 < k { (s.bound[j + 1].floor() + 1.0).clamp(0.0, width as f64) as usize } else { width };
-            if x1 <= x0 {
-                continue;
+        let mut j = 0;
+        for (x, cell) in (0i64..).zip(row.iter_mut()) {
+            // Move right while the next parabola's left bound lies left of x.
+            while j + 1 < k && s.bound_num[j + 1] < x * s.bound_den[j + 1] {
+                j += 1;
             }
-            let (v, h) = (s.vertex[j] as i64, s.height[j] as i64);
-            for (x, cell) in (x0 as i64..).zip(row[x0..x1].iter_mut()) {
-                let d = (x - v) * (x - v) + h;
-                *cell = d.min(FAR as i64 - 1) as u32;
-            }
-            x0 = x1;
+            let d = (x - s.vertex[j]) * (x - s.vertex[j]) + s.height[j];
+            *cell = d.min(FAR as i64 - 1) as u32;
         }
     }
 }
 
 /// Adds the parabola with vertex `q` and height `f` to the envelope of `k` parabolas (sites
 /// come in increasing `q`); returns the new count. Parabolas it hides are dropped (F–H eq. (4):
-/// the intersection of parabolas at q and v is ((f_q + q²) − (f_v + v²)) / (2q − 2v)).
-fn add_parabola(s: &mut EdtScratch, mut k: usize, q: f64, f: f64) -> usize {
-    let mut x = f64::NEG_INFINITY;
+/// parabolas at q and v intersect at ((f_q + q²) − (f_v + v²)) / (2q − 2v)). The first
+/// parabola's bound is −∞ and is never compared.
+fn add_parabola(s: &mut EdtScratch, mut k: usize, q: i64, f: i64) -> usize {
+    let (mut num, mut den) = (0, 1);
     while k > 0 {
         let v = k - 1;
-        x = ((f + q * q) - (s.height[v] + s.vertex[v] * s.vertex[v])) / (2.0 * (q - s.vertex[v]));
-        if x <= s.bound[v] {
+        num = (f + q * q) - (s.height[v] + s.vertex[v] * s.vertex[v]);
+        den = 2 * (q - s.vertex[v]);
+        // x ≤ bound[v] ⇔ num/den ≤ bnum/bden, both denominators > 0.
+        if v > 0 && num * s.bound_den[v] <= s.bound_num[v] * den {
             k -= 1;
         } else {
             break;
         }
     }
-    if k == 0 {
-        x = f64::NEG_INFINITY;
-    }
     s.vertex[k] = q;
     s.height[k] = f;
-    s.bound[k] = x;
+    s.bound_num[k] = num;
+    s.bound_den[k] = den;
     k + 1
 }
 

@@ -14,8 +14,6 @@ use std::collections::VecDeque;
 
 /// Cell flag: the robot's centre may not be here (obstacle, inflated band, or grid border).
 pub const BLOCKED: u8 = 1;
-/// Cell flag: the field value is final.
-pub const SETTLED: u8 = 2;
 
 const SQRT2: f32 = std::f32::consts::SQRT_2;
 
@@ -23,27 +21,28 @@ const SQRT2: f32 = std::f32::consts::SQRT_2;
 #[derive(Debug, Default)]
 pub struct DistanceField {
     width: usize,
-    /// Path length to the goal in cells; ∞ where not (yet) reached.
+    /// Path length to the goal in cells; ∞ where not (yet) reached, −∞ on blocked cells.
     pub values: Vec<f32>,
-    straight: VecDeque<u32>,
-    diagonal: VecDeque<u32>,
+    straight: VecDeque<(u32, f32)>,
+    diagonal: VecDeque<(u32, f32)>,
     goal: Option<usize>,
     settled: usize,
 }
 
 impl DistanceField {
-    /// Starts a new field from `goal` (an unblocked cell index). Clears the SETTLED flags.
-    pub fn reset(&mut self, width: usize, flags: &mut [u8], goal: usize) {
+    /// Starts a new field from `goal` (an unblocked cell index). Blocked cells get the value
+    /// −∞, so a relaxation (`cost < value`) never enters them and the inner loop reads one
+    /// array instead of two.
+    pub fn reset(&mut self, width: usize, flags: &[u8], goal: usize) {
         self.width = width;
-        self.values.clear();
-        self.values.resize(flags.len(), f32::INFINITY);
-        for f in flags.iter_mut() {
-            *f &= !SETTLED;
+        self.values.resize(flags.len(), 0.0);
+        for (v, f) in self.values.iter_mut().zip(flags) {
+            *v = if f & BLOCKED != 0 { f32::NEG_INFINITY } else { f32::INFINITY };
         }
         self.straight.clear();
         self.diagonal.clear();
         self.values[goal] = 0.0;
-        self.straight.push_back(goal as u32);
+        self.straight.push_back((goal as u32, 0.0));
         self.goal = Some(goal);
         self.settled = 0;
     }
@@ -63,49 +62,61 @@ impl DistanceField {
         self.settled
     }
 
-    /// Expands until `target` is settled (`Some`) or the reachable region is exhausted (`None`
-    /// target or unreachable). Returns whether `target` is settled. `flags` must have the
-    /// BLOCKED flag set on the whole grid border (so neighbours never leave the grid).
-    pub fn expand_until(&mut self, flags: &mut [u8], target: Option<usize>) -> bool {
+    /// True when `cell`'s value is final: below every key still queued (Dijkstra's invariant),
+    /// or equal to the smallest (then nothing can lower it either).
+    pub fn is_final(&self, cell: usize) -> bool {
+        let v = self.values[cell];
+        let front = |q: &VecDeque<(u32, f32)>| q.front().map_or(f32::INFINITY, |e| e.1);
+        v.is_finite() && v <= front(&self.straight).min(front(&self.diagonal))
+    }
+
+    /// Expands until `target`'s value is final (`Some`) or the reachable region is exhausted
+    /// (`None` target or unreachable). Returns whether `target` is final. The grid border must
+    /// be BLOCKED (so neighbours never leave the grid).
+    ///
+    /// Queue entries carry their key, so the loop compares keys without touching the grid, and
+    /// an entry is stale exactly when its key is above the cell's value (values only decrease,
+    /// strictly, so a cell has one live entry).
+    pub fn expand_until(&mut self, target: Option<usize>) -> bool {
         if let Some(t) = target {
-            if flags[t] & SETTLED != 0 {
+            if self.is_final(t) {
                 return true;
             }
         }
         let w = self.width;
         loop {
-            let a = self.straight.front().map(|&i| self.values[i as usize]);
-            let b = self.diagonal.front().map(|&i| self.values[i as usize]);
-            let cell = match (a, b) {
+            let a = self.straight.front().map(|e| e.1);
+            let b = self.diagonal.front().map(|e| e.1);
+            let entry = match (a, b) {
                 (Some(a), Some(b)) if b < a => self.diagonal.pop_front(),
                 (Some(_), _) => self.straight.pop_front(),
                 (None, Some(_)) => self.diagonal.pop_front(),
                 (None, None) => return false,
             };
-            let Some(cell) = cell else { return false };
+            let Some((cell, d)) = entry else { return false };
             let c = cell as usize;
-            if flags[c] & SETTLED != 0 {
+            let v = &mut self.values;
+            if d > v[c] {
                 continue;
             }
-            flags[c] |= SETTLED;
             self.settled += 1;
-            let d = self.values[c];
-            let free = |i: usize| flags[i] & BLOCKED == 0;
-            // Border cells are BLOCKED and never queued, so c ± 1 and c ± w stay on the grid.
+            // Border cells are BLOCKED (value −∞) and never queued, so c ± 1 and c ± w stay on
+            // the grid.
             let (e, west, n, s) = (c + 1, c - 1, c + w, c - w);
             let straight_cost = d + 1.0;
             for nb in [e, west, n, s] {
-                if free(nb) && straight_cost < self.values[nb] {
-                    self.values[nb] = straight_cost;
-                    self.straight.push_back(nb as u32);
+                if straight_cost < v[nb] {
+                    v[nb] = straight_cost;
+                    self.straight.push_back((nb as u32, straight_cost));
                 }
             }
             // A diagonal step may not cut a blocked corner: both orthogonal cells must be free.
             let diagonal_cost = d + SQRT2;
+            let open = |i: usize, v: &[f32]| v[i] != f32::NEG_INFINITY;
             for (nb, o1, o2) in [(n + 1, n, e), (n - 1, n, west), (s + 1, s, e), (s - 1, s, west)] {
-                if free(nb) && free(o1) && free(o2) && diagonal_cost < self.values[nb] {
-                    self.values[nb] = diagonal_cost;
-                    self.diagonal.push_back(nb as u32);
+                if diagonal_cost < v[nb] && open(o1, v) && open(o2, v) {
+                    v[nb] = diagonal_cost;
+                    self.diagonal.push_back((nb as u32, diagonal_cost));
                 }
             }
             if Some(c) == target {
@@ -120,7 +131,7 @@ impl DistanceField {
     /// length equals the field value at the start. Returns false when `start` is unreached.
     pub fn descend(&self, flags: &[u8], start: usize, path: &mut Vec<usize>) -> bool {
         path.clear();
-        if !self.values.get(start).is_some_and(|v| v.is_finite()) {
+        if !self.values.get(start).is_some_and(|v| v.is_finite()) || flags[start] & BLOCKED != 0 {
             return false;
         }
         let w = self.width;

@@ -6,7 +6,7 @@ use shared_types::map::{OccupancyGrid, UNKNOWN};
 use shared_types::Pose2;
 
 use super::edt::{squared_edt, EdtScratch};
-use super::field::{DistanceField, BLOCKED, SETTLED};
+use super::field::{DistanceField, BLOCKED};
 use super::finish::FinishBuffers;
 use super::settings::{squared_cells, PlanSettings};
 use super::PlanError;
@@ -86,7 +86,7 @@ pub struct PlanInfo {
 pub struct Planner {
     pub(crate) frame: GridFrame,
     pub(crate) settings: PlanSettings,
-    /// BLOCKED | SETTLED | STATIC_OBSTACLE | OVERLAY_OBSTACLE per cell.
+    /// BLOCKED | STATIC_OBSTACLE | OVERLAY_OBSTACLE per cell.
     pub(crate) flags: Vec<u8>,
     /// Squared distance to the nearest obstacle (cells²), exact.
     pub(crate) clear_sq: Vec<u32>,
@@ -193,7 +193,7 @@ impl Planner {
         squared_edt(w, h, |i| flags[i] & (STATIC_OBSTACLE | OVERLAY_OBSTACLE) != 0, edge, self.edt_cap, &mut self.clear_sq, &mut self.edt);
         let safe = self.safe_sq;
         for (f, &d) in self.flags.iter_mut().zip(&self.clear_sq) {
-            *f = (*f & !(BLOCKED | SETTLED)) | if d < safe { BLOCKED } else { 0 };
+            *f = (*f & !BLOCKED) | if d < safe { BLOCKED } else { 0 };
         }
         for ix in 0..w {
             self.flags[ix] |= BLOCKED;
@@ -234,7 +234,7 @@ impl Planner {
         let tolerance = self.settings.config.goal_tolerance_m;
         let (goal, moved) = self.nearest_free(g, tolerance).ok_or(PlanError::GoalBlocked { x: goal_x, y: goal_y, tolerance_m: tolerance })?;
         if self.field.goal() != Some(goal) {
-            self.field.reset(self.frame.width, &mut self.flags, goal);
+            self.field.reset(self.frame.width, &self.flags, goal);
         }
         Ok((goal, moved))
     }
@@ -246,7 +246,7 @@ impl Planner {
         let s = self.frame.to_grid(start_x, start_y).ok_or(PlanError::StartOffMap { x: start_x, y: start_y })?;
         let cell = self.frame.index(s);
         if self.flags[cell] & BLOCKED == 0 {
-            return if self.field.expand_until(&mut self.flags, Some(cell)) { Ok((cell, 0.0)) } else { Err(PlanError::NoPath) };
+            return if self.field.expand_until(Some(cell)) { Ok((cell, 0.0)) } else { Err(PlanError::NoPath) };
         }
         let search = 2.0 * self.settings.config.safety_distance_m;
         self.collect_free(s, search);
@@ -254,7 +254,7 @@ impl Planner {
         for k in 0..self.candidates.len() {
             let (d2, c) = self.candidates[k];
             found_free = true;
-            if self.field.expand_until(&mut self.flags, Some(c)) {
+            if self.field.expand_until(Some(c)) {
                 return Ok((c, (d2 as f64).sqrt() * self.frame.resolution));
             }
         }
@@ -282,7 +282,7 @@ impl Planner {
 
     /// Expands the field over everything the goal reaches.
     pub fn complete_field(&mut self) {
-        self.field.expand_until(&mut self.flags, None);
+        self.field.expand_until(None);
     }
 
     /// The nearest unblocked cell to grid point `g` within `radius_m`, and its distance (m).
