@@ -29,6 +29,9 @@ fn noiseless_dataset_matches_the_raycast_of_the_truth() {
     run_dataset(&scenario_path, &["--range-noise", "0"], &out);
     let entries = read_log(&out).unwrap();
     assert_eq!(entries.len(), 60);
+    let again = dir.path().join("again.clf");
+    run_dataset(&scenario_path, &["--range-noise", "0"], &again);
+    assert_eq!(std::fs::read(&out).unwrap(), std::fs::read(&again).unwrap(), "same seed, same log");
     let scenario = Scenario::load(&scenario_path).unwrap();
     let mount = scenario.robot.laser.base_from_laser();
     let mut model = LidarModel::new(0.0, scenario.file.lidar.max_range_m, 0).unwrap();

@@ -8,6 +8,8 @@ use shared_types::map::OccupancyGrid;
 
 /// Cells at or above this value are walls (map_server trinary maps store 100; scale maps 1…99).
 const OCCUPIED_FROM: i8 = 50;
+/// Distance value marking a wall cell.
+const WALL: f32 = -1.0;
 /// Free-space skips shorter than this many cells are done as cell walks instead.
 const SKIP_MIN_CELLS: f32 = 1.0;
 
@@ -17,8 +19,9 @@ pub struct DistanceField {
     width: usize,
     height: usize,
     resolution: f64,
-    occupied: Vec<bool>,
-    /// Metres, centre to centre; `f32::INFINITY` when the map has no wall.
+    inv_resolution: f64,
+    /// Metres from the cell's centre to the nearest wall cell's centre (`f32::INFINITY` when the
+    /// map has no wall); −1 for a wall cell. One array, so a ray step is one load.
     distance: Vec<f32>,
 }
 
@@ -47,9 +50,14 @@ impl DistanceField {
         }
         let distance = sq
             .iter()
-            .map(|&d| if d >= big * 0.5 { f32::INFINITY } else { (d.sqrt() * grid.resolution) as f32 })
+            .zip(&occupied)
+            .map(|(&d, &wall)| match (wall, d >= big * 0.5) {
+                (true, _) => WALL,
+                (false, true) => f32::INFINITY,
+                (false, false) => (d.sqrt() * grid.resolution) as f32,
+            })
             .collect();
-        DistanceField { width: w, height: h, resolution: grid.resolution, occupied, distance }
+        DistanceField { width: w, height: h, resolution: grid.resolution, inv_resolution: 1.0 / grid.resolution, distance }
     }
 
     /// Edge length of a cell (m).
@@ -59,25 +67,27 @@ impl DistanceField {
 
     /// True when the cell holding grid-frame point (x, y) is a wall; `None` off the grid.
     pub fn occupied_at(&self, x: f64, y: f64) -> Option<bool> {
-        self.cell(x, y).map(|i| self.occupied[i])
+        self.cell(x, y).map(|i| self.distance[i] == WALL)
     }
 
     /// Distance from grid-frame point (x, y) to the nearest wall cell, accurate to about one cell
     /// (m, ≥ 0; 0 inside a wall); `None` off the grid.
     pub fn clearance_at(&self, x: f64, y: f64) -> Option<f64> {
         let i = self.cell(x, y)?;
-        if self.occupied[i] {
+        if self.distance[i] == WALL {
             return Some(0.0);
         }
         // Centre-to-centre distance minus half a cell: the wall cell's near edge.
         Some((self.distance[i] as f64 - 0.5 * self.resolution).max(0.0))
     }
 
+    #[inline]
     fn cell(&self, x: f64, y: f64) -> Option<usize> {
-        let (cx, cy) = ((x / self.resolution).floor(), (y / self.resolution).floor());
-        if cx < 0.0 || cy < 0.0 || cx >= self.width as f64 || cy >= self.height as f64 {
+        let (cx, cy) = (x * self.inv_resolution, y * self.inv_resolution);
+        if !(cx >= 0.0 && cy >= 0.0 && cx < self.width as f64 && cy < self.height as f64) {
             return None;
         }
+        // Non-negative here, so truncation is floor.
         Some(cy as usize * self.width + cx as usize)
     }
 
@@ -89,12 +99,13 @@ impl DistanceField {
         while t <= max_range {
             let (px, py) = (ox + t * dx, oy + t * dy);
             let i = self.cell(px, py)?;
-            if self.occupied[i] {
+            let d = self.distance[i];
+            if d == WALL {
                 return Some(t);
             }
             // Sphere tracing: from a point in this cell no wall is nearer than the centre's
             // distance less a cell diagonal, so the ray may jump that far.
-            let skip = self.distance[i] - (1.5 * res) as f32;
+            let skip = d - (1.5 * res) as f32;
             if skip > SKIP_MIN_CELLS * res as f32 {
                 t += skip as f64;
                 continue;
@@ -112,7 +123,7 @@ impl DistanceField {
     /// edge, `max_range`, or a cell with room for a skip.
     fn walk(&self, px: f64, py: f64, dx: f64, dy: f64, t0: f64, max_range: f64) -> Walk {
         let res = self.resolution;
-        let (mut cx, mut cy) = ((px / res).floor() as i64, (py / res).floor() as i64);
+        let (mut cx, mut cy) = ((px * self.inv_resolution).floor() as i64, (py * self.inv_resolution).floor() as i64);
         let step_x: i64 = if dx > 0.0 { 1 } else { -1 };
         let step_y: i64 = if dy > 0.0 { 1 } else { -1 };
         let next_x = if dx > 0.0 { (cx + 1) as f64 * res } else { cx as f64 * res };
@@ -140,10 +151,11 @@ impl DistanceField {
                 return Walk::Left;
             }
             let i = cy as usize * self.width + cx as usize;
-            if self.occupied[i] {
+            let d = self.distance[i];
+            if d == WALL {
                 return Walk::Hit(t_enter);
             }
-            if self.distance[i] - (1.5 * res) as f32 > SKIP_MIN_CELLS * res as f32 {
+            if d - (1.5 * res) as f32 > SKIP_MIN_CELLS * res as f32 {
                 // Resume sphere tracing from inside this cell (a hair past its edge).
                 return Walk::Open(t_enter + 1e-9);
             }
