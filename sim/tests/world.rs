@@ -159,3 +159,25 @@ fn driving_into_the_table_is_one_collision_with_its_place() {
     assert_eq!(truth.clearance_m, 0.0);
     assert_eq!(truth.min_clearance_m, 0.0);
 }
+
+#[test]
+fn the_emulator_source_casts_like_the_lockstep_scan() {
+    use sim::emulator::RangeSource;
+    // A driven lockstep run whose start lies in the past of the host clock, so the source's
+    // sweep is fully covered by history and it need not wait.
+    let scenario = Scenario::load(&common::repo().join("configs/scenarios/moving_obstacle.toml")).unwrap();
+    let start = Stamp::now().add_secs_f64(-10.0);
+    let mut sim = Simulation::new(&scenario, start);
+    for _ in 0..3000 {
+        sim.command(0.2, 0.15);
+        sim.step(0.001);
+    }
+    let scan_start = sim.stamp_at(2.5);
+    let mut source = sim::source::WorldSource::new(&sim, LidarModel::new(0.0, 5.6, 0).unwrap());
+    let mut from_source = [0u16; STEPS];
+    assert!(source.fill(scan_start, &mut from_source));
+    let mut from_sim = [0u16; STEPS];
+    sim.scan(&mut LidarModel::new(0.0, 5.6, 0).unwrap(), scan_start, &mut from_sim);
+    assert_eq!(from_source, from_sim);
+    assert!(from_sim[44..=725].iter().all(|&r| r >= 20), "every beam hits something in the lab");
+}
