@@ -99,3 +99,52 @@ fn duties_drive_the_truth_and_sigterm_stops_cleanly() {
         assert!(!sim.lidar.exists(), "the pty symlink is removed on exit");
     });
 }
+
+#[test]
+fn a_real_time_crash_is_reported_on_the_truth_channel_and_sigint_stops() {
+    common::with_timeout(120, || {
+        let dir = tempfile::tempdir().unwrap();
+        let path = common::lab_scenario(dir.path(), "crash", "");
+        // Facing the long table (y = 2.2) with the front edge 8.5 cm short of it.
+        let text = std::fs::read_to_string(&path).unwrap().replace("start = { x = 0.5, y = 1.0, theta = 0.7853981633974483 }", "start = { x = 0.8, y = 1.9, theta = 1.5707963267948966 }");
+        std::fs::write(&path, text).unwrap();
+        let prefix = format!("simtest{}c", std::process::id());
+        let mut sim = common::SimProcess::start(&path, &prefix);
+        let node = NodeBuilder::new().signal_handling_mode(SignalHandlingMode::Disabled).create::<ipc::Service>().unwrap();
+        let motor = shared_types::channel::open::<ipc::Service, MotorDuties>(&node, &prefix).unwrap().publisher_builder().create().unwrap();
+        let truth = shared_types::channel::open::<ipc::Service, Truth>(&node, &prefix).unwrap().subscriber_builder().create().unwrap();
+        let begin = Instant::now();
+        let mut last = None;
+        while begin.elapsed() < Duration::from_secs(30) {
+            let duties = MotorDuties { stamp: Stamp::now(), duty_left: 0.1, duty_right: 0.1, seq: 1 };
+            motor.loan_uninit().unwrap().write_payload(duties).send().unwrap();
+            while let Some(s) = truth.receive().unwrap() {
+                last = Some(*s.payload());
+            }
+            if last.is_some_and(|t: Truth| t.collisions > 0 && t.scenario_time_s > t.last_collision_stamp.secs_since(sim_start(&t)) + 0.5) {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        let t = last.expect("no truth");
+        assert_eq!(t.collisions, 1, "pushing on against the table is one contact: {t:?}");
+        assert!((t.last_collision_pose.y + 0.215 - 2.2).abs() < 0.02, "contact at base y = {}", t.last_collision_pose.y);
+        assert_eq!(t.clearance_m, 0.0);
+        // SAFETY: signalling our own child.
+        unsafe { libc::kill(sim.child.id() as i32, libc::SIGINT) };
+        let deadline = Instant::now() + Duration::from_secs(10);
+        let status = loop {
+            if let Some(s) = sim.child.try_wait().unwrap() {
+                break s;
+            }
+            assert!(Instant::now() < deadline, "sim ignored SIGINT");
+            std::thread::sleep(Duration::from_millis(20));
+        };
+        assert!(status.success());
+    });
+}
+
+/// Host time of scenario time 0 for a truth message.
+fn sim_start(t: &Truth) -> Stamp {
+    t.stamp.add_secs_f64(-t.scenario_time_s)
+}
