@@ -39,6 +39,9 @@ fn stream_100(start_in_scip11: bool) {
         let truth = starts.lock().unwrap()[k as usize].add_secs_f64(44.0 * 60.0 / (600.0 * 1024.0));
         worst_stamp_error_s = worst_stamp_error_s.max(scan.scan_stamp.secs_since(truth).abs());
         assert!((scan.beam_stamp(1).secs_since(scan.scan_stamp) - 97.65625e-6).abs() < 1e-8);
+        // Step 44 is 340 steps right of AFRT 384: −2.0862 rad, like the CARMEN log's start angle.
+        assert!((scan.angle_min() + 340.0 * std::f64::consts::TAU / 1024.0).abs() < 1e-12);
+        assert!((scan.angle_increment() - std::f64::consts::TAU / 1024.0).abs() < 1e-15);
         indices.push(k);
     }
     assert!(indices.windows(2).all(|w| w[1] == w[0] + 1), "consecutive scans, none lost: {indices:?}");
@@ -91,6 +94,35 @@ fn leaves_a_stuck_time_adjust_mode() {
             check_pattern(scan);
         }
         assert_eq!(driver.counters().tm_mode_exits, 1);
+        emulator.stop().unwrap();
+    });
+}
+
+#[test]
+fn tracks_a_drifting_sensor_clock() {
+    with_timeout(60, || {
+        // The sensor clock runs 1 % fast: after 4 s an offset fixed at connect would be 40 ms off.
+        let dir = tempfile::tempdir().unwrap();
+        let link = dir.path().join("lidar");
+        let mut config = EmulatorConfig::new(&link);
+        config.scan_period_s = 0.01;
+        config.clock_drift_ppm = 10_000.0;
+        let starts = Arc::new(Mutex::new(Vec::new()));
+        let source = Recording { inner: PatternSource::new(), starts: Arc::clone(&starts) };
+        let emulator = Emulator::start(config, Box::new(source)).unwrap();
+        let mut driver_config = lidar_config(&link);
+        driver_config.stall_periods = 20;
+        let mut driver = LidarDriver::new(driver_config);
+        let mut errors = Vec::new();
+        for _ in 0..400 {
+            let scan = driver.poll(Duration::from_secs(3)).expect("scan");
+            let k = check_pattern(scan) as usize;
+            let truth = starts.lock().unwrap()[k].add_secs_f64(44.0 * 60.0 / (600.0 * 1024.0));
+            errors.push(scan.scan_stamp.secs_since(truth));
+        }
+        let late = errors[300..].iter().fold(0.0f64, |m, e| m.max(e.abs()));
+        println!("drifting clock: |error| over the last 100 scans ≤ {:.3} ms (first scan {:.3} ms)", late * 1e3, errors[0] * 1e3);
+        assert!(late < 0.010, "drift not tracked: {late} s");
         emulator.stop().unwrap();
     });
 }

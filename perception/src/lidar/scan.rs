@@ -73,6 +73,16 @@ impl LidarScan {
         (step - f64::from(self.front_step)) * self.step_angle_rad
     }
 
+    /// Angle of the first beam (rad), for `ScanRecord::angle_min`.
+    pub fn angle_min(&self) -> f64 {
+        self.beam_angle(0)
+    }
+
+    /// Angle between beams (rad), for `ScanRecord::angle_increment`.
+    pub fn angle_increment(&self) -> f64 {
+        f64::from(self.cluster) * self.step_angle_rad
+    }
+
     /// Values below 20 mm (error codes).
     pub fn error_count(&self) -> usize {
         self.ranges().iter().filter(|&&r| r < 20).count()
