@@ -67,7 +67,8 @@ impl Trajectory {
         let mut best = (f64::INFINITY, 0usize);
         for i in 0..self.len() {
             let (x, y) = self.point(i);
-            let d = (x - model.x).hypot(y - model.y);
+            // Squared distance: the comparison is the same and `hypot` is 10× slower.
+            let d = (x - model.x) * (x - model.x) + (y - model.y) * (y - model.y);
             if d < best.0 {
                 best = (d, i);
             }
