@@ -16,6 +16,10 @@ struct Cli {
     /// Run prefix of the channel names (`<prefix>/sim/motor`, …).
     #[arg(long, default_value = "")]
     prefix: String,
+    /// Where to put the lidar pty's symlink, overriding the scenario's `emulator.link_path`
+    /// (parallel runs each need their own).
+    #[arg(long)]
+    lidar_link: Option<PathBuf>,
     #[command(subcommand)]
     command: Option<Command>,
 }
@@ -109,7 +113,10 @@ fn main() -> anyhow::Result<()> {
             let Some(path) = cli.scenario else {
                 anyhow::bail!("give --scenario <toml> (or a subcommand; see --help)");
             };
-            let scenario = sim::scenario::Scenario::load(&path)?;
+            let mut scenario = sim::scenario::Scenario::load(&path)?;
+            if let Some(link) = cli.lidar_link {
+                scenario.file.emulator.link_path = link;
+            }
             sim::run::install_signal_handlers().context("cannot install SIGINT/SIGTERM handlers")?;
             let summary = sim::run::run(&scenario, &cli.prefix, &sim::run::STOP_REQUESTED, |link| {
                 use std::io::Write as _;

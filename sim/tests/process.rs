@@ -64,7 +64,10 @@ fn duties_drive_the_truth_and_sigterm_stops_cleanly() {
         let dir = tempfile::tempdir().unwrap();
         let path = common::lab_scenario(dir.path(), "drive", "[encoder]\nenabled = true\n");
         let prefix = format!("simtest{}b", std::process::id());
-        let mut sim = common::SimProcess::start(&path, &prefix);
+        let link = dir.path().join("override-lidar");
+        let mut sim = common::SimProcess::start_with(&path, &prefix, &["--lidar-link".as_ref(), link.as_os_str()]);
+        assert_eq!(sim.lidar, link, "--lidar-link overrides emulator.link_path");
+        assert!(link.exists());
         let node = NodeBuilder::new().signal_handling_mode(SignalHandlingMode::Disabled).create::<ipc::Service>().unwrap();
         let motor = shared_types::channel::open::<ipc::Service, MotorDuties>(&node, &prefix).unwrap().publisher_builder().create().unwrap();
         let truth = shared_types::channel::open::<ipc::Service, Truth>(&node, &prefix).unwrap().subscriber_builder().create().unwrap();

@@ -85,11 +85,17 @@ pub struct SimProcess {
 impl SimProcess {
     /// Starts `sim --scenario <path> --prefix <prefix>` and waits (≤ 60 s) for its ready line.
     pub fn start(scenario: &std::path::Path, prefix: &str) -> SimProcess {
+        SimProcess::start_with(scenario, prefix, &[])
+    }
+
+    /// As [`SimProcess::start`], with extra arguments.
+    pub fn start_with(scenario: &std::path::Path, prefix: &str, extra: &[&std::ffi::OsStr]) -> SimProcess {
         use std::io::BufRead as _;
         let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_sim"))
             .arg("--scenario")
             .arg(scenario)
             .args(["--prefix", prefix])
+            .args(extra)
             .stdout(std::process::Stdio::piped())
             .spawn()
             .unwrap();
