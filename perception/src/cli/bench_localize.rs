@@ -171,10 +171,11 @@ fn against_map(samples: &[Sample], mut localizer: Localizer, perturb: Option<(f6
             if trace {
                 let error = s.truth.map(|t| (outcome.pose_in_map.distance_to(&t), wrap_angle(outcome.pose_in_map.theta - t.theta)));
                 eprintln!(
-                    "scan {i}: points {} matched {} obstacles {} icp {:?} error {error:?} {:.0} us",
+                    "scan {i}: points {} matched {} obstacles {} localized {} icp {:?} error {error:?} {:.0} us",
                     outcome.points_in_base.len(),
                     outcome.matched_in_base.len(),
                     outcome.obstacles_in_map.len(),
+                    outcome.localized,
                     outcome.icp,
                     times.last().copied().unwrap_or_default()
                 );

@@ -12,15 +12,32 @@ use super::{Cloud, IcpResult, LocalizeError, Metric, ScanGeometry};
 /// Below this fraction of points kept by the unknown-object filter the guess is distrusted.
 const MIN_KEPT_FRACTION: f64 = 0.5;
 
-/// A match with fewer inliers than this (or rejected) is tried again from turned guesses; a
-/// correct match in a known room has nearly all points within the final limit.
+/// A match is tried again when rejected, when fewer of its own (filtered) points than this found
+/// a correspondence — a correct match leaves only noise outside the final limit — …
 const RETRY_BELOW_INLIER_RATIO: f64 = 0.9;
+/// … or when it explains less than this fraction of the whole scan (points within the
+/// extraction distance of the map). A correct match explains ~1.0 in the empty lab and ~0.8 with
+/// a fifth of the beams on unknown boxes.
+const RETRY_BELOW_EXPLAINED: f64 = 0.7;
 /// The turn of the retried guesses (rad): half the 15° a bad odometry guess can be off.
 const RETRY_TURN_RAD: f64 = 0.13;
 
-/// Accepted beats rejected, then more inliers, then lower RMS.
-fn better(a: &IcpResult, b: &IcpResult) -> bool {
-    (a.accepted, a.inlier_ratio, -a.rms_m) > (b.accepted, b.inlier_ratio, -b.rms_m)
+/// One registration and what it leaves unexplained.
+struct Candidate {
+    icp: IcpResult,
+    /// Points (in `map`) farther than the extraction distance from the map at `icp.pose`.
+    obstacles: Vec<[f64; 2]>,
+    /// 1 − obstacles / points of the whole scan.
+    explained: f64,
+    /// The ICP input: the obstacle-filtered points or, on a retry, all of them.
+    source_is_all: bool,
+}
+
+impl Candidate {
+    /// Accepted beats rejected, then more of the scan explained, then lower RMS.
+    fn beats(&self, other: &Candidate) -> bool {
+        (self.icp.accepted, self.explained, -self.icp.rms_m) > (other.icp.accepted, other.explained, -other.icp.rms_m)
+    }
 }
 
 /// The parts of `perception.toml` localisation uses.
@@ -94,17 +111,36 @@ impl Localizer {
         self.previous_in_map = None;
     }
 
-    /// ICP from the guess; when that match is doubtful, also from the guess turned by
-    /// ±[`RETRY_TURN_RAD`], keeping the best. A heading error moves far walls out of the first
-    /// correspondence limit and ICP then settles on the near walls' nearest local minimum; a
-    /// start nearer the true heading sees the whole room.
-    fn match_with_retries(&self, points: &[[f64; 2]], guess: Pose2) -> IcpResult {
-        let attempt = |turn: f64| icp(points, &self.map, Pose2::new(guess.x, guess.y, guess.theta + turn), &self.params.icp, self.params.metric);
-        let first = attempt(0.0);
-        if first.accepted && first.inlier_ratio >= RETRY_BELOW_INLIER_RATIO {
-            return first;
+    fn candidate(&self, source: &[[f64; 2]], all: &[[f64; 2]], guess: Pose2, turn: f64) -> Candidate {
+        let start = Pose2::new(guess.x, guess.y, guess.theta + turn);
+        let icp = icp(source, &self.map, start, &self.params.icp, self.params.metric);
+        let obstacles = extract_obstacles(all, &icp.pose, &self.map, self.params.obstacles.extraction_distance_m);
+        let explained = 1.0 - obstacles.len() as f64 / all.len().max(1) as f64;
+        Candidate { icp, obstacles, explained, source_is_all: source.len() == all.len() }
+    }
+
+    /// ICP from the guess on the filtered points; when that match is doubtful, again on all
+    /// points from the guess and from the guess turned by ±[`RETRY_TURN_RAD`], keeping the best.
+    /// The obstacle filter trusts the guess: with the guess 0.6 m off along the lab table it
+    /// removes exactly the points that contradict the wrong fit. A heading error moves far walls
+    /// out of the first correspondence limit; a start nearer the true heading sees the room.
+    fn best_match(&self, filtered: &[[f64; 2]], all: &[[f64; 2]], guess: Pose2) -> Candidate {
+        let mut best = self.candidate(filtered, all, guess, 0.0);
+        if best.icp.accepted && best.icp.inlier_ratio >= RETRY_BELOW_INLIER_RATIO && best.explained >= RETRY_BELOW_EXPLAINED {
+            return best;
         }
-        [RETRY_TURN_RAD, -RETRY_TURN_RAD].into_iter().map(attempt).fold(first, |best, r| if better(&r, &best) { r } else { best })
+        let turns: &[f64] = if best.source_is_all { &[RETRY_TURN_RAD, -RETRY_TURN_RAD] } else { &[0.0, RETRY_TURN_RAD, -RETRY_TURN_RAD] };
+        for &turn in turns {
+            let c = self.candidate(all, all, guess, turn);
+            if c.beats(&best) {
+                best = c;
+            }
+            // Good enough: the turned starts are for heading errors the unturned one missed.
+            if best.icp.accepted && best.icp.inlier_ratio >= RETRY_BELOW_INLIER_RATIO && best.explained >= RETRY_BELOW_EXPLAINED {
+                break;
+            }
+        }
+        best
     }
 
     /// One scan: `ranges` (m, raw, error codes included) with their `geometry`, and the initial
@@ -122,22 +158,36 @@ impl Localizer {
         if (matched_in_base.len() as f64) < MIN_KEPT_FRACTION * points_in_base.len() as f64 {
             matched_in_base.clone_from(&points_in_base);
         }
-        let icp = (matched_in_base.len() >= 3).then(|| self.match_with_retries(&matched_in_base, guess));
-        let localized = icp.is_some_and(|r| r.accepted);
-        let pose_in_map = match icp {
-            Some(r) if r.accepted => r.pose,
-            _ => guess,
+        if matched_in_base.len() < 3 {
+            let obstacles_in_map = extract_obstacles(&points_in_base, &guess, &self.map, self.params.obstacles.extraction_distance_m);
+            return Ok(ScanOutcome { points_in_base, matched_in_base, icp: None, pose_in_map: guess, localized: false, obstacles_in_map });
+        }
+        let best = self.best_match(&matched_in_base, &points_in_base, guess);
+        // The config's inlier ratio also bounds the share of the whole scan the map must explain.
+        let localized = best.icp.accepted && best.explained >= self.params.icp.min_inlier_ratio;
+        let extraction2 = self.params.obstacles.extraction_distance_m.powi(2);
+        if best.source_is_all {
+            matched_in_base.clone_from(&points_in_base);
+        }
+        let (pose_in_map, obstacles_in_map) = if localized {
+            (best.icp.pose, best.obstacles)
+        } else {
+            (guess, extract_obstacles(&points_in_base, &guess, &self.map, self.params.obstacles.extraction_distance_m))
         };
-        let obstacles_in_map = extract_obstacles(&points_in_base, &pose_in_map, &self.map, self.params.obstacles.extraction_distance_m);
+        let icp = Some(best.icp);
         if localized {
-            let placed = matched_in_base
+            // The previous filtered scan for the next d1 test: the points that went into the
+            // match — after a retry on the whole scan, only those the map explains, so an
+            // unknown object does not slip into the next match through d1.
+            let placed: Vec<[f64; 2]> = matched_in_base
                 .iter()
                 .map(|p| {
                     let (x, y) = pose_in_map.transform_point(p[0], p[1]);
                     [x, y]
                 })
+                .filter(|&q| !best.source_is_all || self.map.nearest(q).1 <= extraction2)
                 .collect();
-            self.previous_in_map = Some(Cloud::without_normals(placed, "previous scan")?);
+            self.previous_in_map = Cloud::without_normals(placed, "previous scan").ok();
         }
         Ok(ScanOutcome { points_in_base, matched_in_base, icp, pose_in_map, localized, obstacles_in_map })
     }
