@@ -201,3 +201,33 @@ fn the_field_is_reused_for_a_second_start_until_the_map_changes() {
     p.set_overlay(&wall);
     assert_eq!(p.plan(Pose2::new(0.5, 2.5, 0.0), goal, 3, Stamp::ZERO, &mut out).unwrap_err(), PlanError::NoPath);
 }
+
+#[test]
+fn incremental_inflation_after_overlay_changes_equals_a_full_rebuild() {
+    let g = grid(60, 50, RES, &[(15, 0, 18, 22), (30, 30, 40, 33)]);
+    let cap_m = SAFETY + 0.3; // safety + slow_clearance_m of the repo config: exact up to here
+    let mut incremental = planner(&g, SAFETY);
+    incremental.rebuild_inflation();
+    let w = g.width;
+    let steps: Vec<Vec<usize>> = vec![
+        vec![10 * w + 40, 10 * w + 41, 11 * w + 40],
+        vec![10 * w + 40, 45 * w + 5],
+        vec![],
+        (0..50).map(|iy| iy * w + 25).collect(),
+        vec![2 * w + 2, 47 * w + 57],
+    ];
+    for (k, overlay) in steps.iter().enumerate() {
+        incremental.set_overlay(overlay);
+        incremental.update_inflation();
+        let mut full = planner(&g, SAFETY);
+        full.set_overlay(overlay);
+        full.rebuild_inflation();
+        for iy in 0..g.height {
+            for ix in 0..g.width {
+                assert_eq!(incremental.is_blocked(ix, iy), full.is_blocked(ix, iy), "step {k}: cell ({ix}, {iy})");
+                let (a, b) = (incremental.clearance_m(ix, iy), full.clearance_m(ix, iy));
+                assert!(a == b || (a > cap_m && b > cap_m), "step {k}: clearance ({ix}, {iy}) {a} vs {b}");
+            }
+        }
+    }
+}

@@ -118,7 +118,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let Some((info, start_moved, goal_moved)) = info else { bail!("no repeat ran") };
     out.check().map_err(|e| anyhow::anyhow!("the written path fails TimedPath::check: {e}"))?;
+    let replan = replan_after_change(&mut planner, &overlay, &mut out, (start, goal), args.repeat);
     // The whole field once, for `reachable` and its cost (a replan stops when the start settles).
+    planner.set_overlay(&overlay);
     planner.invalidate();
     planner.rebuild_inflation();
     planner.prepare_goal(goal.0, goal.1)?;
@@ -140,6 +142,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         "path_length_m": info.length_m,
         "path_points": info.points,
         "field_full_us": field_full_us,
+        "replan_us": replan.as_ref().map(|r| r.0).ok(),
+        "replan_cpu_us": replan.as_ref().map(|r| r.1).ok(),
+        "replan_error": replan.as_ref().err().map(|e| e.to_string()),
         "total_cpu_us": median(cpu_samples),
         "load_avg_1min": load_avg(),
         "cell_path_length_m": info.cell_path_length_m,
@@ -159,6 +164,33 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         println!("{report:#}");
     }
     Ok(())
+}
+
+/// Replans after the grid changed the way it does at run time: an obstacle point appears in
+/// the middle of the current path, then leaves, alternately; each repeat runs [`Planner::plan`]
+/// (windowed re-inflation, new field, descent, smoothing, time law). Returns the medians of wall
+/// and CPU time (µs).
+fn replan_after_change(
+    planner: &mut Planner,
+    base: &[usize],
+    out: &mut TimedPath,
+    (start, goal): ((f64, f64), (f64, f64)),
+    repeat: usize,
+) -> Result<(f64, f64), perception::plan::PlanError> {
+    let frame = planner.frame();
+    let mid = out.points[out.len as usize / 2];
+    let mut changed = base.to_vec();
+    changed.extend(frame.to_grid(mid.x, mid.y).map(|g| frame.index(g)));
+    let (mut wall, mut cpu) = (Vec::with_capacity(repeat), Vec::with_capacity(repeat));
+    for r in 0..repeat {
+        let cpu0 = thread_cpu_s();
+        let t0 = Instant::now();
+        planner.set_overlay(if r % 2 == 0 { &changed } else { base });
+        planner.plan(Pose2::new(start.0, start.1, 0.0), Pose2::new(goal.0, goal.1, 0.0), r as u64 + 1, Stamp::ZERO, out)?;
+        wall.push(t0.elapsed().as_secs_f64() * 1e6);
+        cpu.push((thread_cpu_s() - cpu0) * 1e6);
+    }
+    Ok((median(wall), median(cpu)))
 }
 
 fn median(mut v: Vec<f64>) -> f64 {

@@ -16,6 +16,7 @@
 mod edt;
 mod field;
 mod finish;
+mod inflate;
 mod overlay;
 mod planner;
 mod replan;

@@ -1,11 +1,11 @@
 //! The planner: inflation, goal and start handling, distance field and descent (thesis §7).
-//! Smoothing, the time law and the payload are in `finish.rs`. Buffers live in the struct and
+//! Inflation is in `inflate.rs`; smoothing, the time law and the payload in `finish.rs`. Buffers live in the struct and
 //! are reused, so a replan allocates nothing once the grid is sized.
 
 use shared_types::map::{OccupancyGrid, UNKNOWN};
 use shared_types::Pose2;
 
-use super::edt::{squared_edt, EdtScratch};
+use super::edt::EdtScratch;
 use super::field::{DistanceField, BLOCKED};
 use super::finish::FinishBuffers;
 use super::settings::{squared_cells, PlanSettings};
@@ -93,11 +93,16 @@ pub struct Planner {
     pub(crate) safe_sq: u32,
     pub(crate) preferred_sq: u32,
     /// Distances beyond this many cells are not needed exactly (see `squared_edt`).
-    edt_cap: u32,
-    field: DistanceField,
-    edt: EdtScratch,
+    pub(crate) edt_cap: u32,
+    pub(crate) field: DistanceField,
+    pub(crate) edt: EdtScratch,
     overlay: Vec<usize>,
-    inflation_fresh: bool,
+    /// The inflation must be rebuilt from scratch (new planner, or `invalidate`).
+    pub(crate) needs_full: bool,
+    /// Cells whose obstacle state changed since the inflation was last brought up to date.
+    pub(crate) changed: Vec<usize>,
+    /// Scratch of the windowed EDT.
+    pub(crate) window_sq: Vec<u32>,
     candidates: Vec<(u64, usize)>,
     /// The last descended cell path (start first).
     pub(crate) cells: Vec<usize>,
@@ -141,7 +146,9 @@ impl Planner {
             field: DistanceField::default(),
             edt: EdtScratch::default(),
             overlay: Vec::new(),
-            inflation_fresh: false,
+            needs_full: true,
+            changed: Vec::new(),
+            window_sq: Vec::new(),
             candidates: Vec::new(),
             cells: Vec::new(),
             finish: FinishBuffers::default(),
@@ -159,8 +166,8 @@ impl Planner {
         &self.settings
     }
 
-    /// Replaces the overlay obstacle cells (indices into the grid). Marks the inflation stale
-    /// only when the set changed, so an unchanged overlay keeps the field.
+    /// Replaces the overlay obstacle cells (indices into the grid). Records which cells changed,
+    /// so the next plan re-inflates only around them; an unchanged overlay keeps the field.
     pub fn set_overlay(&mut self, cells: &[usize]) {
         let n = self.flags.len();
         let mut new: Vec<usize> = cells.iter().copied().filter(|&i| i < n).collect();
@@ -175,36 +182,35 @@ impl Planner {
         for &i in &new {
             self.flags[i] |= OVERLAY_OBSTACLE;
         }
+        // The symmetric difference of the two sorted sets: the cells that changed.
+        let (old, mut a, mut b) = (&self.overlay, 0, 0);
+        loop {
+            let take_old = match (old.get(a), new.get(b)) {
+                (None, None) => break,
+                (Some(x), Some(y)) if x == y => {
+                    a += 1;
+                    b += 1;
+                    continue;
+                }
+                (Some(x), Some(y)) => x < y,
+                (Some(_), None) => true,
+                (None, Some(_)) => false,
+            };
+            if take_old {
+                self.changed.push(old[a]);
+                a += 1;
+            } else {
+                self.changed.push(new[b]);
+                b += 1;
+            }
+        }
         self.overlay = new;
-        self.inflation_fresh = false;
     }
 
-    /// Forces the next plan to rebuild inflation and field (the benchmark's "changed grid").
+    /// Forces the next plan to rebuild inflation and field from scratch (the benchmark's full
+    /// replan).
     pub fn invalidate(&mut self) {
-        self.inflation_fresh = false;
-    }
-
-    /// Stage 1: exact EDT of static + overlay obstacles, then BLOCKED = closer than the safety
-    /// distance, or on the grid border (so the field never steps off the grid).
-    pub fn rebuild_inflation(&mut self) {
-        let (w, h) = (self.frame.width, self.frame.height);
-        let flags = &self.flags;
-        let edge = self.settings.unknown_is_obstacle();
-        squared_edt(w, h, |i| flags[i] & (STATIC_OBSTACLE | OVERLAY_OBSTACLE) != 0, edge, self.edt_cap, &mut self.clear_sq, &mut self.edt);
-        let safe = self.safe_sq;
-        for (f, &d) in self.flags.iter_mut().zip(&self.clear_sq) {
-            *f = (*f & !BLOCKED) | if d < safe { BLOCKED } else { 0 };
-        }
-        for ix in 0..w {
-            self.flags[ix] |= BLOCKED;
-            self.flags[(h - 1) * w + ix] |= BLOCKED;
-        }
-        for iy in 0..h {
-            self.flags[iy * w] |= BLOCKED;
-            self.flags[iy * w + w - 1] |= BLOCKED;
-        }
-        self.field.invalidate();
-        self.inflation_fresh = true;
+        self.needs_full = true;
     }
 
     /// True when cell (ix, iy) is blocked for the robot's centre (obstacle, band, border).
@@ -223,9 +229,7 @@ impl Planner {
     /// nearest free cell within the goal tolerance) and restarts the field when it moved.
     /// Returns the goal cell and how far it moved (m).
     pub fn prepare_goal(&mut self, goal_x: f64, goal_y: f64) -> Result<(usize, f64), PlanError> {
-        if !self.inflation_fresh {
-            self.rebuild_inflation();
-        }
+        self.update_inflation();
         let g = self.frame.to_grid(goal_x, goal_y).ok_or(PlanError::GoalOffMap { x: goal_x, y: goal_y })?;
         let cell = self.frame.index(g);
         if self.flags[cell] & (STATIC_OBSTACLE | OVERLAY_OBSTACLE) != 0 {

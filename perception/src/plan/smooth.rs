@@ -163,18 +163,21 @@ pub fn smooth(view: &Clearance, points: &mut [GridPoint], iterations: usize, saf
     if n < 3 {
         return;
     }
+    // Converged when no point moves more than this (grid units) in an iteration.
+    const SETTLED: f64 = 0.01;
     for _ in 0..iterations {
         let mut moved = false;
         for i in 1..n - 1 {
             let (prev, here, next) = (points[i - 1], points[i], points[i + 1]);
             let target = ((prev.0 + next.0) * 0.5, (prev.1 + next.1) * 0.5);
             let q = (here.0 + WEIGHT * (target.0 - here.0), here.1 + WEIGHT * (target.1 - here.1));
-            if (q.0 - here.0).abs() + (q.1 - here.1).abs() < 1e-6 {
+            let step = (q.0 - here.0).abs() + (q.1 - here.1).abs();
+            if step < 1e-9 {
                 continue;
             }
             if view.point_ok(q, safe_sq) && view.segment_ok(prev, q, safe_sq) && view.segment_ok(q, next, safe_sq) {
                 points[i] = q;
-                moved = true;
+                moved |= step > SETTLED;
             }
         }
         if !moved {
