@@ -182,11 +182,10 @@ pub fn run(args: RunArgs) -> Result<Summary> {
         None => None,
     };
 
-    let mut sim_args = os(&[&"--scenario", &paths.scenario, &"--prefix", &prefix]);
-    if args.config_dir.is_some() {
-        // The plant must be the robot the controllers are configured for.
-        sim_args.extend(os(&[&"--robot", &paths.robot]));
-    }
+    // The plant must be the robot the controllers are configured for; the pty link is the run's
+    // own so that parallel runs never share a lidar.
+    let lidar_link = log_dir.join("lidar");
+    let sim_args = os(&[&"--scenario", &paths.scenario, &"--robot", &paths.robot, &"--prefix", &prefix, &"--lidar-link", &lidar_link]);
     let mut sim = ChildProc::spawn("sim", &binaries::sibling("sim")?, sim_args, &log_dir)?;
     let ready = sim.wait_ready("sim: ready", Duration::from_secs(30))?;
     let lidar = ready.split_whitespace().find_map(|w| w.strip_prefix("lidar=")).context("sim's ready line names no lidar device")?.to_string();

@@ -20,6 +20,10 @@ struct Cli {
     /// (parallel runs each need their own).
     #[arg(long)]
     lidar_link: Option<PathBuf>,
+    /// robot.toml to simulate instead of the scenario's `robot` (the launcher passes the one
+    /// rt-loop and perception are configured with).
+    #[arg(long)]
+    robot: Option<PathBuf>,
     #[command(subcommand)]
     command: Option<Command>,
 }
@@ -78,6 +82,7 @@ enum Command {
 
 fn main() -> anyhow::Result<()> {
     let cli = Cli::parse();
+    shared_types::channel::init_iceoryx_logging();
     match cli.command {
         Some(Command::Dataset { scenario, poses, seed, range_noise, max_range, output }) => {
             let scenario = sim::scenario::Scenario::load(&scenario)?;
@@ -114,6 +119,9 @@ fn main() -> anyhow::Result<()> {
                 anyhow::bail!("give --scenario <toml> (or a subcommand; see --help)");
             };
             let mut scenario = sim::scenario::Scenario::load(&path)?;
+            if let Some(robot) = &cli.robot {
+                scenario = scenario.with_robot(shared_types::config::load(robot)?);
+            }
             if let Some(link) = cli.lidar_link {
                 scenario.file.emulator.link_path = link;
             }

@@ -253,6 +253,14 @@ impl Scenario {
         Ok(Scenario { path: path.to_path_buf(), file, robot, world })
     }
 
+    /// The same scenario with another robot (e.g. `configs/fast/robot.toml`, the motor
+    /// controllers set for ×10 speed): the plant must be the robot the controllers drive.
+    pub fn with_robot(mut self, robot: RobotConfig) -> Scenario {
+        self.world = World::new(self.world.grid().clone(), self.world.obstacles().to_vec(), &robot.geometry);
+        self.robot = robot;
+        self
+    }
+
     /// The start pose.
     pub fn start(&self) -> Pose2 {
         self.file.start.pose()
