@@ -1,6 +1,7 @@
-//! `sim drive`: the thesis's encoder experiment (§3, Table 6-1). Drive straight at a constant duty
-//! until the encoders report a distance, set the duty to 0.5, let the robot coast to rest, and
-//! compare what the encoders say with where the robot really is.
+//! `sim drive`: the thesis's encoder experiment (§3, Table 6-1). Drive straight at a constant duty,
+//! set the duty to 0.5 so that the encoders report the distance once the robot has coasted to rest
+//! (the lag still turns the motors by v·τ after the duty drops), and compare what the encoders say
+//! with where the robot really is.
 
 use serde::Serialize;
 use shared_types::config::RobotConfig;
@@ -55,7 +56,9 @@ pub fn drive(robot: &RobotConfig, plant: &PlantConfig, duty: f64, encoder_distan
         let s = p.state();
         0.5 * (s.pulses.0 + s.pulses.1) as f64 * p.metres_per_pulse()
     };
-    while encoder_m(&p) < encoder_distance_m {
+    // A first-order lag coasts exactly wheel speed · τ after the step to neutral.
+    let coast_m = |p: &Plant| 0.5 * (p.wheel_speeds().0 + p.wheel_speeds().1) * p.time_constant_s();
+    while encoder_m(&p) + coast_m(&p) < encoder_distance_m {
         if p.state().t > MAX_TIME_S {
             return Err(DriveError::TooSlow { duty, target: encoder_distance_m, reached: encoder_m(&p) });
         }

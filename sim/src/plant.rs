@@ -142,6 +142,16 @@ impl Plant {
         2.0 * std::f64::consts::PI * self.drive.wheel_radius_m / (self.drive.encoder_pulses_per_motor_rev as f64 * self.drive.gear_ratio)
     }
 
+    /// The motors' wheel speeds now (m/s, left, right), before the floor losses.
+    pub fn wheel_speeds(&self) -> (f64, f64) {
+        self.wheel
+    }
+
+    /// The lag's time constant (s).
+    pub fn time_constant_s(&self) -> f64 {
+        self.time_constant_s
+    }
+
     /// True when the wheels have (all but) stopped turning.
     pub fn at_rest(&self) -> bool {
         self.wheel.0.abs() < 1e-6 && self.wheel.1.abs() < 1e-6

@@ -27,7 +27,7 @@ fn all_eighteen_rows_within_three_centimetres() {
             let enc_m = r["encoder_distance_m"].as_f64().unwrap();
             let lateral = r["lateral_m"].as_f64().unwrap();
             assert_eq!(r["duty"].as_f64(), Some(duty));
-            assert!(enc_m >= encoder && enc_m < encoder + 0.02, "duty {duty}: encoders {enc_m} for {encoder}");
+            assert!((enc_m - encoder).abs() < 0.001, "duty {duty}: encoders {enc_m} at rest for {encoder}");
             assert!((true_m - real).abs() <= 0.03, "duty {duty}, encoders {encoder} m: true {true_m:.4} m, table {real} m");
             assert!(lateral.abs() < 0.1, "duty {duty}: lateral {lateral}");
             worst = worst.max((true_m - real).abs());
