@@ -231,3 +231,53 @@ fn incremental_inflation_after_overlay_changes_equals_a_full_rebuild() {
         }
     }
 }
+
+#[test]
+fn unknown_cells_block_by_default_and_are_crossed_when_configured_free() {
+    use shared_types::config::perception::UnknownCells;
+    use shared_types::map::UNKNOWN;
+    // A band of unknown cells across the room but for a gap at the top.
+    let mut g = grid(40, 30, RES, &[]);
+    for iy in 0..24 {
+        for ix in 18..21 {
+            g.set(ix, iy, UNKNOWN);
+        }
+    }
+    let (start, goal) = (Pose2::new(0.5, 0.5, 0.0), Pose2::new(3.5, 0.5, 0.0));
+    let mut out = empty_path();
+    let mut p = planner(&g, SAFETY);
+    let around = p.plan(start, goal, 1, Stamp::ZERO, &mut out).unwrap();
+    assert!(around.cell_path_length_m > 4.0, "unknown as obstacle: goes round, {}", around.cell_path_length_m);
+    let (mut c, track) = repo_config();
+    c.safety_distance_m = SAFETY;
+    c.unknown_cells = UnknownCells::Free;
+    let mut free = Planner::new(&g, PlanSettings::new(&c, track).unwrap()).unwrap();
+    let through = free.plan(start, goal, 1, Stamp::ZERO, &mut out).unwrap();
+    assert!((through.cell_path_length_m - 3.0).abs() < 1e-6, "unknown as free: straight through, {}", through.cell_path_length_m);
+    // The map edge counts as unknown: with unknown free, the border row is the only limit.
+    free.rebuild_inflation();
+    assert!(!free.is_blocked(1, 1) && p.is_blocked(1, 1));
+}
+
+#[test]
+fn a_rotated_map_origin_rotates_the_path_and_its_headings() {
+    let boxes = vec![(15, 0, 18, 22)];
+    let straight = grid(40, 30, RES, &boxes);
+    let mut rotated = straight.clone();
+    rotated.origin = Pose2::new(1.0, 2.0, std::f64::consts::FRAC_PI_2);
+    let to_rotated = |x: f64, y: f64| rotated.origin.transform_point(x, y);
+    let (s, g) = ((0.8, 0.8), (3.2, 0.8));
+    let mut a = empty_path();
+    let mut b = empty_path();
+    planner(&straight, SAFETY).plan(Pose2::new(s.0, s.1, 0.0), Pose2::new(g.0, g.1, 0.3), 1, Stamp::ZERO, &mut a).unwrap();
+    let (rs, rg) = (to_rotated(s.0, s.1), to_rotated(g.0, g.1));
+    planner(&rotated, SAFETY).plan(Pose2::new(rs.0, rs.1, 0.0), Pose2::new(rg.0, rg.1, 0.3), 1, Stamp::ZERO, &mut b).unwrap();
+    assert_eq!(a.len, b.len);
+    for (pa, pb) in a.valid_points().iter().zip(b.valid_points()) {
+        let (x, y) = to_rotated(pa.x, pa.y);
+        assert!((x - pb.x).abs() < 1e-9 && (y - pb.y).abs() < 1e-9 && (pa.t - pb.t).abs() < 1e-9);
+    }
+    let turned = shared_types::geometry::wrap_angle(a.theta_begin + std::f64::consts::FRAC_PI_2);
+    assert!((turned - b.theta_begin).abs() < 1e-9, "θ_begin {} vs {}", a.theta_begin, b.theta_begin);
+    assert_eq!(b.theta_end, 0.3);
+}
