@@ -15,6 +15,8 @@ pub struct BenchResult {
     pub poses: usize,
     /// Mean time of one 682-beam sweep (µs).
     pub raycast_mean_us: f64,
+    /// Mean over poses of the fastest of 5 repeats (µs): the compute cost without preemption.
+    pub raycast_best_of_5_us: f64,
     /// Median sweep (µs).
     pub raycast_median_us: f64,
     /// Slowest sweep (µs; on a shared machine mostly preemption).
@@ -34,13 +36,21 @@ pub fn run(scenario: &Scenario, poses: usize) -> Result<BenchResult, crate::data
     let mount = scenario.robot.laser.base_from_laser();
     let mut ranges = [0u16; STEPS];
     let mut times = Vec::with_capacity(samples.len());
+    let mut best_total = 0.0;
     for s in &samples {
         let laser = s.pose.compose(&mount);
-        let t0 = Instant::now();
-        model.sweep(&scenario.world, |step| (laser, s.t + step as f64 * STEP_TIME_S), &mut ranges);
-        let us = t0.elapsed().as_secs_f64() * 1e6;
-        times.push(us);
-        std::hint::black_box(&ranges);
+        let mut best = f64::INFINITY;
+        for repeat in 0..5 {
+            let t0 = Instant::now();
+            model.sweep(&scenario.world, |step| (laser, s.t + step as f64 * STEP_TIME_S), &mut ranges);
+            let us = t0.elapsed().as_secs_f64() * 1e6;
+            std::hint::black_box(&ranges);
+            if repeat == 0 {
+                times.push(us);
+            }
+            best = best.min(us);
+        }
+        best_total += best;
     }
     let mut plant = Plant::new(&scenario.robot, &scenario.file.plant, scenario.start(), 1);
     let steps = 1_000_000;
@@ -65,5 +75,5 @@ pub fn run(scenario: &Scenario, poses: usize) -> Result<BenchResult, crate::data
     times.sort_by(f64::total_cmp);
     let median = times.get(times.len() / 2).copied().unwrap_or(0.0);
     let max = times.last().copied().unwrap_or(0.0);
-    Ok(BenchResult { poses: samples.len(), raycast_mean_us: mean, raycast_median_us: median, raycast_max_us: max, plant_step_us, clearance_us })
+    Ok(BenchResult { poses: samples.len(), raycast_best_of_5_us: best_total / n, raycast_mean_us: mean, raycast_median_us: median, raycast_max_us: max, plant_step_us, clearance_us })
 }

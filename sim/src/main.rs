@@ -109,8 +109,8 @@ fn main() -> anyhow::Result<()> {
             let scenario = sim::scenario::Scenario::load(&scenario)?;
             let r = sim::bench::run(&scenario, poses)?;
             println!(
-                "raycast (682 beams, {} poses on {}): mean {:.1} µs, median {:.1} µs, max {:.1} µs\nplant step: {:.3} µs\nfootprint clearance: {:.1} µs",
-                r.poses, scenario.file.map.display(), r.raycast_mean_us, r.raycast_median_us, r.raycast_max_us, r.plant_step_us, r.clearance_us
+                "raycast (682 beams, {} poses on {}): mean {:.1} µs, median {:.1} µs, max {:.1} µs, best of 5 {:.1} µs\nplant step: {:.3} µs\nfootprint clearance: {:.1} µs",
+                r.poses, scenario.file.map.display(), r.raycast_mean_us, r.raycast_median_us, r.raycast_max_us, r.raycast_best_of_5_us, r.plant_step_us, r.clearance_us
             );
             Ok(())
         }
