@@ -71,9 +71,6 @@ pub fn handshake(session: &mut Session, config: &Lidar, counters: &mut LidarCoun
     if !params.model.contains("URG") {
         return Err(not_urg(session, format!("PP reports model {:?}", params.model)));
     }
-    if config.last_step > params.angular_resolution {
-        return Err(not_urg(session, format!("last_step {} is beyond the sensor's {} steps", config.last_step, params.angular_resolution)));
-    }
 
     let clock = calibrate(session, counters, &mut garbage)?;
 

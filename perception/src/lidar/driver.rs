@@ -5,7 +5,6 @@ use std::time::{Duration, Instant};
 
 use scip2::{Event, Request, Status};
 use shared_types::config::perception::Lidar;
-use shared_types::Stamp;
 
 use super::clock::SensorClock;
 use super::connect::{handshake, stream_request, SensorInfo};
@@ -92,7 +91,9 @@ impl LidarDriver {
     }
 
     /// Runs until a scan arrives (returned) or `timeout` passes (None). Connects, reconnects,
-    /// restarts the stream and resyncs as needed on the way.
+    /// restarts the stream and resyncs as needed on the way. A connect attempt runs to its end
+    /// (typically tens of ms, at most a few seconds against a silent device), so `timeout` can be
+    /// overrun by one handshake. Not real-time safe (it may allocate while connecting).
     pub fn poll(&mut self, timeout: Duration) -> Option<&LidarScan> {
         let deadline = Instant::now() + timeout;
         loop {
@@ -246,9 +247,4 @@ impl LidarDriver {
             Err(e) => Some(Outcome::Failed(e)),
         }
     }
-}
-
-/// Host time now (re-exported for callers that stamp alongside the driver).
-pub fn now() -> Stamp {
-    Stamp::now()
 }
