@@ -13,6 +13,7 @@ use shared_types::config::{self, PerceptionConfig, RobotConfig, RtLoopConfig};
 use shared_types::geometry::wrap_angle;
 use shared_types::{Pose2, RunState};
 use sim::scenario::Scenario;
+use sim::world::DistanceField;
 
 use crate::binaries;
 use crate::record;
@@ -92,8 +93,10 @@ fn os(args: &[&dyn AsRef<std::ffi::OsStr>]) -> Vec<OsString> {
 }
 
 /// What the monitor has seen so far.
-#[derive(Default)]
 struct Seen {
+    walls: DistanceField,
+    grid_from_map: Pose2,
+    min_center_clearance_m: f64,
     status: Option<Status>,
     truth: Option<Truth>,
     first_truth: Option<Truth>,
@@ -107,6 +110,25 @@ struct Seen {
 }
 
 impl Seen {
+    fn new(scenario: &Scenario) -> Seen {
+        let grid = scenario.world.grid();
+        Seen {
+            walls: DistanceField::new(grid),
+            grid_from_map: grid.origin.inverse(),
+            min_center_clearance_m: f64::INFINITY,
+            status: None,
+            truth: None,
+            first_truth: None,
+            driven_m: 0.0,
+            plan_ids: Vec::new(),
+            first_plan_length_m: 0.0,
+            no_path_scans: 0,
+            no_path_now: false,
+            scan_to_fix_ms: Vec::new(),
+            fix_to_applied_ms: Vec::new(),
+        }
+    }
+
     fn poll(&mut self, link: &Link) -> Result<()> {
         if let Some(s) = latest(&link.status)? {
             self.status = Some(s);
@@ -117,6 +139,10 @@ impl Seen {
             }
             self.first_truth.get_or_insert(*t);
             self.truth = Some(*t);
+            let (gx, gy) = self.grid_from_map.transform_point(t.pose_in_map.x, t.pose_in_map.y);
+            if let Some(c) = self.walls.clearance_at(gx, gy) {
+                self.min_center_clearance_m = self.min_center_clearance_m.min(c);
+            }
         })?;
         drain(&link.path, |p| {
             if !self.plan_ids.contains(&p.plan_id) {
@@ -205,7 +231,7 @@ pub fn run(args: RunArgs) -> Result<Summary> {
     rt.wait_ready("rt-loop: ready", Duration::from_secs(30))?;
 
     let mut link = Link::open(&prefix)?;
-    let mut seen = Seen::default();
+    let mut seen = Seen::new(&scenario);
     // The operator's approximate initial pose and the goal (thesis §8: ControlDesk inputs).
     link.send(CommandKind::SetInitialPose, start)?;
     link.send(CommandKind::SetGoal, goal)?;
@@ -301,6 +327,7 @@ fn summarise(scenario: &Path, outcome: String, seen: &Seen, goal: Pose2, started
         final_position_error_m,
         final_heading_error_deg,
         min_clearance_m: truth.min_clearance_m,
+        min_center_clearance_m: seen.min_center_clearance_m,
         collisions: truth.collisions,
         replans: seen.plan_ids.len().saturating_sub(1) as u64,
         stops: status.stops,

@@ -21,8 +21,11 @@ pub struct Summary {
     pub final_position_error_m: f64,
     /// |true heading − θ_end| at the end (deg).
     pub final_heading_error_deg: f64,
-    /// Smallest distance from the footprint to anything (m).
+    /// Smallest distance from the footprint to anything (m), from sim/truth.
     pub min_clearance_m: f64,
+    /// Smallest distance from the robot's centre (`base`) to a wall of the map (m): what the
+    /// planner's safety distance keeps (thesis §7), measured on the true path.
+    pub min_center_clearance_m: f64,
     /// Contacts with walls or obstacles.
     pub collisions: u32,
     /// New plans after the first.
@@ -60,7 +63,7 @@ impl Summary {
         println!("  time                 {:.1} s", self.time_s);
         println!("  path (planned/driven) {:.2} m / {:.2} m", self.planned_path_length_m, self.driven_distance_m);
         println!("  final error          {:.1} mm, {:.2}°", self.final_position_error_m * 1000.0, self.final_heading_error_deg);
-        println!("  min clearance        {:.3} m", self.min_clearance_m);
+        println!("  min clearance        {:.3} m footprint, {:.3} m centre to walls", self.min_clearance_m, self.min_center_clearance_m);
         println!("  collisions           {}", self.collisions);
         println!("  replans / stops      {} / {}", self.replans, self.stops);
         println!("  loop overruns        {} of {} cycles", self.loop_overruns, self.loop_cycles);

@@ -16,6 +16,14 @@ use crate::trajectory::Trajectory;
 
 /// Inputs farther than this from the origin are out of range (m): no room is 10 km across.
 const MAX_COORDINATE_M: f64 = 1.0e4;
+
+/// Time the plant needs to come to rest after neutral duties before a scan can confirm the
+/// pose (the wheel lag is ~0.1 s, `plant.time_constant_s`), s.
+const SETTLE_S: f64 = 0.2;
+/// The model agrees with the laser when less than this correction is pending (m, rad).
+const SETTLED_M: f64 = 0.002;
+/// … and this heading correction (rad).
+const SETTLED_RAD: f64 = 0.002;
 /// A message stamped further than this in the future is out of range (s).
 const MAX_FUTURE_S: f64 = 0.5;
 /// Encoder counts older than this are not used for the model (s).
@@ -62,6 +70,10 @@ pub struct Controller {
     laser: Option<Pose2>,
     heartbeat: Stamp,
     last_fix: Stamp,
+    /// Scan stamp of the newest applied pose fix.
+    last_fix_scan: Stamp,
+    /// When the robot stopped to check a goal or final heading against the laser (zero: not).
+    settle_since: Stamp,
     driving_since: Stamp,
     goal: Option<Pose2>,
     encoder: Option<(EncoderCounts, WheelSpeeds)>,
@@ -96,6 +108,8 @@ impl Controller {
             laser: None,
             heartbeat: Stamp::ZERO,
             last_fix: Stamp::ZERO,
+            last_fix_scan: Stamp::ZERO,
+            settle_since: Stamp::ZERO,
             driving_since: Stamp::ZERO,
             goal: None,
             encoder: None,
@@ -111,7 +125,26 @@ impl Controller {
 
     fn start_driving(&mut self, now: Stamp) {
         self.driving_since = now;
+        self.settle_since = Stamp::ZERO;
         self.pd.reset();
+    }
+
+    /// Standing still at a goal or final heading the model says is reached: true once a scan
+    /// taken after the robot came to rest has been matched and its correction fed in, so the
+    /// model then agrees with the laser. The model alone lags the plant (which moves only 62–93 %
+    /// of what is commanded, thesis §3) by up to a correction time constant; declaring the goal
+    /// on it alone left the real robot centimetres and degrees short.
+    fn settled(&mut self, now: Stamp) -> bool {
+        if self.settle_since.is_zero() {
+            self.settle_since = now;
+        }
+        let rest = self.settle_since.add_secs_f64(SETTLE_S);
+        let (pending_m, pending_rad) = self.model.pending();
+        let settled = self.last_fix_scan >= rest && pending_m <= SETTLED_M && pending_rad <= SETTLED_RAD;
+        if settled {
+            self.settle_since = Stamp::ZERO;
+        }
+        settled
     }
 
     /// The pose the path loop is closed on: the model (dual loop) or the laser (simple loop).
@@ -183,6 +216,7 @@ impl Controller {
             Ok(_) => {
                 self.counters.pose_fixes_applied += 1;
                 self.laser = Some(fix.pose_in_map);
+                self.last_fix_scan = self.last_fix_scan.max(fix.scan_stamp);
             }
             Err(_) => self.counters.pose_fixes_dropped += 1,
         }
@@ -240,7 +274,7 @@ impl Controller {
     }
 
     /// The requested (v, ω) of the phase in force (thesis §8 phases 1–3).
-    fn phase(&mut self, dt: f64) -> (f64, f64) {
+    fn phase(&mut self, now: Stamp, dt: f64) -> (f64, f64) {
         let pose = self.actual();
         match self.machine.state() {
             RunState::Aligning => {
@@ -257,9 +291,17 @@ impl Controller {
                 self.trajectory.advance(dt, pose);
                 let (ex, ey) = self.trajectory.end();
                 if self.trajectory.finished() && (ex - pose.x).hypot(ey - pose.y) <= self.run.goal_tolerance_m {
-                    self.machine.handle(Event::GoalReached);
+                    // Stand still until the laser confirms; if the corrected model then lies
+                    // outside the tolerance, the PD drives on to the end point.
+                    if self.settled(now) {
+                        let pose = self.actual();
+                        if (ex - pose.x).hypot(ey - pose.y) <= self.run.goal_tolerance_m {
+                            self.machine.handle(Event::GoalReached);
+                        }
+                    }
                     return (0.0, 0.0);
                 }
+                self.settle_since = Stamp::ZERO;
                 let set_point = self.trajectory.set_point();
                 let aim = self.trajectory.lookahead(self.pd.lookahead_m());
                 let (v, omega, _) = self.pd.update(pose, set_point, aim, self.trajectory.tangent(), dt);
@@ -268,10 +310,17 @@ impl Controller {
             RunState::FinalTurn => {
                 let (_, theta_end) = self.trajectory.headings();
                 let (omega, done) = turn_towards(pose.theta, theta_end, self.run.final_turn_rate_radps, self.run.final_tolerance_rad);
-                if done {
-                    self.machine.handle(Event::FinalAligned);
+                if !done {
+                    self.settle_since = Stamp::ZERO;
+                    return (0.0, omega);
                 }
-                (0.0, omega)
+                if self.settled(now) {
+                    let (_, still_done) = turn_towards(self.actual().theta, theta_end, self.run.final_turn_rate_radps, self.run.final_tolerance_rad);
+                    if still_done {
+                        self.machine.handle(Event::FinalAligned);
+                    }
+                }
+                (0.0, 0.0)
             }
             RunState::Waiting | RunState::Blocked | RunState::Done | RunState::Fault => (0.0, 0.0),
         }
@@ -280,7 +329,7 @@ impl Controller {
     /// One cycle of `dt` seconds at `now`, after this cycle's inputs were passed in.
     pub fn step(&mut self, now: Stamp, dt: f64) -> Output {
         self.check_timeouts(now);
-        let (v_req, omega_req) = self.phase(dt);
+        let (v_req, omega_req) = self.phase(now, dt);
         let (v, omega) = if self.machine.state().is_moving() {
             self.limiter.apply(v_req, omega_req, dt)
         } else {

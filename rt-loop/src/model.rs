@@ -60,6 +60,11 @@ impl Model {
         self.pose
     }
 
+    /// The correction not yet fed in: (distance m, |heading| rad).
+    pub fn pending(&self) -> (f64, f64) {
+        (self.pending[0].hypot(self.pending[1]), self.pending[2].abs())
+    }
+
     /// Places the model (operator's initial pose, thesis §8); forgets history and pending
     /// corrections, which belonged to the old placement.
     pub fn set_pose(&mut self, pose: Pose2) {

@@ -1,0 +1,73 @@
+//! End-to-end: the real `robot run` starts the real sim, perception and rt-loop, which close the
+//! loop in real time over iceoryx2 and a pty (issue: bring-up, tests 1 and 7).
+
+use std::process::Command;
+use std::time::Duration;
+
+use system_tests::{bin, repo, run_with_timeout, unique_prefix};
+
+fn robot_run(args: &[&str]) -> (std::process::Output, serde_json::Value) {
+    let mut command = Command::new(bin("robot"));
+    command.current_dir(repo()).arg("run").args(args).arg("--json");
+    // Make sure every process binary exists before the launcher looks for them.
+    for name in ["sim", "perception", "rt-loop"] {
+        bin(name);
+    }
+    let out = run_with_timeout(command, Duration::from_secs(400));
+    let summary = serde_json::from_slice(&out.stdout).unwrap_or(serde_json::Value::Null);
+    (out, summary)
+}
+
+fn f(summary: &serde_json::Value, key: &str) -> f64 {
+    summary[key].as_f64().unwrap_or_else(|| panic!("summary has no number `{key}`: {summary:#}"))
+}
+
+/// Test 1: thesis A → B at 10× the thesis's limits.
+#[test]
+fn thesis_a_to_b_at_ten_times_the_speed() {
+    let prefix = unique_prefix("thesis");
+    let (out, s) = robot_run(&["configs/scenarios/thesis_a_to_b.toml", "--config-dir", "configs/fast", "--timeout", "240", "--prefix", &prefix]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    eprintln!("{stderr}\n{s:#}");
+    assert!(out.status.success(), "robot run failed: {stderr}");
+    assert_eq!(s["outcome"], "done");
+    assert_eq!(s["collisions"], 0);
+    assert!(f(&s, "final_position_error_m") <= 0.01, "final position error {} m", f(&s, "final_position_error_m"));
+    assert!(f(&s, "final_heading_error_deg") <= 1.0, "final heading error {}°", f(&s, "final_heading_error_deg"));
+    // The planner keeps the centre 0.43 m from walls; the real path may come 5 cm closer.
+    assert!(f(&s, "min_center_clearance_m") >= 0.43 - 0.05, "centre came {} m from a wall", f(&s, "min_center_clearance_m"));
+    assert!(f(&s, "driven_distance_m") > 3.0, "the robot hardly moved");
+}
+
+/// Test 7: a bad scenario or config: a clear error, exit non-zero, nothing started.
+#[test]
+fn bad_scenario_or_config_moves_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = dir.path().join("typo.toml");
+    let text = std::fs::read_to_string(repo().join("configs/scenarios/thesis_a_to_b.toml")).unwrap();
+    let text = text.replace("map = \"../../maps/lab.yaml\"", &format!("map = \"{}\"", repo().join("maps/lab.yaml").display()));
+    let text = text.replace("robot = \"../robot.toml\"", &format!("robot = \"{}\"", repo().join("configs/robot.toml").display()));
+    std::fs::write(&scenario, text.replace("seed = 1", "seed = 1\nspeeed = 3")).unwrap();
+    let prefix = unique_prefix("bad");
+    let (out, _) = robot_run(&[scenario.to_str().unwrap(), "--prefix", &prefix]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(stderr.contains("typo.toml") && stderr.contains("speeed"), "{stderr}");
+    assert!(!stderr.contains("ready"), "a process was started: {stderr}");
+    assert!(!std::env::temp_dir().join(format!("robot-{prefix}")).exists(), "the launcher got as far as a run directory");
+
+    let configs = dir.path().join("configs");
+    std::fs::create_dir(&configs).unwrap();
+    for name in ["robot.toml", "perception.toml"] {
+        std::fs::copy(repo().join("configs/fast").join(name), configs.join(name)).unwrap();
+    }
+    let perception = std::fs::read_to_string(configs.join("perception.toml")).unwrap();
+    std::fs::write(configs.join("perception.toml"), perception.replace("../../maps/lab.yaml", repo().join("maps/lab.yaml").to_str().unwrap())).unwrap();
+    let rt = std::fs::read_to_string(repo().join("configs/fast/rt-loop.toml")).unwrap();
+    std::fs::write(configs.join("rt-loop.toml"), rt.replace("kp_v = 3.0", "kp_v = -3.0")).unwrap();
+    let (out, _) = robot_run(&["configs/scenarios/thesis_a_to_b.toml", "--config-dir", configs.to_str().unwrap(), "--prefix", &prefix]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(stderr.contains("rt-loop.toml") && stderr.contains("control.kp_v") && stderr.contains("≥ 0"), "{stderr}");
+    assert!(!stderr.contains("ready"), "a process was started: {stderr}");
+}
