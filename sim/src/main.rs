@@ -121,6 +121,7 @@ fn main() -> anyhow::Result<()> {
             let mut scenario = sim::scenario::Scenario::load(&path)?;
             if let Some(robot) = &cli.robot {
                 scenario = scenario.with_robot(shared_types::config::load(robot)?);
+                scenario.check_poses()?;
             }
             if let Some(link) = cli.lidar_link {
                 scenario.file.emulator.link_path = link;

@@ -261,6 +261,19 @@ impl Scenario {
         self
     }
 
+    /// Start and goal must leave the footprint free. Validation checks this for the file's own
+    /// robot; call it again after [`Scenario::with_robot`], whose body may be larger.
+    pub fn check_poses(&self) -> Result<(), ConfigError> {
+        for (key, pose) in [("start", self.file.start.pose()), ("goal", self.file.goal.pose())] {
+            if let Some(what) = self.world.footprint_blocked(pose, 0.0) {
+                let g = &self.robot.geometry;
+                let reason = format!("the {} m × {} m footprint at ({}, {}, {}) overlaps {what}", g.length_m, g.width_m, pose.x, pose.y, pose.theta);
+                return Err(ConfigError { file: self.path.clone(), key: Some(key.into()), line: None, reason });
+            }
+        }
+        Ok(())
+    }
+
     /// The start pose.
     pub fn start(&self) -> Pose2 {
         self.file.start.pose()

@@ -65,7 +65,8 @@ fn duties_drive_the_truth_and_sigterm_stops_cleanly() {
         let path = common::lab_scenario(dir.path(), "drive", "[encoder]\nenabled = true\n");
         let prefix = format!("simtest{}b", std::process::id());
         let link = dir.path().join("override-lidar");
-        let mut sim = common::SimProcess::start_with(&path, &prefix, &["--lidar-link".as_ref(), link.as_os_str()]);
+        let robot = common::repo().join("configs/robot.toml");
+        let mut sim = common::SimProcess::start_with(&path, &prefix, &["--lidar-link".as_ref(), link.as_os_str(), "--robot".as_ref(), robot.as_os_str()]);
         assert_eq!(sim.lidar, link, "--lidar-link overrides emulator.link_path");
         assert!(link.exists());
         let node = NodeBuilder::new().signal_handling_mode(SignalHandlingMode::Disabled).create::<ipc::Service>().unwrap();

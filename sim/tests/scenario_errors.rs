@@ -104,3 +104,16 @@ fn the_process_refuses_a_bad_scenario_with_the_message() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("bad.toml:7") && err.contains("plant.rate_hz") && err.contains("1000"), "{err}");
 }
+
+#[test]
+fn a_wider_robot_override_is_checked_against_the_start() {
+    let dir = tempfile::tempdir().unwrap();
+    let wide = dir.path().join("wide.toml");
+    let text = std::fs::read_to_string(common::repo().join("configs/robot.toml")).unwrap().replace("width_m = 0.450", "width_m = 2.5");
+    std::fs::write(&wide, text).unwrap();
+    let scenario = Scenario::load(&common::repo().join("configs/scenarios/thesis_a_to_b.toml")).unwrap();
+    assert!(scenario.check_poses().is_ok());
+    let wide: shared_types::config::RobotConfig = shared_types::config::load(&wide).unwrap();
+    let e = scenario.with_robot(wide).check_poses().unwrap_err().to_string();
+    assert!(e.contains("thesis_a_to_b.toml") && e.contains("key `start`") && e.contains("2.5 m") && e.contains("wall"), "{e}");
+}
