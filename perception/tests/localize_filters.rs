@@ -92,6 +92,10 @@ fn cloud_rejects_bad_points_and_finds_line_normals() {
     let n = cloud.normals()[25];
     let along = (n[0] * 2.0 + n[1]) / 5f64.sqrt();
     assert!(along.abs() < 1e-9 && (n[0].hypot(n[1]) - 1.0).abs() < 1e-9, "{n:?}");
+    // Many coincident points (a scan of one spot) still build and answer.
+    let same = Cloud::new(vec![[1.0, 1.0]; 100], "previous scan").unwrap();
+    assert_eq!(same.distance([1.0, 2.0]), 1.0);
+    assert_eq!(same.normals()[0], [0.0, 1.0], "no direction to find: any unit normal");
     let (index, d2) = cloud.nearest([0.1, 0.2]);
     assert_eq!(cloud.points()[index], cloud.points()[cloud.nearest(cloud.points()[index]).0]);
     assert!(d2 > 0.0);

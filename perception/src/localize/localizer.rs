@@ -150,6 +150,15 @@ impl Localizer {
             return Err(LocalizeError::BadScan(format!("non-finite initial guess {guess:?}")));
         }
         let points_in_base = filtered_points(ranges, geometry, &self.base_from_laser, &self.params.filters)?;
+        self.locate(points_in_base, guess)
+    }
+
+    /// Steps 5–7 on already filtered points (from [`filtered_points`], in `base`), so a caller can
+    /// time the filters and the match separately.
+    pub fn locate(&mut self, points_in_base: Vec<[f64; 2]>, guess: Pose2) -> Result<ScanOutcome, LocalizeError> {
+        if !guess.is_finite() {
+            return Err(LocalizeError::BadScan(format!("non-finite initial guess {guess:?}")));
+        }
         let mut matched_in_base =
             unknown_object_filter(&points_in_base, &guess, self.previous_in_map.as_ref(), &self.map, &self.params.obstacles);
         // When the filter calls most of the scan unknown, the guess is far more likely off than
