@@ -87,7 +87,7 @@ fn flags_a_featureless_corridor_as_degenerate() {
     let corridor = fx::room(40.0, 2.0);
     let map = map_cloud(&corridor).unwrap();
     let truth = Pose2::new(20.0, 1.0, 0.1);
-    let ranges = fx::scan(&corridor, truth, fx::laser_mount(), 0.005, 3);
+    let ranges = fx::scan(&corridor, truth, fx::laser_mount(), 0.01, 3);
     let points = filtered_points(&ranges, &fx::GEOMETRY, &fx::laser_mount(), &cfg.filters).unwrap();
     let r = icp(&points, &map, truth.compose(&Pose2::new(0.2, 0.05, 0.03)), &cfg.icp, Metric::default());
     assert!(r.degenerate, "{r:?}");
@@ -95,7 +95,7 @@ fn flags_a_featureless_corridor_as_degenerate() {
     assert!((r.pose.y - truth.y).abs() < 0.01 && (r.pose.theta - truth.theta).abs() < 0.005, "{r:?}");
     // The corridor's end in view makes it well-posed again.
     let near_end = Pose2::new(38.0, 1.0, 0.0);
-    let ranges = fx::scan(&corridor, near_end, fx::laser_mount(), 0.005, 3);
+    let ranges = fx::scan(&corridor, near_end, fx::laser_mount(), 0.01, 3);
     let points = filtered_points(&ranges, &fx::GEOMETRY, &fx::laser_mount(), &cfg.filters).unwrap();
     let r = icp(&points, &map, near_end.compose(&Pose2::new(0.05, 0.05, 0.03)), &cfg.icp, Metric::default());
     assert!(!r.degenerate && r.accepted && r.pose.distance_to(&near_end) < 0.01, "{r:?}");
