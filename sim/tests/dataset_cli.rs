@@ -89,3 +89,34 @@ fn scenario_boxes_appear_in_the_scans() {
     }
     assert!(hits > total / 50, "only {hits} of {total} beams hit a box");
 }
+
+#[test]
+fn the_boxes_scenario_hides_about_a_fifth_of_the_beams() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("boxes.clf");
+    let scenario_path = common::repo().join("configs/scenarios/dataset_boxes.toml");
+    let status = Command::new(env!("CARGO_BIN_EXE_sim"))
+        .args(["dataset", "--scenario"])
+        .arg(&scenario_path)
+        .args(["--poses", "200", "--seed", "9", "--range-noise", "0", "-o"])
+        .arg(&out)
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let scenario = Scenario::load(&scenario_path).unwrap();
+    let walls_only = sim::world::World::new(scenario.world.grid().clone(), vec![], &scenario.robot.geometry);
+    let mount = scenario.robot.laser.base_from_laser();
+    let (mut hits, mut total) = (0usize, 0usize);
+    for entry in read_log(&out).unwrap().chunks(3) {
+        let (Entry::TruePos { truth, .. }, Entry::Laser(scan)) = (&entry[1], &entry[2]) else { panic!() };
+        let laser = truth.compose(&mount);
+        for (i, r) in scan.ranges.iter().enumerate() {
+            let bare = walls_only.cast(laser.x, laser.y, laser.theta + lidar::step_angle(44 + i), 0.0, 5.6).unwrap_or(0.0);
+            total += 1;
+            hits += usize::from((bare - r).abs() > 0.005);
+        }
+    }
+    let fraction = hits as f64 / total as f64;
+    println!("{:.1} % of beams hit a box", 100.0 * fraction);
+    assert!((0.15..=0.28).contains(&fraction), "{fraction}");
+}
