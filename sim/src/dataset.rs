@@ -67,6 +67,10 @@ pub fn generate(scenario: &Scenario, options: &DatasetOptions) -> Result<Vec<Sam
     let world = &scenario.world;
     let grid = world.grid();
     let (w, h) = grid.size_m();
+    let no_pose = || DatasetError::NoFreePose { scenario: scenario.path.display().to_string(), attempts: ATTEMPTS_PER_POSE };
+    if !(w > 0.0 && h > 0.0) {
+        return Err(no_pose());
+    }
     let base_from_laser = scenario.robot.laser.base_from_laser();
     let mut samples = Vec::with_capacity(options.poses);
     for i in 0..options.poses {
@@ -82,10 +86,7 @@ pub fn generate(scenario: &Scenario, options: &DatasetOptions) -> Result<Vec<Sam
                 break;
             }
         }
-        let pose = found.ok_or_else(|| DatasetError::NoFreePose {
-            scenario: scenario.path.display().to_string(),
-            attempts: ATTEMPTS_PER_POSE,
-        })?;
+        let pose = found.ok_or_else(no_pose)?;
         let map_from_laser = pose.compose(&base_from_laser);
         let mut ranges_mm = [0u16; STEPS];
         model.sweep(world, |step| (map_from_laser, t + step as f64 * lidar::STEP_TIME_S), &mut ranges_mm);

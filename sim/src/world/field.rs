@@ -172,6 +172,9 @@ enum Walk {
 /// 1-D squared distance transform of sampled function `f` (Felzenszwalb & Huttenlocher 2012).
 fn edt_1d(f: &[f64], d: &mut [f64]) {
     let n = f.len();
+    if n == 0 {
+        return;
+    }
     let mut v = vec![0usize; n];
     let mut z = vec![0.0f64; n + 1];
     let mut k = 0usize;
