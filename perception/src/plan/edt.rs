@@ -6,14 +6,22 @@
 /// Squared distance meaning "no obstacle anywhere in reach".
 pub const FAR: u32 = u32::MAX;
 
-/// Reusable buffers for [`squared_edt`]: the envelope's parabolas (vertex, height) and the
-/// left bound of each as a fraction, sized once per row length (no allocation per call after).
+/// One parabola of a row's lower envelope: vertex q, height f = g(q)², `key` = f + q², and its
+/// left bound as the fraction num / den (den > 0).
+#[derive(Debug, Clone, Copy, Default)]
+struct Parabola {
+    vertex: i64,
+    height: i64,
+    key: i64,
+    num: i64,
+    den: i64,
+}
+
+/// Reusable buffers for [`squared_edt`], sized once per row length (no allocation per call
+/// after that).
 #[derive(Debug, Default)]
 pub struct EdtScratch {
-    vertex: Vec<i64>,
-    height: Vec<i64>,
-    bound_num: Vec<i64>,
-    bound_den: Vec<i64>,
+    envelope: Vec<Parabola>,
 }
 
 /// Squared distance (in cells², between cell centres) from each cell to the nearest cell with
@@ -64,36 +72,37 @@ pub fn squared_edt(
     // while walking the row, so no site list is needed. Everything is integer: the bounds are
     // kept as fractions and compared by cross-multiplication (no division in the loop; the
     // products stay below 2⁶³ for rows up to 10⁵ cells).
-    let s = scratch;
-    for buf in [&mut s.vertex, &mut s.height, &mut s.bound_num, &mut s.bound_den] {
-        buf.clear();
-        buf.resize(width + 2, 0);
-    }
+    let env = &mut scratch.envelope;
+    env.clear();
+    env.resize(width + 2, Parabola::default());
     for iy in 0..height {
         let row = &mut out[iy * width..(iy + 1) * width];
         let mut k = 0;
         if edge_is_obstacle {
-            k = add_parabola(s, k, -1, 0);
+            k = add_parabola(env, k, -1, 0);
         }
         for (ix, &g) in row.iter().enumerate() {
             if g <= cap && g != FAR {
-                k = add_parabola(s, k, ix as i64, (g as i64) * (g as i64));
+                k = add_parabola(env, k, ix as i64, (g as i64) * (g as i64));
             }
         }
         if edge_is_obstacle {
-            k = add_parabola(s, k, width as i64, 0);
+            k = add_parabola(env, k, width as i64, 0);
         }
         if k == 0 {
             row.fill(FAR);
             continue;
         }
+        let env = &env[..k];
         let mut j = 0;
+        let mut p = env[0];
         for (x, cell) in (0i64..).zip(row.iter_mut()) {
             // Move right while the next parabola's left bound lies left of x.
-            while j + 1 < k && s.bound_num[j + 1] < x * s.bound_den[j + 1] {
+            while let Some(next) = env.get(j + 1).filter(|n| n.num < x * n.den) {
                 j += 1;
+                p = *next;
             }
-            let d = (x - s.vertex[j]) * (x - s.vertex[j]) + s.height[j];
+            let d = (x - p.vertex) * (x - p.vertex) + p.height;
             *cell = d.min(FAR as i64 - 1) as u32;
         }
     }
@@ -103,23 +112,21 @@ pub fn squared_edt(
 /// come in increasing `q`); returns the new count. Parabolas it hides are dropped (F–H eq. (4):
 /// parabolas at q and v intersect at ((f_q + q²) − (f_v + v²)) / (2q − 2v)). The first
 /// parabola's bound is −∞ and is never compared.
-fn add_parabola(s: &mut EdtScratch, mut k: usize, q: i64, f: i64) -> usize {
+fn add_parabola(env: &mut [Parabola], mut k: usize, q: i64, f: i64) -> usize {
+    let key = f + q * q;
     let (mut num, mut den) = (0, 1);
     while k > 0 {
-        let v = k - 1;
-        num = (f + q * q) - (s.height[v] + s.vertex[v] * s.vertex[v]);
-        den = 2 * (q - s.vertex[v]);
-        // x ≤ bound[v] ⇔ num/den ≤ bnum/bden, both denominators > 0.
-        if v > 0 && num * s.bound_den[v] <= s.bound_num[v] * den {
+        let top = env[k - 1];
+        num = key - top.key;
+        den = 2 * (q - top.vertex);
+        // x ≤ bound(top) ⇔ num/den ≤ top.num/top.den, both denominators > 0.
+        if k > 1 && num * top.den <= top.num * den {
             k -= 1;
         } else {
             break;
         }
     }
-    s.vertex[k] = q;
-    s.height[k] = f;
-    s.bound_num[k] = num;
-    s.bound_den[k] = den;
+    env[k] = Parabola { vertex: q, height: f, key, num, den };
     k + 1
 }
 

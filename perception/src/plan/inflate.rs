@@ -63,9 +63,14 @@ impl Planner {
             self.rebuild_inflation();
             return;
         }
-        let flags = &self.flags;
-        let inside = |i: usize| flags[(ry0 + i / rw) * w + rx0 + i % rw] & OBSTACLE != 0;
-        squared_edt(rw, rh, inside, false, self.edt_cap, &mut self.window_sq, &mut self.edt);
+        // The window's obstacles, copied row by row (cheaper than index arithmetic per cell).
+        self.window_obstacle.clear();
+        for iy in ry0..=ry1 {
+            let row = &self.flags[iy * w + rx0..=iy * w + rx1];
+            self.window_obstacle.extend(row.iter().map(|&f| f & OBSTACLE != 0));
+        }
+        let obstacle = &self.window_obstacle;
+        squared_edt(rw, rh, |i| obstacle[i], false, self.edt_cap, &mut self.window_sq, &mut self.edt);
         let edge = self.settings.unknown_is_obstacle();
         let safe = self.safe_sq;
         for iy in wy0..=wy1 {

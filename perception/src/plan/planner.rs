@@ -9,6 +9,7 @@ use super::edt::EdtScratch;
 use super::field::{DistanceField, BLOCKED};
 use super::finish::FinishBuffers;
 use super::settings::{squared_cells, PlanSettings};
+use super::smooth::floor;
 use super::PlanError;
 
 /// Cell flag: an obstacle of the static map (occupied, or unknown when configured so).
@@ -50,7 +51,7 @@ impl GridFrame {
 
     /// The cell index of a grid point.
     pub fn index(&self, g: (f64, f64)) -> usize {
-        (g.1.floor() as usize).min(self.height - 1) * self.width + (g.0.floor() as usize).min(self.width - 1)
+        (floor(g.1).max(0) as usize).min(self.height - 1) * self.width + (floor(g.0).max(0) as usize).min(self.width - 1)
     }
 
     /// Centre of cell `i` in grid units.
@@ -103,6 +104,7 @@ pub struct Planner {
     pub(crate) changed: Vec<usize>,
     /// Scratch of the windowed EDT.
     pub(crate) window_sq: Vec<u32>,
+    pub(crate) window_obstacle: Vec<bool>,
     candidates: Vec<(u64, usize)>,
     /// The last descended cell path (start first).
     pub(crate) cells: Vec<usize>,
@@ -149,6 +151,7 @@ impl Planner {
             needs_full: true,
             changed: Vec::new(),
             window_sq: Vec::new(),
+            window_obstacle: Vec::new(),
             candidates: Vec::new(),
             cells: Vec::new(),
             finish: FinishBuffers::default(),

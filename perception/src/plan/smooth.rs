@@ -27,6 +27,13 @@ pub struct Clearance<'a> {
 /// A point in grid units.
 pub type GridPoint = (f64, f64);
 
+/// ⌊v⌋ as an integer without a libm call (baseline x86-64 has no SSE4.1 `roundsd`, and this
+/// sits in the innermost loop of every segment check). Saturates far outside any grid.
+pub fn floor(v: f64) -> i64 {
+    let t = v as i64;
+    if (t as f64) > v { t - 1 } else { t }
+}
+
 impl Clearance<'_> {
     /// True when (ix, iy) is on the grid, not blocked, and at least √`min_sq` cells from obstacles.
     pub fn cell_ok(&self, ix: i64, iy: i64, min_sq: u32) -> bool {
@@ -39,13 +46,13 @@ impl Clearance<'_> {
 
     /// True when the point's cell is ok.
     pub fn point_ok(&self, p: GridPoint, min_sq: u32) -> bool {
-        self.cell_ok(p.0.floor() as i64, p.1.floor() as i64, min_sq)
+        self.cell_ok(floor(p.0), floor(p.1), min_sq)
     }
 
     /// True when every cell the segment a→b passes through is ok.
     pub fn segment_ok(&self, a: GridPoint, b: GridPoint, min_sq: u32) -> bool {
-        let (mut ix, mut iy) = (a.0.floor() as i64, a.1.floor() as i64);
-        let (ex, ey) = (b.0.floor() as i64, b.1.floor() as i64);
+        let (mut ix, mut iy) = (floor(a.0), floor(a.1));
+        let (ex, ey) = (floor(b.0), floor(b.1));
         let (dx, dy) = (b.0 - a.0, b.1 - a.1);
         let step_x: i64 = if dx > 0.0 { 1 } else { -1 };
         let step_y: i64 = if dy > 0.0 { 1 } else { -1 };

@@ -169,11 +169,11 @@ fn default_smoothing_margin_m() -> f64 {
 }
 
 fn default_smoothing_spacing_m() -> f64 {
-    0.05
+    0.1
 }
 
 fn default_smoothing_iterations() -> u32 {
-    60
+    20
 }
 
 impl PerceptionConfig {
