@@ -105,6 +105,7 @@ struct Seen {
     first_plan_length_m: f64,
     no_path_scans: u64,
     no_path_now: bool,
+    last_safety: Option<(Instant, u32)>,
     scan_to_fix_ms: Vec<f64>,
     fix_to_applied_ms: Vec<f64>,
 }
@@ -124,6 +125,7 @@ impl Seen {
             first_plan_length_m: 0.0,
             no_path_scans: 0,
             no_path_now: false,
+            last_safety: None,
             scan_to_fix_ms: Vec::new(),
             fix_to_applied_ms: Vec::new(),
         }
@@ -153,6 +155,7 @@ impl Seen {
             }
         })?;
         drain(&link.safety, |s| {
+            self.last_safety = Some((Instant::now(), s.flags));
             self.no_path_now = s.flags & flags::NO_PATH != 0;
             self.no_path_scans += u64::from(self.no_path_now);
         })?;
@@ -171,6 +174,13 @@ impl Seen {
         Ok(())
     }
 
+    /// Perception's heartbeat is fresh and its last scan matched the map.
+    fn perception_healthy(&self) -> bool {
+        self.last_safety.is_some_and(|(at, f)| {
+            at.elapsed() < Duration::from_millis(300) && f & flags::LIDAR_OK != 0 && f & flags::LOCALIZED != 0
+        })
+    }
+
     fn state(&self) -> Option<RunState> {
         self.status.and_then(|s| RunState::from_u8(s.run_state))
     }
@@ -178,8 +188,16 @@ impl Seen {
 
 fn wait_for_plan(link: &Link, seen: &mut Seen, timeout: Duration) -> Result<()> {
     let deadline = Instant::now() + timeout;
+    let mut said = false;
     while seen.plan_ids.is_empty() {
         seen.poll(link)?;
+        if INTERRUPTED.load(Ordering::SeqCst) {
+            bail!("interrupted while waiting for a path");
+        }
+        if seen.no_path_now && !said {
+            eprintln!("robot: perception reports no path to the goal; waiting for the way to open");
+            said = true;
+        }
         if Instant::now() > deadline {
             bail!("perception published no path within {:.0} s{}", timeout.as_secs_f64(), if seen.no_path_now { " (it reports no path to the goal)" } else { "" });
         }
@@ -235,12 +253,14 @@ pub fn run(args: RunArgs) -> Result<Summary> {
     // The operator's approximate initial pose and the goal (thesis §8: ControlDesk inputs).
     link.send(CommandKind::SetInitialPose, start)?;
     link.send(CommandKind::SetGoal, goal)?;
-    wait_for_plan(&link, &mut seen, Duration::from_secs(30))?;
+    wait_for_plan(&link, &mut seen, Duration::from_secs_f64(args.timeout))?;
     link.send(CommandKind::Start, goal)?;
     let started = Instant::now();
     let tty = std::io::stderr().is_terminal();
     let mut last_progress = Instant::now();
     let mut restarts = 0u32;
+    let mut fault_since: Option<Instant> = None;
+    let mut recoveries = 0u32;
     let outcome = loop {
         std::thread::sleep(Duration::from_millis(20));
         seen.poll(&link)?;
@@ -254,6 +274,9 @@ pub fn run(args: RunArgs) -> Result<Summary> {
             break format!("child died: sim ({})", describe(status));
         }
         if let Some(status) = perception.exited() {
+            // Stop first: rt-loop goes neutral within a cycle, long before its own heartbeat
+            // timeout would fault it.
+            link.send(CommandKind::Stop, goal)?;
             eprintln!("\nrobot: perception died ({}){}", describe(status), if args.no_restart { "" } else { "; restarting it" });
             if args.no_restart {
                 break format!("child died: perception ({})", describe(status));
@@ -262,17 +285,32 @@ pub fn run(args: RunArgs) -> Result<Summary> {
             perception.respawn(&log_dir)?;
             perception.wait_ready("perception: ready", Duration::from_secs(30))?;
             // The new perception learns where the robot is from rt-loop's model and the goal
-            // from us; rt-loop left its fault state only on the operator's reset.
+            // from us; the fault handling below resumes the run once it has localised.
             let model = seen.status.map(|s| s.pose_in_map).unwrap_or(start);
             link.send(CommandKind::SetInitialPose, model)?;
             link.send(CommandKind::SetGoal, goal)?;
             link.send(CommandKind::Reset, goal)?;
-            link.send(CommandKind::Start, goal)?;
         }
         match seen.state() {
             Some(RunState::Done) => break "done".to_string(),
-            Some(RunState::Fault) if restarts == 0 && args.no_restart => break "fault".to_string(),
-            _ => {}
+            Some(state @ (RunState::Fault | RunState::Waiting)) if seen.plan_ids.last().is_some() => {
+                // rt-loop stopped (lost heartbeat or pose fixes, or our stop): resume as the
+                // operator would once perception is back and localised again.
+                let since = *fault_since.get_or_insert_with(Instant::now);
+                if since.elapsed() > Duration::from_secs(60) {
+                    break format!("{} for 60 s (reason {})", state.name(), seen.status.map_or(0, |s| s.reason));
+                }
+                if since.elapsed() > Duration::from_millis(500) && seen.perception_healthy() {
+                    if state == RunState::Fault {
+                        link.send(CommandKind::Reset, goal)?;
+                    }
+                    link.send(CommandKind::Start, goal)?;
+                    recoveries += 1;
+                    fault_since = None;
+                    eprintln!("\nrobot: rt-loop was in {}; perception is localised again: resumed", state.name());
+                }
+            }
+            _ => fault_since = None,
         }
         if started.elapsed().as_secs_f64() > args.timeout {
             break "timeout".to_string();
@@ -295,7 +333,7 @@ pub fn run(args: RunArgs) -> Result<Summary> {
     if tty {
         eprintln!();
     }
-    Ok(summarise(&paths.scenario, outcome, &seen, goal, started, restarts, &log_dir))
+    Ok(summarise(&paths.scenario, outcome, &seen, goal, started, restarts, recoveries, &log_dir))
 }
 
 fn progress(seen: &Seen, goal: Pose2, started: Instant, tty: bool) {
@@ -312,7 +350,8 @@ fn progress(seen: &Seen, goal: Pose2, started: Instant, tty: bool) {
     let _ = err.flush();
 }
 
-fn summarise(scenario: &Path, outcome: String, seen: &Seen, goal: Pose2, started: Instant, restarts: u32, log_dir: &Path) -> Summary {
+#[allow(clippy::too_many_arguments)]
+fn summarise(scenario: &Path, outcome: String, seen: &Seen, goal: Pose2, started: Instant, restarts: u32, recoveries: u32, log_dir: &Path) -> Summary {
     let truth = seen.truth.unwrap_or_default();
     let status = seen.status.unwrap_or_default();
     let final_position_error_m = truth.pose_in_map.distance_to(&goal);
@@ -340,6 +379,7 @@ fn summarise(scenario: &Path, outcome: String, seen: &Seen, goal: Pose2, started
         pose_fix_to_applied_p50_ms: percentile(&seen.fix_to_applied_ms, 0.5),
         pose_fix_to_applied_p99_ms: percentile(&seen.fix_to_applied_ms, 0.99),
         perception_restarts: restarts,
+        resumes: recoveries,
         log_dir: log_dir.display().to_string(),
     }
 }

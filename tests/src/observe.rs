@@ -8,7 +8,7 @@ use std::time::Duration;
 
 use iceoryx2::prelude::*;
 use shared_types::channel::open;
-use shared_types::channels::{MotorDuties, Safety, Status, TimedPath, Truth};
+use shared_types::channels::{MotorDuties, Safety, ScanRecord, Status, TimedPath, Truth};
 use shared_types::Stamp;
 
 /// What was seen, in arrival order.
@@ -24,6 +24,21 @@ pub struct Seen {
     pub status: Vec<Status>,
     /// (plan id, plan stamp, receive stamp, first point, length) of every `robot/path` sample.
     pub plans: Vec<(u64, Stamp, Stamp, (f64, f64), u32)>,
+    /// Every `robot/scan` sample, reduced to what tests check.
+    pub scans: Vec<ScanSeen>,
+}
+
+/// A scan record without its ranges.
+#[derive(Debug, Clone)]
+pub struct ScanSeen {
+    /// Host time of the scan's first step.
+    pub scan_stamp: Stamp,
+    /// When perception published it.
+    pub publish_stamp: Stamp,
+    /// Matched against the map.
+    pub localized: bool,
+    /// Obstacle points in `map`.
+    pub obstacles: Vec<[f32; 2]>,
 }
 
 /// The observer thread.
@@ -46,6 +61,7 @@ impl Observer {
             let safety = open::<_, Safety>(&node, &prefix).unwrap().subscriber_builder().create().unwrap();
             let status = open::<_, Status>(&node, &prefix).unwrap().subscriber_builder().create().unwrap();
             let path = open::<_, TimedPath>(&node, &prefix).unwrap().subscriber_builder().create().unwrap();
+            let scan = open::<_, ScanRecord>(&node, &prefix).unwrap().subscriber_builder().create().unwrap();
             while !stop2.load(Ordering::SeqCst) {
                 let mut s = seen2.lock().unwrap();
                 while let Ok(Some(m)) = motor.receive() {
@@ -64,6 +80,11 @@ impl Observer {
                     let p = p.payload();
                     let first = p.points[0];
                     s.plans.push((p.plan_id, p.stamp, Stamp::now(), (first.x, first.y), p.len));
+                }
+                while let Ok(Some(r)) = scan.receive() {
+                    let r = r.payload();
+                    let n = (r.obstacles_len as usize).min(r.obstacles.len());
+                    s.scans.push(ScanSeen { scan_stamp: r.scan_stamp, publish_stamp: r.publish_stamp, localized: r.localized, obstacles: r.obstacles[..n].to_vec() });
                 }
                 drop(s);
                 // Motor samples arrive at 1 kHz into a buffer of 8: poll often enough.

@@ -1,0 +1,199 @@
+//! End-to-end scenarios (issue: bring-up, tests 2–6): the real `robot run` with the real
+//! processes at 10× the thesis's limits, watched live over iceoryx2 by the test itself.
+//! One run at a time: they share two cores and rt-loop's real-time core.
+
+use std::process::{Child, Command, Stdio};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+use shared_types::channels::safety::flags;
+use shared_types::channels::MotorDuties;
+use shared_types::Stamp;
+use system_tests::observe::{Observer, Seen};
+use system_tests::{bin, repo, unique_prefix};
+
+static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
+
+struct Run {
+    summary: serde_json::Value,
+    seen: Seen,
+    stderr: String,
+    success: bool,
+}
+
+fn spawn_robot(scenario: &str, prefix: &str) -> Child {
+    for name in ["sim", "perception", "rt-loop"] {
+        bin(name);
+    }
+    Command::new(bin("robot"))
+        .current_dir(repo())
+        .args(["run", scenario, "--config-dir", "configs/fast", "--timeout", "200", "--prefix", prefix, "--json"])
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn robot run")
+}
+
+/// Runs `scenario`, calling `during` every 20 ms with the observer until it returns false.
+fn run(scenario: &str, tag: &str, mut during: impl FnMut(&Observer, &str, Instant) -> bool) -> Run {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let prefix = unique_prefix(tag);
+    let observer = Observer::start(&prefix);
+    let mut child = spawn_robot(scenario, &prefix);
+    let started = Instant::now();
+    let mut active = true;
+    loop {
+        if let Ok(Some(_)) = child.try_wait() {
+            break;
+        }
+        assert!(started.elapsed() < Duration::from_secs(420), "robot run {scenario} hung");
+        if active {
+            active = during(&observer, &prefix, started);
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let out = child.wait_with_output().expect("robot output");
+    let seen = observer.finish();
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    let summary = serde_json::from_slice(&out.stdout).unwrap_or(serde_json::Value::Null);
+    eprintln!("{stderr}\n{summary:#}");
+    Run { summary, seen, stderr, success: out.status.success() }
+}
+
+fn reached_goal(run: &Run) {
+    assert!(run.success, "robot run failed: {}", run.stderr);
+    assert_eq!(run.summary["outcome"], "done");
+    assert_eq!(run.summary["collisions"], 0, "collided");
+}
+
+fn neutral(m: &MotorDuties) -> bool {
+    m.duty_left == 0.5 && m.duty_right == 0.5
+}
+
+/// Longest time (s) the true robot stood still (|v| < 5 mm/s, |ω| < 0.02 rad/s) between `from`
+/// and `to`.
+fn longest_standstill(seen: &Seen, from: Stamp, to: Stamp) -> f64 {
+    let mut longest = 0.0f64;
+    let mut since: Option<Stamp> = None;
+    for t in seen.truth.iter().filter(|t| t.stamp >= from && t.stamp <= to) {
+        if t.v.abs() < 0.005 && t.omega.abs() < 0.02 {
+            let s = *since.get_or_insert(t.stamp);
+            longest = longest.max(t.stamp.secs_since(s));
+        } else {
+            since = None;
+        }
+    }
+    longest
+}
+
+/// Test 2: an obstacle appears on the path mid-run.
+#[test]
+fn obstacle_appearing_on_the_path_is_driven_around() {
+    let r = run("configs/scenarios/obstacle_appears.toml", "appear", |_, _, _| false);
+    reached_goal(&r);
+    assert!(r.summary["replans"].as_u64().unwrap_or(0) >= 1, "no replan");
+    // The box stands at (1.9, 1.8): the first scan whose obstacle points lie there …
+    let near_box = |p: &[f32; 2]| (f64::from(p[0]) - 1.9).hypot(f64::from(p[1]) - 1.8) < 0.3;
+    let seen_at = r.seen.scans.iter().position(|s| s.obstacles.iter().filter(|p| near_box(p)).count() >= 3).expect("no scan saw the box");
+    let first_scan = &r.seen.scans[seen_at];
+    // … and the new plan: made while processing that scan or the next one.
+    let next_publish = r.seen.scans.get(seen_at + 1).map_or(Stamp::from_nanos(u64::MAX), |s| s.publish_stamp);
+    let replan = r.seen.plans.iter().skip(1).find(|p| p.1 >= first_scan.scan_stamp).expect("no plan after the box was seen");
+    eprintln!("box seen in scan at {:.3} s, new plan {:.3} s later", first_scan.scan_stamp.as_secs_f64(), replan.1.secs_since(first_scan.publish_stamp));
+    assert!(replan.1 <= next_publish, "the new plan came later than one scan after the box was seen");
+    // The thesis stopped 15–22 s to replan; this robot must not stop for more than 0.5 s.
+    let to = r.seen.truth.iter().find(|t| t.pose_in_map.distance_to(&shared_types::Pose2::new(2.0, 4.0, 0.0)) < 0.3).map_or(Stamp::from_nanos(u64::MAX), |t| t.stamp);
+    let stood = longest_standstill(&r.seen, first_scan.scan_stamp, to);
+    assert!(stood <= 0.5, "stood still for {stood:.2} s after the box appeared");
+}
+
+/// Test 3: an obstacle walks into the stop zone.
+#[test]
+fn person_in_the_stop_zone_stops_the_robot_until_it_leaves() {
+    let r = run("configs/scenarios/person_stop_zone.toml", "person", |_, _, _| false);
+    reached_goal(&r);
+    let seen = &r.seen;
+    let first = seen.safety.iter().position(|s| s.too_close).expect("the person never came too close");
+    let verdict = seen.safety[first];
+    // The duties must go neutral because of *this* scan: before the next scan's verdict.
+    let next_verdict = seen.safety[first + 1..].iter().find(|s| s.scan_stamp > verdict.scan_stamp).map_or(Stamp::from_nanos(u64::MAX), |s| s.publish_stamp);
+    let stop = seen.motor.iter().find(|m| m.stamp >= verdict.publish_stamp && neutral(m)).expect("no neutral duty after too close");
+    let from_scan = stop.stamp.secs_since(verdict.scan_stamp);
+    let from_verdict = stop.stamp.secs_since(verdict.publish_stamp);
+    eprintln!("neutral {:.1} ms after the scan's first step, {:.1} ms after its verdict", from_scan * 1e3, from_verdict * 1e3);
+    assert!(stop.stamp < next_verdict, "the duties went neutral only after a later scan");
+    assert!(r.summary["stops"].as_u64().unwrap_or(0) >= 1);
+    // It resumed: the robot moved again after the last too-close verdict.
+    let last = seen.safety.iter().rev().find(|s| s.too_close).map(|s| s.publish_stamp).unwrap_or_default();
+    assert!(seen.truth.iter().any(|t| t.stamp > last && t.v > 0.02), "the robot never drove again");
+}
+
+/// Test 4: the goal is unreachable for a while (room split).
+#[test]
+fn unreachable_goal_waits_safely_then_arrives() {
+    let r = run("configs/scenarios/goal_unreachable.toml", "split", |_, _, _| false);
+    reached_goal(&r);
+    let seen = &r.seen;
+    let no_path = seen.safety.iter().filter(|s| s.flags & flags::NO_PATH != 0).count();
+    assert!(no_path > 10, "perception never reported no path ({no_path} scans)");
+    // While there was no path, the robot did not move.
+    let last_no_path = seen.safety.iter().rev().find(|s| s.flags & flags::NO_PATH != 0).map(|s| s.publish_stamp).unwrap_or_default();
+    let start = seen.truth.first().map(|t| t.pose_in_map).unwrap_or_default();
+    let moved = seen.truth.iter().filter(|t| t.stamp <= last_no_path).map(|t| t.pose_in_map.distance_to(&start)).fold(0.0, f64::max);
+    assert!(moved < 0.02, "the robot moved {moved:.3} m while there was no path");
+}
+
+fn pid_of(name: &str, prefix: &str) -> Option<i32> {
+    for entry in std::fs::read_dir("/proc").ok()?.flatten() {
+        let Ok(pid) = entry.file_name().to_string_lossy().parse::<i32>() else { continue };
+        let Ok(cmdline) = std::fs::read(entry.path().join("cmdline")) else { continue };
+        let args: Vec<String> = cmdline.split(|&b| b == 0).map(|a| String::from_utf8_lossy(a).into_owned()).collect();
+        if args.first().is_some_and(|a| a.ends_with(name)) && args.iter().any(|a| a == prefix) {
+            return Some(pid);
+        }
+    }
+    None
+}
+
+/// Test 5: perception killed with SIGKILL mid-run, restarted by the launcher.
+#[test]
+fn perception_killed_mid_run_stops_the_motors_and_the_run_resumes() {
+    let mut killed_at: Option<Stamp> = None;
+    let r = run("configs/scenarios/thesis_a_to_b.toml", "kill", |obs, prefix, _| {
+        let moving = obs.snapshot().truth.last().is_some_and(|t| t.v > 0.05);
+        if moving {
+            let pid = pid_of("perception", prefix).expect("perception's pid");
+            // SAFETY: kill(2) on a pid found above.
+            unsafe { libc::kill(pid, libc::SIGKILL) };
+            killed_at = Some(Stamp::now());
+            return false;
+        }
+        true
+    });
+    let killed_at = killed_at.expect("the robot never drove, so perception was not killed");
+    reached_goal(&r);
+    assert_eq!(r.summary["perception_restarts"], 1);
+    let stop = r.seen.motor.iter().find(|m| m.stamp >= killed_at && neutral(m)).expect("no neutral duty after the kill");
+    let latency = stop.stamp.secs_since(killed_at);
+    eprintln!("neutral {:.1} ms after SIGKILL", latency * 1e3);
+    assert!(latency <= 0.1, "duties neutral only {:.0} ms after perception died", latency * 1e3);
+}
+
+/// Test 6: the lidar unplugged for 2 s (emulator fault).
+#[test]
+fn lidar_unplugged_for_two_seconds_keeps_safe_and_recovers() {
+    let r = run("tests/scenarios/lidar_unplug.toml", "unplug", |_, _, _| false);
+    reached_goal(&r);
+    let seen = &r.seen;
+    let lost = seen.safety.iter().find(|s| s.flags & flags::LIDAR_OK == 0 && s.seq > 5).expect("perception never reported the lidar lost");
+    let back = seen.safety.iter().find(|s| s.publish_stamp > lost.publish_stamp && s.flags & flags::LIDAR_OK != 0).expect("the lidar never came back");
+    // Blind, the robot may go on on its model only for a bounded time, then stops.
+    let blind = back.publish_stamp.secs_since(lost.publish_stamp);
+    let driven: f64 = seen.truth.windows(2).filter(|w| w[0].stamp >= lost.publish_stamp && w[1].stamp <= back.publish_stamp).map(|w| w[0].pose_in_map.distance_to(&w[1].pose_in_map)).sum();
+    eprintln!("blind for {blind:.2} s, drove {driven:.3} m");
+    assert!(blind >= 1.0, "the unplug lasted only {blind:.2} s");
+    assert!(driven <= 0.225 * 1.5, "drove {driven:.3} m blind");
+    let stopped = seen.motor.iter().any(|m| m.stamp > lost.publish_stamp && m.stamp < back.publish_stamp && neutral(m));
+    assert!(stopped, "the robot never stopped while blind");
+}
