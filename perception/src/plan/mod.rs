@@ -3,7 +3,7 @@
 //!
 //! Stages of a plan, each a method of [`Planner`] so a benchmark can time them:
 //! 1. inflation — exact Euclidean distance transform (`edt`), cells closer than the safety
-//!    distance are blocked;
+//!    distance are blocked; after an overlay change only a window is redone (`inflate`);
 //! 2. the distance field from the goal (`field`), exact octile, reused for every start;
 //! 3. steepest descent from the start to the goal;
 //! 4. smoothing and even resampling that never enter the band (`smooth`);
