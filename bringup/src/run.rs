@@ -27,12 +27,13 @@ use crate::summary::Summary;
 pub struct RunArgs {
     /// Scenario file (default: the thesis run A → B).
     pub scenario: Option<PathBuf>,
-    /// Directory with `robot.toml`, `rt-loop.toml`, `perception.toml` (default: `configs/`;
-    /// `configs/fast/` has the thesis limits ×10). Its robot.toml overrides the scenario's.
+    /// Directory with `robot.toml`, `rt-loop.toml`, `perception.toml`; its robot.toml is also
+    /// the simulated robot. Default `configs/fast` (the thesis limits ×10, a run of about 90 s);
+    /// `configs` has the thesis's own limits (a run of about 12 minutes).
     #[arg(long)]
     pub config_dir: Option<PathBuf>,
     /// Give up after this long (s).
-    #[arg(long, default_value_t = 900.0)]
+    #[arg(long, default_value_t = 1800.0)]
     pub timeout: f64,
     /// Run prefix of every channel name (default: `run-<pid>`).
     #[arg(long)]
@@ -74,13 +75,8 @@ fn resolve_paths(args: &RunArgs) -> Result<(Paths, Scenario)> {
     let scenario_path = args.scenario.clone().unwrap_or_else(|| configs.join("scenarios/thesis_a_to_b.toml"));
     // Everything is checked before anything starts: a bad file moves nothing (issue: bring-up, test 7).
     let scenario = Scenario::load(&scenario_path).map_err(anyhow::Error::new).context("bad scenario")?;
-    let dir = args.config_dir.clone().unwrap_or(configs);
-    let robot = if args.config_dir.is_some() {
-        dir.join("robot.toml")
-    } else {
-        config::resolve(scenario_path.parent().unwrap_or(Path::new(".")), &scenario.file.robot)
-    };
-    let paths = Paths { scenario: scenario_path, robot, rt_loop: dir.join("rt-loop.toml"), perception: dir.join("perception.toml") };
+    let dir = args.config_dir.clone().unwrap_or_else(|| configs.join("fast"));
+    let paths = Paths { scenario: scenario_path, robot: dir.join("robot.toml"), rt_loop: dir.join("rt-loop.toml"), perception: dir.join("perception.toml") };
     let robot_cfg: RobotConfig = config::load(&paths.robot).context("bad robot config")?;
     let rt_cfg: RtLoopConfig = config::load(&paths.rt_loop).context("bad rt-loop config")?;
     rt_cfg.check_against_robot(&robot_cfg).map_err(|reason| anyhow::anyhow!("{}: {reason}", paths.rt_loop.display()))?;

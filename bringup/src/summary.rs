@@ -50,6 +50,8 @@ pub struct Summary {
     pub pose_fix_to_applied_p99_ms: Option<f64>,
     /// Child restarts.
     pub perception_restarts: u32,
+    /// Times the launcher resumed a stopped or faulted rt-loop once perception was healthy.
+    pub resumes: u32,
     /// Where the children's logs are.
     pub log_dir: String,
 }

@@ -92,6 +92,26 @@ impl PathPd {
 
 /// Turning on the spot towards `target` at `rate` (thesis §8 phases 1 and 3): ω = ±rate.
 /// Returns ω and whether the heading is within `tolerance`.
+/// Go-to-point for the last centimetres, once the path is used up: a differential drive cannot
+/// remove a sideways error by driving along the path (the PD's along-track error is then zero), so
+/// it turns to face the goal (or its back, when the goal is behind), then drives straight onto it.
+/// P gains are the PD's; the caller's limiter bounds the result.
+pub fn approach(pose: Pose2, goal: (f64, f64), kp_v: f64, kp_omega: f64) -> (f64, f64) {
+    let (dx, dy) = (goal.0 - pose.x, goal.1 - pose.y);
+    let distance = dx.hypot(dy);
+    let bearing = wrap_angle(dy.atan2(dx) - pose.theta);
+    let (error, direction) = if bearing.abs() > std::f64::consts::FRAC_PI_2 {
+        (wrap_angle(bearing + std::f64::consts::PI), -1.0)
+    } else {
+        (bearing, 1.0)
+    };
+    let v = if error.abs() < APPROACH_DRIVE_RAD { direction * kp_v * distance * error.cos() } else { 0.0 };
+    (v, kp_omega * error)
+}
+
+/// Heading error below which [`approach`] drives (rad, 10°).
+const APPROACH_DRIVE_RAD: f64 = 0.1745;
+
 pub fn turn_towards(theta: f64, target: f64, rate: f64, tolerance: f64) -> (f64, bool) {
     let error = wrap_angle(target - theta);
     if error.abs() <= tolerance {
@@ -119,6 +139,20 @@ mod tests {
             model_history_s: 4.0,
             use_encoders: false,
         }
+    }
+
+    #[test]
+    fn approach_turns_first_then_drives_onto_the_goal() {
+        // Goal 1 cm to the left: turn (ω > 0), do not drive yet.
+        let (v, w) = approach(Pose2::default(), (0.0, 0.01), 3.0, 1.0);
+        assert_eq!(v, 0.0);
+        assert!(w > 0.0);
+        // Goal 1 cm ahead: drive forward at kp_v · d, no turn.
+        let (v, w) = approach(Pose2::default(), (0.01, 0.0), 3.0, 1.0);
+        assert!((v - 0.03).abs() < 1e-12 && w.abs() < 1e-12);
+        // Goal 1 cm behind: back onto it rather than turn round.
+        let (v, w) = approach(Pose2::default(), (-0.01, 0.0), 3.0, 1.0);
+        assert!((v + 0.03).abs() < 1e-12 && w.abs() < 1e-9);
     }
 
     #[test]

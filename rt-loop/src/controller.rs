@@ -7,7 +7,7 @@ use shared_types::config::rt_loop::{ControlMode, Run, Safety as SafetyLimits};
 use shared_types::config::{RobotConfig, RtLoopConfig};
 use shared_types::{Pose2, RunState, Stamp};
 
-use crate::control::{turn_towards, PathPd};
+use crate::control::{approach, turn_towards, PathPd};
 use crate::kinematics::{Drive, WheelSpeeds};
 use crate::limits::Limiter;
 use crate::model::Model;
@@ -24,6 +24,9 @@ const SETTLE_S: f64 = 0.2;
 const SETTLED_M: f64 = 0.002;
 /// … and this heading correction (rad).
 const SETTLED_RAD: f64 = 0.002;
+/// Within this of the path's end, with the path used up, the robot drives straight to the goal
+/// point ([`approach`]) instead of following the path (m).
+const APPROACH_M: f64 = 0.1;
 /// A message stamped further than this in the future is out of range (s).
 const MAX_FUTURE_S: f64 = 0.5;
 /// Encoder counts older than this are not used for the model (s).
@@ -74,6 +77,8 @@ pub struct Controller {
     last_fix_scan: Stamp,
     /// When the robot stopped to check a goal or final heading against the laser (zero: not).
     settle_since: Stamp,
+    /// (kp_v, kp_omega) for the last centimetres.
+    approach_gains: (f64, f64),
     driving_since: Stamp,
     goal: Option<Pose2>,
     encoder: Option<(EncoderCounts, WheelSpeeds)>,
@@ -110,6 +115,7 @@ impl Controller {
             last_fix: Stamp::ZERO,
             last_fix_scan: Stamp::ZERO,
             settle_since: Stamp::ZERO,
+            approach_gains: (cfg.control.kp_v, cfg.control.kp_omega),
             driving_since: Stamp::ZERO,
             goal: None,
             encoder: None,
@@ -302,6 +308,10 @@ impl Controller {
                     return (0.0, 0.0);
                 }
                 self.settle_since = Stamp::ZERO;
+                if self.trajectory.finished() && (ex - pose.x).hypot(ey - pose.y) <= APPROACH_M {
+                    // The last centimetres, e.g. after the laser moved the model sideways.
+                    return approach(pose, (ex, ey), self.approach_gains.0, self.approach_gains.1);
+                }
                 let set_point = self.trajectory.set_point();
                 let aim = self.trajectory.lookahead(self.pd.lookahead_m());
                 let (v, omega, _) = self.pd.update(pose, set_point, aim, self.trajectory.tangent(), dt);

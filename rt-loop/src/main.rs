@@ -70,6 +70,7 @@ fn install_panic_hook(motor: &Motor) {
 
 fn main() {
     let args = Args::parse();
+    shared_types::channel::init_iceoryx_logging();
     tracing_subscriber::fmt()
         .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()))
         .with_writer(std::io::stderr)

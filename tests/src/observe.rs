@@ -54,6 +54,7 @@ impl Observer {
         let stop = Arc::new(AtomicBool::new(false));
         let seen = Arc::new(Mutex::new(Seen::default()));
         let (prefix, stop2, seen2) = (prefix.to_string(), stop.clone(), seen.clone());
+        shared_types::channel::init_iceoryx_logging();
         let thread = std::thread::spawn(move || {
             let node = NodeBuilder::new().signal_handling_mode(SignalHandlingMode::Disabled).create::<ipc::Service>().unwrap();
             let motor = open::<_, MotorDuties>(&node, &prefix).unwrap().subscriber_builder().create().unwrap();

@@ -165,7 +165,9 @@ impl Replanner {
         self.obstacle_centres.clear();
         self.obstacle_centres.extend(self.overlay.cells().map(|i| frame.to_map(frame.centre(i))));
         let block = check_path(path.valid_points(), path_index, self.obstacle_centres.iter().copied(), radius, (goal.x, goal.y), goal_radius);
-        let cleared = self.avoided.iter().any(|&i| !self.overlay.contains(i));
+        // Only when everything the plan went around has expired: obstacle points flicker from
+        // scan to scan (noise, viewpoint), and "any cell gone" replanned on nearly every scan.
+        let cleared = !self.avoided.is_empty() && self.avoided.iter().all(|&i| !self.overlay.contains(i));
         let reason = match block {
             PathBlock::Ahead { .. } => ReplanReason::Obstacle,
             _ if cleared => ReplanReason::Cleared,
