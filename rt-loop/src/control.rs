@@ -115,11 +115,17 @@ const APPROACH_DRIVE_RAD: f64 = 0.1745;
 pub fn turn_towards(theta: f64, target: f64, rate: f64, tolerance: f64) -> (f64, bool) {
     let error = wrap_angle(target - theta);
     if error.abs() <= tolerance {
-        (0.0, true)
-    } else {
-        (rate.copysign(error), false)
+        return (0.0, true);
     }
+    // The thesis turned at a constant ±rate (§8). At 10× its rate the wheels' lag carries the
+    // robot past a 0.5° window and back for ever, so the last part slows down in proportion to
+    // the error (never below a tenth of the rate, so it still arrives).
+    let magnitude = (TURN_GAIN * error.abs()).clamp(0.1 * rate, rate);
+    (magnitude.copysign(error), false)
 }
+
+/// Turn rate per radian of heading error near the target (1/s).
+const TURN_GAIN: f64 = 2.0;
 
 #[cfg(test)]
 mod tests {
@@ -173,5 +179,8 @@ mod tests {
         assert_eq!(turn_towards(3.0, -3.0, 0.04, 0.087), (0.04, false), "across ±π");
         assert_eq!(turn_towards(0.0, -1.0, 0.05, 0.017), (-0.05, false));
         assert_eq!(turn_towards(0.0, 0.05, 0.04, 0.087), (0.0, true));
+        // Near the target at a fast rate: slower in proportion, but at least a tenth of the rate.
+        assert_eq!(turn_towards(0.0, 0.05, 0.5, 0.0087), (0.1, false));
+        assert_eq!(turn_towards(0.0, -0.01, 0.5, 0.0087), (-0.05, false));
     }
 }
