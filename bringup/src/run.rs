@@ -250,6 +250,12 @@ pub fn run(args: RunArgs) -> Result<Summary> {
     link.send(CommandKind::SetInitialPose, start)?;
     link.send(CommandKind::SetGoal, goal)?;
     wait_for_plan(&link, &mut seen, Duration::from_secs_f64(args.timeout))?;
+    // Start needs the plan loaded in rt-loop, not just published.
+    let deadline = Instant::now() + Duration::from_secs(5);
+    while seen.status.is_none_or(|s| s.plan_id == 0) && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(10));
+        seen.poll(&link)?;
+    }
     link.send(CommandKind::Start, goal)?;
     let started = Instant::now();
     let tty = std::io::stderr().is_terminal();

@@ -111,7 +111,7 @@ fn obstacle_appearing_on_the_path_is_driven_around() {
 /// Test 3: an obstacle walks into the stop zone.
 #[test]
 fn person_in_the_stop_zone_stops_the_robot_until_it_leaves() {
-    let r = run("configs/scenarios/person_stop_zone.toml", "person", |_, _, _| false);
+    let r = run("tests/scenarios/person_stop_zone.toml", "person", |_, _, _| false);
     reached_goal(&r);
     let seen = &r.seen;
     let first = seen.safety.iter().position(|s| s.too_close).expect("the person never came too close");
