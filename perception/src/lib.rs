@@ -6,3 +6,4 @@ pub mod localize;
 pub mod odom_history;
 pub mod pipeline;
 pub mod plan;
+pub mod replay;

@@ -18,6 +18,8 @@ enum Command {
     Run(cli::run::Args),
     /// Connect to a URG lidar, print its info and some scans.
     LidarDump(cli::lidar_dump::Args),
+    /// Re-run the pipeline on a recording's scans and check the pose fixes come out as recorded.
+    Replay(cli::replay::Args),
     /// Benchmarks that print JSON.
     #[command(subcommand)]
     Bench(Bench),
@@ -38,6 +40,7 @@ fn main() -> std::process::ExitCode {
     let result = match args.command {
         Command::Run(a) => cli::run::run(a),
         Command::LidarDump(a) => cli::lidar_dump::run(a),
+        Command::Replay(a) => cli::replay::run(a),
         Command::Bench(Bench::Localize(a)) => cli::bench_localize::run(a),
         Command::Bench(Bench::Plan(a)) => cli::bench_plan::run(a),
     };

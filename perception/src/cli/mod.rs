@@ -2,4 +2,5 @@
 pub mod bench_localize;
 pub mod bench_plan;
 pub mod lidar_dump;
+pub mod replay;
 pub mod run;

@@ -1,0 +1,104 @@
+//! `perception replay` on the committed recording of a real run (tests/data/README.md): every
+//! recorded pose fix comes out of the pipeline again bit for bit; a changed fix is caught; bad
+//! files are errors that name the file and what is wrong.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests may unwrap (developers' guide)
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use perception::replay::{load, replay, ReplayError, ReplayReport};
+use shared_types::config::{self, repo_configs_dir, PerceptionConfig, RobotConfig};
+use shared_types::map::load_map;
+
+fn data(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/data").join(name)
+}
+
+const TRACE: &str = "thesis-fast-perception-9s.mcap";
+
+/// The configs the recording was made with (`robot run --config-dir configs/fast`).
+fn replay_with_fast_configs(recording: &perception::replay::Recording) -> ReplayReport {
+    let dir = repo_configs_dir().join("fast");
+    let config: PerceptionConfig = config::load(&dir.join("perception.toml")).unwrap();
+    let robot: RobotConfig = config::load(&dir.join("robot.toml")).unwrap();
+    let (_, grid) = load_map(&config.map_yaml(&dir)).unwrap();
+    replay(recording, &grid, &config, &robot).unwrap()
+}
+
+#[test]
+fn replaying_the_committed_run_reproduces_every_pose_fix_bit_for_bit() {
+    let recording = load(&data(TRACE)).unwrap();
+    assert!(recording.warning.is_none(), "{:?}", recording.warning);
+    let report = replay_with_fast_configs(&recording);
+    println!("{report:?}");
+    // The recording holds a real start: scans before the operator's pose, the first match
+    // (searched around that pose), then fixes while driving.
+    assert!(report.scans_without_pose >= 1, "{report:?}");
+    assert!(report.fixes_recorded >= 50, "{report:?}");
+    assert_eq!(report.fixes_recorded, recording.fixes.len(), "every pose_fix message has its scan: {report:?}");
+    assert_eq!(report.fixes_reproduced, report.fixes_recorded, "{report:?}");
+    assert!(report.mismatches.is_empty(), "{:?}", report.mismatches);
+    assert_eq!(report.max_difference, 0.0);
+    assert_eq!((report.fixes_without_scan, report.recorded_inconsistent, report.guess_inconsistent), (0, 0, 0), "{report:?}");
+    assert!(report.is_exact());
+}
+
+#[test]
+fn a_fix_one_ulp_off_is_a_mismatch() {
+    let mut recording = load(&data(TRACE)).unwrap();
+    let scan = recording.scans.iter_mut().filter(|s| s.localized).nth(20).unwrap();
+    scan.pose_in_map.x = f64::from_bits(scan.pose_in_map.x.to_bits() + 1);
+    let (stamp, pose) = (scan.scan_stamp, scan.pose_in_map);
+    recording.fixes.iter_mut().filter(|f| f.scan_stamp == stamp).for_each(|f| f.pose_in_map = pose);
+    let report = replay_with_fast_configs(&recording);
+    assert_eq!(report.mismatches.len(), 1, "{report:?}");
+    assert_eq!(report.mismatches[0].scan_stamp, stamp);
+    assert!(report.max_difference > 0.0 && report.max_difference < 1e-12, "{report:?}");
+    assert_eq!(report.fixes_reproduced + 1, report.fixes_recorded);
+    assert!(!report.is_exact());
+}
+
+#[test]
+fn the_command_reports_the_counts_and_fails_on_a_non_mcap_file() {
+    let exe = env!("CARGO_BIN_EXE_perception");
+    let out = Command::new(exe).args(["replay", "--json"]).arg(data(TRACE)).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(json["fixes_reproduced"], json["fixes_recorded"]);
+    assert_eq!(json["mismatches"].as_array().map(Vec::len), Some(0));
+
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("not-a-recording.mcap");
+    std::fs::write(&bad, "scan_stamp,x,y\n1,2,3\n").unwrap();
+    let out = Command::new(exe).arg("replay").arg(&bad).output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(stderr.contains("not-a-recording.mcap") && stderr.contains("not an MCAP file"), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}
+
+#[test]
+fn bad_files_are_errors_naming_the_file_and_the_fault() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = dir.path().join("notes.mcap");
+    std::fs::write(&text, "hello").unwrap();
+    let e = load(&text).unwrap_err();
+    assert!(matches!(e, ReplayError::NotMcap { .. }) && e.to_string().contains("notes.mcap"), "{e}");
+
+    // Damage inside a complete file (magic at both ends): the chunk's bytes no longer decode.
+    let mut bytes = std::fs::read(data(TRACE)).unwrap();
+    let middle = bytes.len() / 2;
+    bytes[middle..middle + 4096].fill(0xAB);
+    let damaged = dir.path().join("damaged.mcap");
+    std::fs::write(&damaged, &bytes).unwrap();
+    let e = load(&damaged).unwrap_err();
+    assert!(matches!(e, ReplayError::Corrupt { .. } | ReplayError::Message { .. }) && e.to_string().contains("damaged.mcap"), "{e}");
+
+    // A real recording without perception's scans (rt-loop alone).
+    let e = load(&data("rt-loop-null-5s.mcap")).unwrap_err();
+    assert!(matches!(e, ReplayError::MissingTopic { topic: "robot/scan", .. }), "{e}");
+    assert!(e.to_string().contains("rt-loop-null-5s.mcap") && e.to_string().contains("robot/scan"), "{e}");
+
+    let e = load(&dir.path().join("absent.mcap")).unwrap_err();
+    assert!(matches!(e, ReplayError::Io { .. }) && e.to_string().contains("absent.mcap"), "{e}");
+}
