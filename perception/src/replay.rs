@@ -11,10 +11,9 @@
 //! up (`decoded_stamp + decode_ns`; the loop drains commands just before that moment). JSON
 //! numbers round-trip exactly (serde_json's `float_roundtrip`, ryu on the writing side).
 //!
-//! What it does not reproduce: plans. `SetGoal` plans from the last fix or the initial pose
-//! (the live loop may use a newer odometry pose; odometry is not needed here) and the path index
-//! comes from the last `robot/status` before the scan. Plans never feed back into localisation,
-//! so the fixes are unaffected.
+//! Not reproduced exactly: plans. `SetGoal` plans from the last fix or the initial pose (live
+//! may use a newer odometry pose) and the path index is the last `robot/status` before the scan.
+//! Plans never feed back into localisation, so the fixes are unaffected.
 
 use std::path::{Path, PathBuf};
 
@@ -75,6 +74,16 @@ pub enum ReplayError {
         topic: &'static str,
         /// What it is needed for.
         why: &'static str,
+    },
+    /// A config attached to the recording does not parse or validate.
+    #[error("{}: attached {name}: {reason}", path.display())]
+    AttachedConfig {
+        /// The recording.
+        path: PathBuf,
+        /// The attachment's name.
+        name: String,
+        /// The config loader's reason.
+        reason: String,
     },
     /// The pipeline could not be built from the configs and map.
     #[error("cannot set up the scan pipeline: {0}")]
@@ -149,6 +158,10 @@ pub struct Recording {
     /// `robot/command`, by stamp.
     pub commands: Vec<RecordedCommand>,
     status: Vec<RecordedStatus>,
+    /// The attachments (name, bytes): the recorder attaches the configs as `configs/<file>`.
+    pub attachments: Vec<(String, Vec<u8>)>,
+    /// The file read.
+    pub path: PathBuf,
     /// Set when the file ends without its summary (read up to its last complete chunk).
     pub warning: Option<String>,
 }
@@ -163,7 +176,7 @@ pub fn load(path: &Path) -> Result<Recording, ReplayError> {
     let complete = bytes.len() >= 2 * mcap::MAGIC.len() && bytes.ends_with(mcap::MAGIC);
     let corrupt = |after_messages, reason: String| ReplayError::Corrupt { path: path.to_path_buf(), after_messages, reason };
     let stream = mcap::MessageStream::new(&bytes).map_err(|e| corrupt(0, e.to_string()))?;
-    let mut rec = Recording::default();
+    let mut rec = Recording { path: path.to_path_buf(), ..Recording::default() };
     let mut index = 0u64;
     for message in stream {
         let message = match message {
@@ -188,11 +201,44 @@ pub fn load(path: &Path) -> Result<Recording, ReplayError> {
     if rec.scans.is_empty() {
         return Err(ReplayError::MissingTopic { path: path.to_path_buf(), topic: "robot/scan", why: "replay re-runs the recorded scans" });
     }
+    if complete {
+        rec.attachments = read_attachments(&bytes).map_err(|e| corrupt(index, format!("attachments: {e}")))?;
+    }
     rec.scans.sort_by_key(|s| s.scan_stamp);
     rec.fixes.sort_by_key(|f| f.scan_stamp);
     rec.commands.sort_by_key(|c| c.stamp);
     rec.status.sort_by_key(|s| s.stamp);
     Ok(rec)
+}
+
+fn read_attachments(bytes: &[u8]) -> Result<Vec<(String, Vec<u8>)>, mcap::McapError> {
+    let Some(summary) = mcap::Summary::read(bytes)? else { return Ok(Vec::new()) };
+    let mut out = Vec::new();
+    for index in &summary.attachment_indexes {
+        let a = mcap::read::attachment(bytes, index)?;
+        out.push((a.name, a.data.into_owned()));
+    }
+    Ok(out)
+}
+
+impl Recording {
+    /// The attachment called `name`, if the recording has one.
+    pub fn attachment(&self, name: &str) -> Option<&[u8]> {
+        self.attachments.iter().find(|(n, _)| n == name).map(|(_, data)| data.as_slice())
+    }
+
+    /// The config the run used, as attached under `name` (`configs/perception.toml`), read as if
+    /// it lay at `as_if_at`, so that its relative paths (the map) resolve from there. `None` when
+    /// the recording has no such attachment.
+    pub fn attached_config<T>(&self, name: &str, as_if_at: &Path) -> Result<Option<T>, ReplayError>
+    where
+        T: serde::de::DeserializeOwned + shared_types::config::Validate,
+    {
+        let Some(data) = self.attachment(name) else { return Ok(None) };
+        let bad = |reason: String| ReplayError::AttachedConfig { path: self.path.clone(), name: name.to_string(), reason };
+        let text = std::str::from_utf8(data).map_err(|e| bad(e.to_string()))?;
+        shared_types::config::parse(as_if_at, text).map(Some).map_err(|e| bad(e.to_string()))
+    }
 }
 
 /// One scan whose fix was not reproduced bit for bit.

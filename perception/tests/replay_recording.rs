@@ -6,8 +6,8 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use perception::replay::{load, replay, ReplayError, ReplayReport};
-use shared_types::config::{self, repo_configs_dir, PerceptionConfig, RobotConfig};
+use perception::replay::{load, replay, Recording, ReplayError, ReplayReport};
+use shared_types::config::{repo_configs_dir, PerceptionConfig, RobotConfig};
 use shared_types::map::load_map;
 
 fn data(name: &str) -> PathBuf {
@@ -16,11 +16,12 @@ fn data(name: &str) -> PathBuf {
 
 const TRACE: &str = "thesis-fast-perception-9s.mcap";
 
-/// The configs the recording was made with (`robot run --config-dir configs/fast`).
-fn replay_with_fast_configs(recording: &perception::replay::Recording) -> ReplayReport {
+/// The configs the recording was made with: its attached copies (`robot run --config-dir
+/// configs/fast` attaches them), so later edits of configs/fast do not change what is replayed.
+fn replay_with_recorded_configs(recording: &Recording) -> ReplayReport {
     let dir = repo_configs_dir().join("fast");
-    let config: PerceptionConfig = config::load(&dir.join("perception.toml")).unwrap();
-    let robot: RobotConfig = config::load(&dir.join("robot.toml")).unwrap();
+    let config: PerceptionConfig = recording.attached_config("configs/perception.toml", &dir.join("perception.toml")).unwrap().unwrap();
+    let robot: RobotConfig = recording.attached_config("configs/robot.toml", &dir.join("robot.toml")).unwrap().unwrap();
     let (_, grid) = load_map(&config.map_yaml(&dir)).unwrap();
     replay(recording, &grid, &config, &robot).unwrap()
 }
@@ -29,7 +30,7 @@ fn replay_with_fast_configs(recording: &perception::replay::Recording) -> Replay
 fn replaying_the_committed_run_reproduces_every_pose_fix_bit_for_bit() {
     let recording = load(&data(TRACE)).unwrap();
     assert!(recording.warning.is_none(), "{:?}", recording.warning);
-    let report = replay_with_fast_configs(&recording);
+    let report = replay_with_recorded_configs(&recording);
     println!("{report:?}");
     // The recording holds a real start: scans before the operator's pose, the first match
     // (searched around that pose), then fixes while driving.
@@ -50,7 +51,7 @@ fn a_fix_one_ulp_off_is_a_mismatch() {
     scan.pose_in_map.x = f64::from_bits(scan.pose_in_map.x.to_bits() + 1);
     let (stamp, pose) = (scan.scan_stamp, scan.pose_in_map);
     recording.fixes.iter_mut().filter(|f| f.scan_stamp == stamp).for_each(|f| f.pose_in_map = pose);
-    let report = replay_with_fast_configs(&recording);
+    let report = replay_with_recorded_configs(&recording);
     assert_eq!(report.mismatches.len(), 1, "{report:?}");
     assert_eq!(report.mismatches[0].scan_stamp, stamp);
     assert!(report.max_difference > 0.0 && report.max_difference < 1e-12, "{report:?}");
@@ -75,6 +76,26 @@ fn the_command_reports_the_counts_and_fails_on_a_non_mcap_file() {
     assert!(!out.status.success());
     assert!(stderr.contains("not-a-recording.mcap") && stderr.contains("not an MCAP file"), "{stderr}");
     assert!(!stderr.contains("panicked"), "{stderr}");
+}
+
+#[test]
+fn other_icp_settings_do_not_reproduce_the_fixes_and_the_command_fails() {
+    // The run's perception.toml with fewer ICP iterations, its map path made absolute.
+    let dir = tempfile::tempdir().unwrap();
+    let fast = repo_configs_dir().join("fast");
+    let text = std::fs::read_to_string(fast.join("perception.toml")).unwrap();
+    let map = fast.join("../../maps/lab.yaml");
+    assert!(text.contains("max_iterations = 30") && text.contains("yaml = \"../../maps/lab.yaml\""));
+    let text = text.replace("max_iterations = 30", "max_iterations = 3").replace("yaml = \"../../maps/lab.yaml\"", &format!("yaml = {:?}", map.display().to_string()));
+    let config = dir.path().join("perception.toml");
+    std::fs::write(&config, text).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_perception")).arg("replay").arg(data(TRACE)).arg("--config").arg(&config).output().unwrap();
+    let (stdout, stderr) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert!(!out.status.success(), "{stdout}");
+    assert!(stderr.contains("differs from the recording's configs/perception.toml"), "{stderr}");
+    assert!(stderr.contains("not reproduced exactly") && stderr.contains(TRACE), "{stderr}");
+    let mismatches: usize = stdout.lines().find_map(|l| l.strip_prefix("mismatches")).and_then(|l| l.split_whitespace().next()).unwrap().parse().unwrap();
+    assert!(mismatches > 0, "{stdout}");
 }
 
 #[test]

@@ -183,7 +183,7 @@ fn run(mode: ControlMode, dead_time: &DeadTime, seed: u64) -> Run {
         k += 1;
         now = now.add_nanos(1_000_000);
         let elapsed = k * 1_000_000;
-        if k % 100 == 0 {
+        if k.is_multiple_of(100) {
             c.safety(now, &heartbeat(now));
         }
         // Every fix due by now: (scan, publish) in ns after t0.
@@ -216,7 +216,7 @@ fn run(mode: ControlMode, dead_time: &DeadTime, seed: u64) -> Run {
         let out = c.step(now, DT);
         plant.step(out.duty_left, out.duty_right);
         history.push(plant.pose);
-        if c.state() == RunState::Following && k % 100 == 0 {
+        if c.state() == RunState::Following && k.is_multiple_of(100) {
             max_dev = max_dev.max(distance_to_path(&path, plant.pose.x, plant.pose.y));
         }
     }

@@ -1,10 +1,10 @@
 //! `perception replay <file.mcap>`: re-runs the pipeline on a recording's scans and checks that
 //! every pose fix comes out bit for bit as recorded (the work is in [`perception::replay`]).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use perception::replay::{load, replay, ReplayReport};
+use perception::replay::{load, replay, Recording, ReplayReport};
 use shared_types::config::{self, PerceptionConfig, RobotConfig};
 use shared_types::map::load_map;
 
@@ -13,28 +13,52 @@ use shared_types::map::load_map;
 pub struct Args {
     /// The recording (`robot record` / `robot run --record`).
     pub file: PathBuf,
-    /// perception.toml the run used (default: `configs/fast/`, what `robot run` uses by default).
-    #[arg(long, default_value_os_t = config::repo_configs_dir().join("fast").join("perception.toml"))]
-    pub config: PathBuf,
-    /// robot.toml the run used.
-    #[arg(long, default_value_os_t = config::repo_configs_dir().join("fast").join("robot.toml"))]
-    pub robot: PathBuf,
+    /// perception.toml the run used (default: the one attached to the recording, else
+    /// `configs/fast/perception.toml`, what `robot run` uses by default).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// robot.toml the run used (default: attached, else `configs/fast/robot.toml`).
+    #[arg(long)]
+    pub robot: Option<PathBuf>,
     /// Print the report as JSON.
     #[arg(long)]
     pub json: bool,
 }
 
+/// The config `file` from `--config`/`--robot` when given (with a note when the recording holds
+/// a different one), else the recording's attached copy read as if it lay in `configs/fast/`
+/// (where `robot run` takes it from, so relative paths like the map resolve the same), else
+/// `configs/fast/<file>`.
+fn pick<T>(recording: &Recording, given: Option<&Path>, file: &str) -> Result<(PathBuf, T)>
+where
+    T: serde::de::DeserializeOwned + config::Validate,
+{
+    let attached_name = format!("configs/{file}");
+    let default = config::repo_configs_dir().join("fast").join(file);
+    if let Some(path) = given {
+        let text = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+        if recording.attachment(&attached_name).is_some_and(|a| a != text.as_slice()) {
+            eprintln!("perception replay: note: {} differs from the recording's {attached_name}", path.display());
+        }
+        return Ok((path.to_path_buf(), config::load(path)?));
+    }
+    match recording.attached_config(&attached_name, &default)? {
+        Some(value) => Ok((default, value)),
+        None => Ok((default.clone(), config::load(&default)?)),
+    }
+}
+
 /// Replays, prints the report, and fails unless every fix was reproduced exactly.
 pub fn run(args: Args) -> Result<()> {
-    let config: PerceptionConfig = config::load(&args.config)?;
-    let robot: RobotConfig = config::load(&args.robot)?;
-    let base_dir = args.config.parent().unwrap_or(std::path::Path::new("."));
-    let (_, grid) = load_map(&config.map_yaml(base_dir))?;
     let recording = load(&args.file)?;
     if let Some(warning) = &recording.warning {
         eprintln!("perception replay: warning: {warning}");
     }
-    let report = replay(&recording, &grid, &config, &robot).with_context(|| format!("{}", args.file.display()))?;
+    let (config_path, config): (PathBuf, PerceptionConfig) = pick(&recording, args.config.as_deref(), "perception.toml")?;
+    let (_, robot): (PathBuf, RobotConfig) = pick(&recording, args.robot.as_deref(), "robot.toml")?;
+    let base_dir = config_path.parent().unwrap_or(Path::new("."));
+    let (_, grid) = load_map(&config.map_yaml(base_dir))?;
+    let report = replay(&recording, &grid, &config, &robot)?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
