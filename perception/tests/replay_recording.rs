@@ -26,13 +26,12 @@ fn replay_with_recorded_configs(recording: &Recording) -> ReplayReport {
     replay(recording, &grid, &config, &robot).unwrap()
 }
 
-#[test]
-fn replaying_the_committed_run_reproduces_every_pose_fix_bit_for_bit() {
-    let recording = load(&data(TRACE)).unwrap();
+fn assert_exact(trace: &str) -> ReplayReport {
+    let recording = load(&data(trace)).unwrap();
     assert!(recording.warning.is_none(), "{:?}", recording.warning);
     let report = replay_with_recorded_configs(&recording);
-    println!("{report:?}");
-    // The recording holds a real start: scans before the operator's pose, the first match
+    println!("{trace}: {report:?}");
+    // Each recording holds a real start: scans before the operator's pose, the first match
     // (searched around that pose), then fixes while driving.
     assert!(report.scans_without_pose >= 1, "{report:?}");
     assert!(report.fixes_recorded >= 50, "{report:?}");
@@ -42,6 +41,27 @@ fn replaying_the_committed_run_reproduces_every_pose_fix_bit_for_bit() {
     assert_eq!(report.max_difference, 0.0);
     assert_eq!((report.fixes_without_scan, report.recorded_inconsistent, report.guess_inconsistent), (0, 0, 0), "{report:?}");
     assert!(report.is_exact());
+    report
+}
+
+#[test]
+fn replaying_the_committed_run_reproduces_every_pose_fix_bit_for_bit() {
+    assert_exact(TRACE);
+}
+
+#[test]
+fn replay_is_exact_with_an_unknown_box_in_the_scans_and_a_replan() {
+    const BOX: &str = "box-early-perception-9s.mcap";
+    assert_exact(BOX);
+    // The trace really exercises the obstacle filter (which keeps the previous scan) and the
+    // replanner: scans with obstacle points, and a second plan.
+    let bytes = std::fs::read(data(BOX)).unwrap();
+    let messages: Vec<_> = mcap::MessageStream::new(&bytes).unwrap().map(|m| m.unwrap()).collect();
+    let json = |m: &mcap::Message<'_>| serde_json::from_slice::<serde_json::Value>(&m.data).unwrap();
+    let with_obstacles = messages.iter().filter(|m| m.channel.topic == "robot/scan").filter(|m| json(m)["obstacles"].as_array().is_some_and(|a| a.len() >= 5)).count();
+    let plans = messages.iter().filter(|m| m.channel.topic == "robot/path").count();
+    assert!(with_obstacles >= 20, "{with_obstacles} scans with obstacles");
+    assert!(plans >= 2, "{plans} plans");
 }
 
 #[test]
