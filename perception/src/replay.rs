@@ -10,7 +10,7 @@
 //! live loop did: before a scan exactly when the command was stamped before the scan was picked
 //! up (`decoded_stamp + decode_ns`; the loop drains commands just before that moment). JSON
 //! numbers round-trip exactly only with serde_json's `float_roundtrip` (without it, 1 in 9 recorded
-//! poses and angles parsed 1 ulp off, and the fixes with them).
+//! poses and angles of two real runs parsed 1 ulp off).
 //!
 //! Not reproduced exactly: plans. `SetGoal` plans from the last fix or the initial pose (live
 //! may use a newer odometry pose) and the path index is the last `robot/status` before the scan.
