@@ -90,6 +90,7 @@ fn os(args: &[&dyn AsRef<std::ffi::OsStr>]) -> Vec<OsString> {
 
 /// What the monitor has seen so far.
 struct Seen {
+    start_stamp: shared_types::Stamp,
     walls: DistanceField,
     grid_from_map: Pose2,
     min_center_clearance_m: f64,
@@ -110,6 +111,7 @@ impl Seen {
     fn new(scenario: &Scenario) -> Seen {
         let grid = scenario.world.grid();
         Seen {
+            start_stamp: shared_types::Stamp::now(),
             walls: DistanceField::new(grid),
             grid_from_map: grid.origin.inverse(),
             min_center_clearance_m: f64::INFINITY,
@@ -258,6 +260,7 @@ pub fn run(args: RunArgs) -> Result<Summary> {
     }
     link.send(CommandKind::Start, goal)?;
     let started = Instant::now();
+    seen.start_stamp = shared_types::Stamp::now();
     let tty = std::io::stderr().is_terminal();
     let mut last_progress = Instant::now();
     let mut restarts = 0u32;
@@ -370,6 +373,10 @@ fn summarise(scenario: &Path, outcome: String, seen: &Seen, goal: Pose2, started
         min_clearance_m: truth.min_clearance_m,
         min_center_clearance_m: seen.min_center_clearance_m,
         collisions: truth.collisions,
+        last_collision: (truth.collisions > 0).then(|| {
+            let at = truth.last_collision_pose;
+            [truth.last_collision_stamp.secs_since(seen.start_stamp), at.x, at.y]
+        }),
         replans: seen.plan_ids.len().saturating_sub(1) as u64,
         stops: status.stops,
         loop_overruns: status.overruns,

@@ -28,6 +28,8 @@ pub struct Summary {
     pub min_center_clearance_m: f64,
     /// Contacts with walls or obstacles.
     pub collisions: u32,
+    /// Where and when (s after the start command) the last contact began, if any: [t, x, y].
+    pub last_collision: Option<[f64; 3]>,
     /// New plans after the first.
     pub replans: u64,
     /// Times the robot stopped for something too close.
