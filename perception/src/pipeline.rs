@@ -116,11 +116,16 @@ impl Pipeline {
         self.localizer.forget_previous();
     }
 
-    /// A new goal: plan from `from` at once (thesis §7). On failure the goal is kept and every
-    /// scan tries again (the room may open).
-    pub fn set_goal(&mut self, goal: Pose2, from: Pose2, stamp: Stamp) -> Result<(), PlanError> {
+    /// A new goal: plan from `from` at once (thesis §7) once the robot is localised; before that
+    /// the first matched scan plans (so its obstacles are already in the overlay). Returns
+    /// whether a new plan was made; on failure the goal is kept and every scan tries again (the
+    /// room may open).
+    pub fn set_goal(&mut self, goal: Pose2, from: Pose2, stamp: Stamp) -> Result<bool, PlanError> {
         self.goal = Some(goal);
-        self.replanner.plan_to(from, goal, stamp, &mut self.path).map(|_| ())
+        if !self.localized_once {
+            return Ok(false);
+        }
+        self.replanner.plan_to(from, goal, stamp, &mut self.path).map(|_| true)
     }
 
     /// The too-close verdict alone (no initial pose yet, so nothing to match from).
@@ -214,8 +219,10 @@ impl Pipeline {
         let Some(goal) = self.goal else { return };
         let obstacles: Vec<(f64, f64)> = out.obstacles_in_map.iter().map(|p| (p[0], p[1])).collect();
         if !self.has_path() {
-            // No plan yet (the goal was unreachable): try again from where the robot is.
+            // No plan yet (just localised, or the goal was unreachable): put this scan's
+            // obstacles into the overlay, then plan from where the robot is.
             if out.pose_fix.is_some() {
+                let _ = self.replanner.on_scan(scan.scan_stamp.as_secs_f64(), &obstacles, out.pose_in_map, 0, scan.scan_stamp, &mut self.path);
                 match self.replanner.plan_to(out.pose_in_map, goal, scan.scan_stamp, &mut self.path) {
                     Ok(_) => out.new_plan = true,
                     Err(_) => out.no_path = true,

@@ -90,8 +90,6 @@ impl PathPd {
     }
 }
 
-/// Turning on the spot towards `target` at `rate` (thesis §8 phases 1 and 3): ω = ±rate.
-/// Returns ω and whether the heading is within `tolerance`.
 /// Go-to-point for the last centimetres, once the path is used up: a differential drive cannot
 /// remove a sideways error by driving along the path (the PD's along-track error is then zero), so
 /// it turns to face the goal (or its back, when the goal is behind), then drives straight onto it.
@@ -112,6 +110,8 @@ pub fn approach(pose: Pose2, goal: (f64, f64), kp_v: f64, kp_omega: f64) -> (f64
 /// Heading error below which [`approach`] drives (rad, 10°).
 const APPROACH_DRIVE_RAD: f64 = 0.1745;
 
+/// Turning on the spot towards `target` at up to `rate` (thesis §8 phases 1 and 3): ω = ±rate,
+/// slowing near the target. Returns ω and whether the heading is within `tolerance`.
 pub fn turn_towards(theta: f64, target: f64, rate: f64, tolerance: f64) -> (f64, bool) {
     let error = wrap_angle(target - theta);
     if error.abs() <= tolerance {

@@ -8,6 +8,7 @@ use shared_types::config::{RobotConfig, RtLoopConfig};
 use shared_types::{Pose2, RunState, Stamp};
 
 use crate::control::{approach, turn_towards, PathPd};
+use shared_types::channels::safety::flags as safety_flags;
 use crate::kinematics::{Drive, WheelSpeeds};
 use crate::limits::Limiter;
 use crate::model::Model;
@@ -234,7 +235,13 @@ impl Controller {
             return self.reject();
         }
         self.heartbeat = self.heartbeat.max(msg.publish_stamp);
-        let event = if msg.too_close { Event::TooClose } else { Event::Clear };
+        let event = if msg.too_close {
+            Event::TooClose
+        } else if msg.flags & safety_flags::NO_PATH != 0 {
+            Event::NoPath
+        } else {
+            Event::Clear
+        };
         let was_blocked = self.machine.state() == RunState::Blocked;
         if self.machine.handle(event).is_some() && was_blocked {
             // Resuming: the pose-fix timeout counts from here, not from before the stop.

@@ -27,7 +27,10 @@ pub enum Event {
     FinalAligned,
     /// Perception says something is inside the stop zone.
     TooClose,
-    /// Perception says the stop zone is clear.
+    /// Perception has no path to the goal: the plan in force is blocked and no other exists
+    /// (thesis §9 Z4: stop and replan; it retries every scan).
+    NoPath,
+    /// Perception says the stop zone is clear (and a path exists).
     Clear,
     /// Perception's heartbeat is older than the limit.
     HeartbeatLost,
@@ -82,10 +85,10 @@ impl Machine {
             (S::FinalTurn, E::FinalAligned) => (S::Done, reason::NONE),
             // A replan at the goal (new goal): drive the new path.
             (S::FinalTurn, E::NewPlan) => (S::Following, reason::NONE),
-            (_, E::TooClose) if driving => {
+            (_, E::TooClose | E::NoPath) if driving => {
                 self.resume = self.state;
                 self.stops = self.stops.saturating_add(1);
-                (S::Blocked, reason::TOO_CLOSE)
+                (S::Blocked, if event == E::NoPath { reason::NO_PATH } else { reason::TOO_CLOSE })
             }
             (S::Blocked, E::Clear) => (self.resume, reason::NONE),
             (S::Aligning | S::Following | S::FinalTurn | S::Blocked, E::Stop) => (S::Waiting, reason::OPERATOR_STOP),
@@ -138,6 +141,9 @@ mod tests {
         (S::Aligning, E::TooClose, S::Blocked, reason::TOO_CLOSE),
         (S::Following, E::TooClose, S::Blocked, reason::TOO_CLOSE),
         (S::FinalTurn, E::TooClose, S::Blocked, reason::TOO_CLOSE),
+        (S::Aligning, E::NoPath, S::Blocked, reason::NO_PATH),
+        (S::Following, E::NoPath, S::Blocked, reason::NO_PATH),
+        (S::FinalTurn, E::NoPath, S::Blocked, reason::NO_PATH),
         (S::Blocked, E::Clear, S::Following, reason::NONE),
         (S::Aligning, E::Stop, S::Waiting, reason::OPERATOR_STOP),
         (S::Following, E::Stop, S::Waiting, reason::OPERATOR_STOP),
@@ -191,7 +197,7 @@ mod tests {
         let all_states = [S::Waiting, S::Aligning, S::Following, S::Blocked, S::FinalTurn, S::Done, S::Fault];
         let all_events = [
             E::Start { has_path: true }, E::Start { has_path: false }, E::Stop, E::Reset, E::NewPlan, E::Aligned,
-            E::GoalReached, E::FinalAligned, E::TooClose, E::Clear, E::HeartbeatLost, E::PoseFixLost,
+            E::GoalReached, E::FinalAligned, E::TooClose, E::NoPath, E::Clear, E::HeartbeatLost, E::PoseFixLost,
             E::InvalidInput, E::MotorError,
         ];
         for from in all_states {

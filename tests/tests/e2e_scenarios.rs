@@ -135,12 +135,27 @@ fn unreachable_goal_waits_safely_then_arrives() {
     let r = run("configs/scenarios/goal_unreachable.toml", "split", |_, _, _| false);
     reached_goal(&r);
     let seen = &r.seen;
-    let no_path = seen.safety.iter().filter(|s| s.flags & flags::NO_PATH != 0).count();
-    assert!(no_path > 10, "perception never reported no path ({no_path} scans)");
-    // While there was no path, the robot did not move.
-    let last_no_path = seen.safety.iter().rev().find(|s| s.flags & flags::NO_PATH != 0).map(|s| s.publish_stamp).unwrap_or_default();
-    let start = seen.truth.first().map(|t| t.pose_in_map).unwrap_or_default();
-    let moved = seen.truth.iter().filter(|t| t.stamp <= last_no_path).map(|t| t.pose_in_map.distance_to(&start)).fold(0.0, f64::max);
+    // The longest stretch of scans saying "no path" (the board across the passage) …
+    let (mut best, mut run_start) = ((0usize, 0usize), None);
+    for (k, v) in seen.safety.iter().enumerate() {
+        match (v.flags & flags::NO_PATH != 0, run_start) {
+            (true, None) => run_start = Some(k),
+            (false, Some(a)) => {
+                if k - a > best.1 - best.0 {
+                    best = (a, k);
+                }
+                run_start = None;
+            }
+            _ => {}
+        }
+    }
+    let (a, b) = best;
+    assert!(b - a > 10, "perception reported no path for only {} consecutive messages", b - a);
+    // … during which the robot stood (after at most half a second to stop).
+    let (from, to) = (seen.safety[a].publish_stamp.add_secs_f64(0.5), seen.safety[b - 1].publish_stamp);
+    let during: Vec<_> = seen.truth.iter().filter(|t| t.stamp >= from && t.stamp <= to).collect();
+    let moved = during.windows(2).map(|w| w[0].pose_in_map.distance_to(&w[1].pose_in_map)).sum::<f64>();
+    eprintln!("no path for {:.1} s; the robot moved {moved:.3} m meanwhile", to.secs_since(from) + 0.5);
     assert!(moved < 0.02, "the robot moved {moved:.3} m while there was no path");
 }
 

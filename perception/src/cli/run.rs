@@ -189,7 +189,8 @@ pub fn run(args: Args) -> Result<()> {
                 Some(CommandKind::SetGoal) if c.pose_in_map.is_finite() => {
                     let from = last_fix.or(history.latest().map(|(_, p)| p)).or(initial_pose).unwrap_or(c.pose_in_map);
                     match pipeline.set_goal(c.pose_in_map, from, Stamp::now()) {
-                        Ok(()) => out.path(pipeline.path())?,
+                        Ok(true) => out.path(pipeline.path())?,
+                        Ok(false) => {}
                         Err(e) => tracing::warn!("goal {:?}: {e}", c.pose_in_map),
                     }
                 }

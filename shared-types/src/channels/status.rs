@@ -20,6 +20,8 @@ pub mod reason {
     pub const TOO_CLOSE: u32 = 5;
     /// The motor backend failed to write.
     pub const MOTOR_ERROR: u32 = 6;
+    /// Perception has no path to the goal (room split, or the way ahead is blocked): waiting.
+    pub const NO_PATH: u32 = 7;
 }
 
 /// rt-loop's state and counters.
