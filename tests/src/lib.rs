@@ -1,5 +1,8 @@
 //! Helpers for the cross-process tests in `tests/tests/`: find (or build) the real binaries, run
 //! them with a hard timeout, and read what they print.
+//!
+//! Test-support code: a failed set-up step is a failed test, so panicking is the right answer.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 pub mod observe;
 

@@ -23,10 +23,13 @@ pub struct Seen {
     /// Every `robot/status` sample.
     pub status: Vec<Status>,
     /// (plan id, plan stamp, receive stamp, first point, length) of every `robot/path` sample.
-    pub plans: Vec<(u64, Stamp, Stamp, (f64, f64), u32)>,
+    pub plans: Vec<PlanSeen>,
     /// Every `robot/scan` sample, reduced to what tests check.
     pub scans: Vec<ScanSeen>,
 }
+
+/// (plan id, plan stamp, receive stamp, first point, length) of a `robot/path` sample.
+pub type PlanSeen = (u64, Stamp, Stamp, (f64, f64), u32);
 
 /// A scan record without its ranges.
 #[derive(Debug, Clone)]

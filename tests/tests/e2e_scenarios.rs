@@ -1,6 +1,7 @@
 //! End-to-end scenarios (issue: bring-up, tests 2–6): the real `robot run` with the real
 //! processes at 10× the thesis's limits, watched live over iceoryx2 by the test itself.
 //! One run at a time: they share two cores and rt-loop's real-time core.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed step is a failed test
 
 use std::process::{Child, Command, Stdio};
 use std::sync::Mutex;
@@ -108,24 +109,36 @@ fn obstacle_appearing_on_the_path_is_driven_around() {
     assert!(stood <= 0.5, "stood still for {stood:.2} s after the box appeared");
 }
 
-/// Test 3: an obstacle walks into the stop zone.
+/// Test 3: a person walks onto the path ahead and stands there, then leaves. The robot must stop
+/// for it on the scan that shows it — because it is inside the stop zone (too close), or because
+/// it blocks the only way (no path, thesis Z4), whichever that scan says first — and resume after.
 #[test]
-fn person_in_the_stop_zone_stops_the_robot_until_it_leaves() {
+fn person_on_the_path_stops_the_robot_until_it_leaves() {
     let r = run("tests/scenarios/person_stop_zone.toml", "person", |_, _, _| false);
     reached_goal(&r);
     let seen = &r.seen;
-    let first = seen.safety.iter().position(|s| s.too_close).expect("the person never came too close");
-    let verdict = seen.safety[first];
-    // The duties must go neutral because of *this* scan: before the next scan's verdict.
-    let next_verdict = seen.safety[first + 1..].iter().find(|s| s.scan_stamp > verdict.scan_stamp).map_or(Stamp::from_nanos(u64::MAX), |s| s.publish_stamp);
-    let stop = seen.motor.iter().find(|m| m.stamp >= verdict.publish_stamp && neutral(m)).expect("no neutral duty after too close");
-    let from_scan = stop.stamp.secs_since(verdict.scan_stamp);
-    let from_verdict = stop.stamp.secs_since(verdict.publish_stamp);
-    eprintln!("neutral {:.1} ms after the scan's first step, {:.1} ms after its verdict", from_scan * 1e3, from_verdict * 1e3);
+    let stopping = |s: &shared_types::channels::Safety| s.too_close || s.flags & flags::NO_PATH != 0;
+    // The first stopping verdict that found the robot driving.
+    let (verdict, was_driving) = seen
+        .safety
+        .iter()
+        .filter(|s| stopping(s))
+        .map(|s| (*s, seen.motor.iter().rev().find(|m| m.stamp < s.publish_stamp).is_some_and(|m| !neutral(m))))
+        .find(|(_, driving)| *driving)
+        .expect("no verdict ever stopped a driving robot");
+    assert!(was_driving);
+    let next_verdict = seen.safety.iter().find(|s| s.scan_stamp > verdict.scan_stamp).map_or(Stamp::from_nanos(u64::MAX), |s| s.publish_stamp);
+    let stop = seen.motor.iter().find(|m| m.stamp >= verdict.publish_stamp && neutral(m)).expect("no neutral duty after the stopping verdict");
+    eprintln!(
+        "{}: neutral {:.1} ms after the scan's first step, {:.1} ms after its verdict",
+        if verdict.too_close { "too close" } else { "no path" },
+        stop.stamp.secs_since(verdict.scan_stamp) * 1e3,
+        stop.stamp.secs_since(verdict.publish_stamp) * 1e3
+    );
     assert!(stop.stamp < next_verdict, "the duties went neutral only after a later scan");
     assert!(r.summary["stops"].as_u64().unwrap_or(0) >= 1);
-    // It resumed: the robot moved again after the last too-close verdict.
-    let last = seen.safety.iter().rev().find(|s| s.too_close).map(|s| s.publish_stamp).unwrap_or_default();
+    // It resumed: the robot drove again after the last stopping verdict.
+    let last = seen.safety.iter().rev().find(|s| stopping(s)).map(|s| s.publish_stamp).unwrap_or_default();
     assert!(seen.truth.iter().any(|t| t.stamp > last && t.v > 0.02), "the robot never drove again");
 }
 

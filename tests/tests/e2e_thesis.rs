@@ -1,5 +1,6 @@
 //! End-to-end: the real `robot run` starts the real sim, perception and rt-loop, which close the
 //! loop in real time over iceoryx2 and a pty (issue: bring-up, tests 1 and 7).
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed step is a failed test
 
 use std::process::Command;
 use std::time::Duration;

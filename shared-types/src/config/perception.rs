@@ -211,7 +211,7 @@ impl Validate for PerceptionConfig {
             p.push("lidar.reconnect_max_s", "must be ≥ reconnect_initial_s");
         }
         let f = &self.filters;
-        if f.median_window == 0 || f.median_window % 2 == 0 {
+        if f.median_window == 0 || f.median_window.is_multiple_of(2) {
             p.push("filters.median_window", format!("must be odd and ≥ 1, got {}", f.median_window));
         }
         p.non_negative("filters.reduction_radius_m", f.reduction_radius_m);
