@@ -1,5 +1,6 @@
 //! Every channel: its payload layout, a publish → receive round trip over `local::Service`, and
 //! one round trip over `ipc::Service` between two real processes.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed step is a failed test
 
 use std::time::{Duration, Instant};
 

@@ -1,5 +1,6 @@
 //! The shipped configs load, and every kind of bad input gives an error naming the file, the key,
 //! the line and the reason.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed step is a failed test
 
 use std::path::{Path, PathBuf};
 

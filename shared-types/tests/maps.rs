@@ -1,4 +1,5 @@
 //! map_server maps: the shipped lab map, a real Nav2 map, save → load, and malformed files.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed step is a failed test
 
 use std::path::{Path, PathBuf};
 
