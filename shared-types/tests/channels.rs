@@ -75,10 +75,8 @@ fn payload_layouts_are_fixed() {
     for align in [align_of::<Odometry>(), align_of::<TimedPath>(), align_of::<ScanRecord>(), align_of::<Truth>()] {
         assert_eq!(align, 8);
     }
-    // 50 m at 1 cm spacing plus both ends fits (issue: foundation).
-    assert!(PATH_CAPACITY >= 5001);
-    // The URG-04LX has 769 steps.
-    assert!(SCAN_CAPACITY >= 769);
+    // 50 m at 1 cm spacing plus both ends fits (issue: foundation); the URG-04LX has 769 steps.
+    const _: () = assert!(PATH_CAPACITY >= 5001 && SCAN_CAPACITY >= 769);
 }
 
 #[test]
