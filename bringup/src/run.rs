@@ -96,7 +96,6 @@ struct Seen {
     min_center_clearance_m: f64,
     status: Option<Status>,
     truth: Option<Truth>,
-    first_truth: Option<Truth>,
     driven_m: f64,
     plan_ids: Vec<u64>,
     first_plan_length_m: f64,
@@ -117,7 +116,6 @@ impl Seen {
             min_center_clearance_m: f64::INFINITY,
             status: None,
             truth: None,
-            first_truth: None,
             driven_m: 0.0,
             plan_ids: Vec::new(),
             first_plan_length_m: 0.0,
@@ -137,7 +135,6 @@ impl Seen {
             if let Some(prev) = self.truth {
                 self.driven_m += prev.pose_in_map.distance_to(&t.pose_in_map);
             }
-            self.first_truth.get_or_insert(*t);
             self.truth = Some(*t);
             let (gx, gy) = self.grid_from_map.transform_point(t.pose_in_map.x, t.pose_in_map.y);
             if let Some(c) = self.walls.clearance_at(gx, gy) {
