@@ -109,7 +109,7 @@ fn obstacle_appearing_on_the_path_is_driven_around() {
     assert!(stood <= 0.5, "stood still for {stood:.2} s after the box appeared");
 }
 
-/// Test 3: a person walks onto the path ahead and stands there, then leaves. The robot must stop
+/// Test 3b: a person walks onto the path ahead and stands there, then leaves. The robot must stop
 /// for it on the scan that shows it — because it is inside the stop zone (too close), or because
 /// it blocks the only way (no path, thesis Z4), whichever that scan says first — and resume after.
 #[test]
@@ -140,6 +140,31 @@ fn person_on_the_path_stops_the_robot_until_it_leaves() {
     // It resumed: the robot drove again after the last stopping verdict.
     let last = seen.safety.iter().rev().find(|s| stopping(s)).map(|s| s.publish_stamp).unwrap_or_default();
     assert!(seen.truth.iter().any(|t| t.stamp > last && t.v > 0.02), "the robot never drove again");
+}
+
+/// Test 3: an obstacle in the stop zone (a person standing just past the goal, where the planner
+/// leaves it to the stop logic): duties neutral on the scan that shows it inside the zone, the
+/// robot waits and resumes after the person has gone.
+#[test]
+fn person_in_the_stop_zone_stops_the_driving_robot_on_that_scan() {
+    let r = run("tests/scenarios/stop_zone_at_goal.toml", "zone", |_, _, _| false);
+    reached_goal(&r);
+    let seen = &r.seen;
+    let first = seen.safety.iter().position(|s| s.too_close).expect("the person never came inside the stop zone");
+    let verdict = seen.safety[first];
+    let driving = seen.motor.iter().rev().find(|m| m.stamp < verdict.publish_stamp).is_some_and(|m| !neutral(m));
+    assert!(driving, "the robot was not driving when the person came inside the stop zone");
+    let next_verdict = seen.safety[first + 1..].iter().find(|s| s.scan_stamp > verdict.scan_stamp).map_or(Stamp::from_nanos(u64::MAX), |s| s.publish_stamp);
+    let stop = seen.motor.iter().find(|m| m.stamp >= verdict.publish_stamp && neutral(m)).expect("no neutral duty after too close");
+    eprintln!(
+        "too close: neutral {:.1} ms after the scan's first step ({:.1} ms after the sweep's last step), {:.1} ms after its verdict",
+        stop.stamp.secs_since(verdict.scan_stamp) * 1e3,
+        stop.stamp.secs_since(verdict.scan_stamp.add_secs_f64(681.0 * 60.0 / (600.0 * 1024.0))) * 1e3,
+        stop.stamp.secs_since(verdict.publish_stamp) * 1e3
+    );
+    assert!(stop.stamp < next_verdict, "the duties went neutral only after a later scan");
+    let last = seen.safety.iter().rev().find(|s| s.too_close).map(|s| s.publish_stamp).unwrap_or_default();
+    assert!(seen.truth.iter().any(|t| t.stamp > last && (t.v.abs() > 0.005 || t.omega.abs() > 0.05)), "the robot never moved again");
 }
 
 /// Test 4: the goal is unreachable for a while (room split).
