@@ -7,14 +7,14 @@ use std::time::Duration;
 
 use system_tests::{bin, repo, run_with_timeout, unique_prefix};
 
-fn robot_run(args: &[&str]) -> (std::process::Output, serde_json::Value) {
+fn robot_run(args: &[&str], timeout: Duration) -> (std::process::Output, serde_json::Value) {
     let mut command = Command::new(bin("robot"));
     command.current_dir(repo()).arg("run").args(args).arg("--json");
     // Make sure every process binary exists before the launcher looks for them.
     for name in ["sim", "perception", "rt-loop"] {
         bin(name);
     }
-    let out = run_with_timeout(command, Duration::from_secs(400));
+    let out = run_with_timeout(command, timeout);
     let summary = serde_json::from_slice(&out.stdout).unwrap_or(serde_json::Value::Null);
     (out, summary)
 }
@@ -27,7 +27,7 @@ fn f(summary: &serde_json::Value, key: &str) -> f64 {
 #[test]
 fn thesis_a_to_b_at_ten_times_the_speed() {
     let prefix = unique_prefix("thesis");
-    let (out, s) = robot_run(&["configs/scenarios/thesis_a_to_b.toml", "--config-dir", "configs/fast", "--timeout", "240", "--prefix", &prefix]);
+    let (out, s) = robot_run(&["configs/scenarios/thesis_a_to_b.toml", "--config-dir", "configs/fast", "--timeout", "240", "--prefix", &prefix], Duration::from_secs(400));
     let stderr = String::from_utf8_lossy(&out.stderr);
     eprintln!("{stderr}\n{s:#}");
     assert!(out.status.success(), "robot run failed: {stderr}");
@@ -50,7 +50,7 @@ fn bad_scenario_or_config_moves_nothing() {
     let text = text.replace("robot = \"../robot.toml\"", &format!("robot = \"{}\"", repo().join("configs/robot.toml").display()));
     std::fs::write(&scenario, text.replace("seed = 1", "seed = 1\nspeeed = 3")).unwrap();
     let prefix = unique_prefix("bad");
-    let (out, _) = robot_run(&[scenario.to_str().unwrap(), "--prefix", &prefix]);
+    let (out, _) = robot_run(&[scenario.to_str().unwrap(), "--prefix", &prefix], Duration::from_secs(120));
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success());
     assert!(stderr.contains("typo.toml") && stderr.contains("speeed"), "{stderr}");
@@ -66,9 +66,24 @@ fn bad_scenario_or_config_moves_nothing() {
     std::fs::write(configs.join("perception.toml"), perception.replace("../../maps/lab.yaml", repo().join("maps/lab.yaml").to_str().unwrap())).unwrap();
     let rt = std::fs::read_to_string(repo().join("configs/fast/rt-loop.toml")).unwrap();
     std::fs::write(configs.join("rt-loop.toml"), rt.replace("kp_v = 3.0", "kp_v = -3.0")).unwrap();
-    let (out, _) = robot_run(&["configs/scenarios/thesis_a_to_b.toml", "--config-dir", configs.to_str().unwrap(), "--prefix", &prefix]);
+    let (out, _) = robot_run(&["configs/scenarios/thesis_a_to_b.toml", "--config-dir", configs.to_str().unwrap(), "--prefix", &prefix], Duration::from_secs(120));
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success());
     assert!(stderr.contains("rt-loop.toml") && stderr.contains("control.kp_v") && stderr.contains("≥ 0"), "{stderr}");
     assert!(!stderr.contains("ready"), "a process was started: {stderr}");
+}
+
+/// Test 1 at the thesis's own limits (22.5 mm/s): a long run, on demand:
+/// `cargo test -p system-tests --test e2e_thesis -- --ignored`.
+#[test]
+#[ignore = "about 12 minutes; run on demand with --ignored"]
+fn thesis_a_to_b_at_the_thesis_speed() {
+    let prefix = unique_prefix("thesis-slow");
+    let (out, s) = robot_run(&["configs/scenarios/thesis_a_to_b.toml", "--config-dir", "configs", "--timeout", "1800", "--prefix", &prefix], Duration::from_secs(2000));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    eprintln!("{stderr}\n{s:#}");
+    assert!(out.status.success(), "robot run failed: {stderr}");
+    assert_eq!(s["collisions"], 0);
+    assert!(f(&s, "final_position_error_m") <= 0.01);
+    assert!(f(&s, "final_heading_error_deg") <= 1.0);
 }
