@@ -29,7 +29,7 @@ pub struct RunArgs {
     pub scenario: Option<PathBuf>,
     /// Directory with `robot.toml`, `rt-loop.toml`, `perception.toml`; its robot.toml is also
     /// the simulated robot. Default `configs/fast` (the thesis limits ×10, a run of about 90 s);
-    /// `configs` has the thesis's own limits (a run of about 12 minutes).
+    /// `configs` has the thesis's own limits (a run of about 7½ minutes).
     #[arg(long)]
     pub config_dir: Option<PathBuf>,
     /// Give up after this long (s).

@@ -76,7 +76,7 @@ fn bad_scenario_or_config_moves_nothing() {
 /// Test 1 at the thesis's own limits (22.5 mm/s): a long run, on demand:
 /// `cargo test -p system-tests --test e2e_thesis -- --ignored`.
 #[test]
-#[ignore = "about 12 minutes; run on demand with --ignored"]
+#[ignore = "about 7½ minutes; run on demand with --ignored"]
 fn thesis_a_to_b_at_the_thesis_speed() {
     let prefix = unique_prefix("thesis-slow");
     let (out, s) = robot_run(&["configs/scenarios/thesis_a_to_b.toml", "--config-dir", "configs", "--timeout", "1800", "--prefix", &prefix], Duration::from_secs(2000));
