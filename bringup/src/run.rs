@@ -4,14 +4,13 @@
 use std::ffi::OsString;
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
 use shared_types::channels::{safety::flags, CommandKind, Status, Truth};
 use shared_types::config::{self, PerceptionConfig, RobotConfig, RtLoopConfig};
 use shared_types::geometry::wrap_angle;
-use shared_types::{Pose2, RunState};
+use shared_types::{stop_signal, Pose2, RunState};
 use sim::scenario::Scenario;
 use sim::world::DistanceField;
 
@@ -47,20 +46,6 @@ pub struct RunArgs {
     /// Record every channel to this MCAP file (see `robot record`).
     #[arg(long)]
     pub record: Option<PathBuf>,
-}
-
-static INTERRUPTED: AtomicBool = AtomicBool::new(false);
-
-extern "C" fn on_signal(_: libc::c_int) {
-    INTERRUPTED.store(true, Ordering::SeqCst);
-}
-
-fn install_signal_handlers() {
-    // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
-    unsafe {
-        libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
-        libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
-    }
 }
 
 struct Paths {
@@ -186,7 +171,7 @@ fn wait_for_plan(link: &Link, seen: &mut Seen, timeout: Duration) -> Result<()> 
     let mut said = false;
     while seen.plan_ids.is_empty() {
         seen.poll(link)?;
-        if INTERRUPTED.load(Ordering::SeqCst) {
+        if stop_signal::requested() {
             bail!("interrupted while waiting for a path");
         }
         if seen.no_path_now && !said {
@@ -203,7 +188,7 @@ fn wait_for_plan(link: &Link, seen: &mut Seen, timeout: Duration) -> Result<()> 
 
 /// Runs the scenario; returns the summary (also printed).
 pub fn run(args: RunArgs) -> Result<Summary> {
-    install_signal_handlers();
+    stop_signal::install().context("cannot install SIGINT/SIGTERM handlers")?;
     let (paths, scenario) = resolve_paths(&args)?;
     binaries::build_if_under_cargo()?;
     let prefix = args.prefix.clone().unwrap_or_else(|| format!("run-{}", std::process::id()));
@@ -266,7 +251,7 @@ pub fn run(args: RunArgs) -> Result<Summary> {
     let outcome = loop {
         std::thread::sleep(Duration::from_millis(20));
         seen.poll(&link)?;
-        if INTERRUPTED.load(Ordering::SeqCst) {
+        if stop_signal::requested() {
             break "interrupted".to_string();
         }
         if let Some(status) = rt.exited() {

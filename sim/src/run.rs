@@ -16,29 +16,7 @@ use crate::scenario::Scenario;
 use crate::simulation::{Simulation, TRUTH_PERIOD_S};
 use crate::source::WorldSource;
 
-/// Set by SIGINT or SIGTERM once [`install_signal_handlers`] ran.
-pub static STOP_REQUESTED: AtomicBool = AtomicBool::new(false);
-
-extern "C" fn on_signal(_signal: libc::c_int) {
-    // Async-signal-safe: one atomic store.
-    STOP_REQUESTED.store(true, Ordering::SeqCst);
-}
-
-/// Makes SIGINT and SIGTERM set [`STOP_REQUESTED`] (iceoryx2's own handlers are disabled).
-pub fn install_signal_handlers() -> std::io::Result<()> {
-    for signal in [libc::SIGINT, libc::SIGTERM] {
-        // SAFETY: a zeroed sigaction is valid; the handler only stores an atomic.
-        unsafe {
-            let mut action: libc::sigaction = core::mem::zeroed();
-            action.sa_sigaction = on_signal as extern "C" fn(libc::c_int) as libc::sighandler_t;
-            libc::sigemptyset(&mut action.sa_mask);
-            if libc::sigaction(signal, &action, core::ptr::null_mut()) != 0 {
-                return Err(std::io::Error::last_os_error());
-            }
-        }
-    }
-    Ok(())
-}
+pub use shared_types::stop_signal::{install as install_signal_handlers, STOP_REQUESTED};
 
 /// Why the run could not start or had to end.
 #[derive(Debug, thiserror::Error)]

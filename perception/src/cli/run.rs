@@ -23,7 +23,7 @@ use shared_types::channel::open;
 use shared_types::channels::{safety::flags, Command, CommandKind, Odometry, PoseFix, Safety, ScanRecord, Status, TimedPath, SCAN_CAPACITY};
 use shared_types::config::{self, PerceptionConfig, RobotConfig};
 use shared_types::map::load_map;
-use shared_types::{Pose2, Stamp};
+use shared_types::{stop_signal, Pose2, Stamp};
 
 /// Arguments of `perception run`.
 #[derive(Debug, clap::Args)]
@@ -49,12 +49,6 @@ const MAX_EXTRAPOLATION_S: f64 = 0.25;
 /// Heartbeat period while no scans arrive.
 const HEARTBEAT_S: f64 = 0.05;
 
-static STOP: AtomicBool = AtomicBool::new(false);
-
-extern "C" fn on_signal(_: libc::c_int) {
-    STOP.store(true, Ordering::SeqCst);
-}
-
 /// What the lidar thread tells the main thread.
 enum LidarEvent {
     Scan(Box<LidarScan>),
@@ -67,7 +61,7 @@ fn spawn_lidar(mut driver: LidarDriver, stop: Arc<AtomicBool>) -> Result<std::sy
     let (tx, rx) = sync_channel(2);
     std::thread::Builder::new().name("lidar".into()).spawn(move || {
         let mut state = driver.state();
-        while !stop.load(Ordering::SeqCst) && !STOP.load(Ordering::SeqCst) {
+        while !stop.load(Ordering::SeqCst) && !stop_signal::requested() {
             let scan = driver.poll(Duration::from_millis(50)).map(|s| Box::new(s.clone()));
             if driver.state() != state {
                 state = driver.state();
@@ -133,11 +127,7 @@ pub fn run(args: Args) -> Result<()> {
     if let Some(device) = &args.device {
         lidar.device = device.clone();
     }
-    // SAFETY: the handler only stores to an atomic.
-    unsafe {
-        libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
-        libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
-    }
+    stop_signal::install().context("cannot install SIGINT/SIGTERM handlers")?;
     let node = NodeBuilder::new().signal_handling_mode(SignalHandlingMode::Disabled).create::<ipc::Service>()?;
     let p = &args.prefix;
     let mut out = Outputs {
@@ -164,7 +154,7 @@ pub fn run(args: Args) -> Result<()> {
     let mut last_flags = 0u32;
     let mut record = Box::new(ScanRecord::EMPTY);
 
-    while !STOP.load(Ordering::SeqCst) {
+    while !stop_signal::requested() {
         let event = match events.recv_timeout(Duration::from_millis(20)) {
             Ok(event) => Some(event),
             Err(RecvTimeoutError::Timeout) => None,
