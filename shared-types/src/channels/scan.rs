@@ -27,11 +27,11 @@ pub struct ScanRecord {
     pub angle_min: f64,
     /// Angle between beams, radians.
     pub angle_increment: f64,
-    /// Decode time, ns.
+    /// Serial read complete → pipeline start (decode and hand-off to the pipeline thread), ns.
     pub decode_ns: u64,
-    /// Scan filters (points, median, reduction, obstacle filter), ns.
+    /// Localisation as one stage: filters (points, median, reduction), obstacle filter and ICP, ns.
     pub filter_ns: u64,
-    /// ICP, ns.
+    /// ICP alone, ns; 0 while the pipeline times localisation as one stage (`filter_ns`).
     pub icp_ns: u64,
     /// Replanning check (and replan when needed), ns.
     pub plan_ns: u64,
