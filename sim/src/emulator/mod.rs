@@ -51,7 +51,8 @@ pub struct EmulatorCounters {
     pub replugs: u64,
     /// Bytes written to the pty.
     pub bytes_sent: u64,
-    /// Bytes discarded because the reader did not keep up.
+    /// Bytes discarded: older scans dropped for the newest while nobody read, everything
+    /// unread when the last client closed the tty, replies beyond the queue's limit.
     pub bytes_discarded: u64,
     /// The source returned false (no more scans).
     pub source_ended: bool,

@@ -7,11 +7,21 @@ use std::path::{Path, PathBuf};
 
 /// The master side (ours) and a slave fd we keep open, so the master never sees a hang-up while
 /// the driver is between opens (Linux returns EIO on the master when no slave is open).
+///
+/// Because our own slave fd keeps the tty alive, the kernel would go on buffering scans for a
+/// driver that died, and hand them to the next one that opens (serialport does not `tcflush` on
+/// open on Linux). A real USB device's tty goes away with its last fd. So an inotify watch on the
+/// slave counts the clients' opens and closes ([`Pty::clients`]); the serving loop empties the
+/// tty while nobody holds it ([`Pty::flush_input`]).
 #[derive(Debug)]
 pub struct Pty {
     master: OwnedFd,
     slave: OwnedFd,
     slave_path: PathBuf,
+    /// inotify fd watching the slave's opens and closes (None if inotify is unavailable).
+    watch: Option<OwnedFd>,
+    /// Open client fds on the slave, from the watch (ours excluded: opened before the watch).
+    clients: i64,
 }
 
 fn check(ret: libc::c_int, what: &str) -> io::Result<libc::c_int> {
@@ -49,8 +59,57 @@ impl Pty {
             check(libc::tcsetattr(slave.as_raw_fd(), libc::TCSANOW, &t), "tcsetattr")?;
             let flags = check(libc::fcntl(master.as_raw_fd(), libc::F_GETFL), "fcntl")?;
             check(libc::fcntl(master.as_raw_fd(), libc::F_SETFL, flags | libc::O_NONBLOCK), "fcntl O_NONBLOCK")?;
-            Ok(Pty { master, slave, slave_path })
+            let watch = watch_opens(name.as_ptr());
+            Ok(Pty { master, slave, slave_path, watch, clients: 0 })
         }
+    }
+
+    /// How many client fds hold the slave open now (opens minus closes seen by the watch;
+    /// without inotify, always 1: every byte is kept for a reader that may be there).
+    pub fn clients(&mut self) -> i64 {
+        let Some(watch) = &self.watch else { return 1 };
+        let mut buf = [0u8; 1024];
+        loop {
+            // SAFETY: buf is valid for buf.len() bytes; the fd is non-blocking.
+            let n = unsafe { libc::read(watch.as_raw_fd(), buf.as_mut_ptr().cast(), buf.len()) };
+            if n <= 0 {
+                break;
+            }
+            // Each event: wd (i32), mask (u32), cookie (u32), len (u32), then `len` name bytes
+            // (none for a watch on a file).
+            let mut at = 0;
+            while at + 16 <= n as usize {
+                let field = |i: usize| u32::from_ne_bytes([buf[at + i], buf[at + i + 1], buf[at + i + 2], buf[at + i + 3]]);
+                let (mask, len) = (field(4), field(12) as usize);
+                if mask & libc::IN_OPEN != 0 {
+                    self.clients += 1;
+                }
+                if mask & (libc::IN_CLOSE_WRITE | libc::IN_CLOSE_NOWRITE) != 0 {
+                    self.clients = (self.clients - 1).max(0);
+                }
+                at += 16 + len;
+            }
+        }
+        self.clients
+    }
+
+    /// Bytes written by us and not yet read by a client (the tty's input queue, `FIONREAD`).
+    pub fn unread(&self) -> usize {
+        let mut n: libc::c_int = 0;
+        // SAFETY: FIONREAD writes one c_int; the fd is ours and open.
+        let r = unsafe { libc::ioctl(self.slave.as_raw_fd(), libc::FIONREAD, &mut n) };
+        if r < 0 {
+            0
+        } else {
+            n.max(0) as usize
+        }
+    }
+
+    /// Discards what the tty holds for the reader (`tcflush(TCIFLUSH)` on the slave: the line
+    /// discipline's buffer and the pending flip buffers), as a closed USB tty would have.
+    pub fn flush_input(&self) {
+        // SAFETY: plain ioctl on our open fd.
+        unsafe { libc::tcflush(self.slave.as_raw_fd(), libc::TCIFLUSH) };
     }
 
     /// The slave device (`/dev/pts/N`).
@@ -115,6 +174,24 @@ impl Pty {
             }
         }
         Ok(())
+    }
+}
+
+/// An inotify watch for opens and closes of the tty at `path` (None when inotify fails: then the
+/// emulator keeps all output, as before the watch existed).
+///
+/// # Safety
+/// `path` is a NUL-terminated C string.
+unsafe fn watch_opens(path: *const libc::c_char) -> Option<OwnedFd> {
+    // SAFETY: plain libc calls; path is valid per the contract.
+    unsafe {
+        let fd = libc::inotify_init1(libc::IN_NONBLOCK | libc::IN_CLOEXEC);
+        if fd < 0 {
+            return None;
+        }
+        let fd = OwnedFd::from_raw_fd(fd);
+        let mask = libc::IN_OPEN | libc::IN_CLOSE_WRITE | libc::IN_CLOSE_NOWRITE;
+        (libc::inotify_add_watch(fd.as_raw_fd(), path, mask) >= 0).then_some(fd)
     }
 }
 

@@ -9,6 +9,12 @@ use super::source::STEPS;
 /// Last step the URG-04LX can be asked for.
 const MAX_STEP: u16 = 768;
 
+/// The bit rate after power-on and `RS` (scip2.md §3, the II example: 19200 by default).
+const DEFAULT_BIT_RATE: u32 = 19_200;
+
+/// Bit rates `SS` takes on the URG-04LX (scip2.md §4: 38.4 kbps is not supported).
+const BIT_RATES: [u32; 6] = [19_200, 57_600, 115_200, 250_000, 500_000, 750_000];
+
 /// What the serving loop must do after a request.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Action {
@@ -45,6 +51,9 @@ pub struct Responder {
     scip2: bool,
     laser_on: bool,
     time_adjust: bool,
+    /// The RS-232C bit rate set by `SS` (over USB it changes nothing on the wire, but the sensor
+    /// still keeps and reports it).
+    bit_rate: u32,
     stream: Option<Stream>,
     pending_get: Vec<PendingGet>,
     values: Vec<u32>,
@@ -80,6 +89,7 @@ impl Responder {
             scip2: !start_in_scip11,
             laser_on: false,
             time_adjust: false,
+            bit_rate: DEFAULT_BIT_RATE,
             stream: None,
             pending_get: Vec::new(),
             values: Vec::with_capacity(STEPS),
@@ -155,12 +165,16 @@ impl Responder {
             }
             Request::Reset => {
                 self.stop();
+                self.bit_rate = DEFAULT_BIT_RATE;
                 action = Action::ResetClock;
                 Some(Status::OK)
             }
             Request::Get { encoding, range } => match Self::check_range(range) {
                 Some(bad) => Some(bad),
                 None if !self.laser_on => Some(Status::Code(*b"10")),
+                // A second GD/GS before the first is answered ("sent together"): the sensor
+                // answers it with an error (scip2.md §1, Spec §8); 0B = "command repeated" (§9).
+                None if !self.pending_get.is_empty() => Some(Status::Code(*b"0B")),
                 None => {
                     self.pending_get.push(PendingGet { echo: line.to_vec(), encoding, range });
                     None
@@ -176,10 +190,13 @@ impl Responder {
                     Some(Status::OK)
                 }
             },
-            Request::BitRate(rate) => match rate {
-                19_200 | 57_600 | 115_200 | 250_000 | 500_000 | 750_000 => Some(Status::OK),
-                _ => Some(Status::Code(*b"02")),
-            },
+            // 03 = already at that rate (scip2.md §3; urg_library accepts 0, 3 and 4).
+            Request::BitRate(rate) if rate == self.bit_rate => Some(Status::Code(*b"03")),
+            Request::BitRate(rate) if BIT_RATES.contains(&rate) => {
+                self.bit_rate = rate;
+                Some(Status::OK)
+            }
+            Request::BitRate(_) => Some(Status::Code(*b"02")),
             Request::MotorSpeed(s) => Some(if s <= 10 || s == 99 { Status::OK } else { Status::Code(*b"01") }),
             Request::Sensitivity(s) => Some(if s <= 1 { Status::OK } else { Status::Code(*b"01") }),
         };
@@ -236,7 +253,13 @@ impl Responder {
         write_kv("LASR", if self.laser_on { "ON" } else { "OFF" }, out);
         write_kv("SCSP", "Initial(600[rpm])<-Default setting by user", out);
         write_kv("MESM", if self.stream.is_some() { "Measuring by Normal Mode" } else { "IDLE" }, out);
-        write_kv("SBPS", "19200[bps]<-Default setting by user", out);
+        // The real II shows `19200[bps]<-Default setting by user` at the default; after an SS
+        // we show the rate alone (assumption: the changed-rate text is in no source we have).
+        if self.bit_rate == DEFAULT_BIT_RATE {
+            write_kv("SBPS", "19200[bps]<-Default setting by user", out);
+        } else {
+            write_kv("SBPS", &format!("{}[bps]", self.bit_rate), out);
+        }
         // The real II example shows `TIME:081615`; we send the ms clock as 6 hex digits (an
         // assumption: the Spec's format is not in scip2.md; no driver reads this field).
         write_kv("TIME", &format!("{:06X}", now_ms & 0x00FF_FFFF), out);

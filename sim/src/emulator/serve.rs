@@ -2,6 +2,7 @@
 //! [`Responder`], measures one scan per period on its own ms clock, injects faults, and unplugs /
 //! replugs the pty.
 
+use std::collections::VecDeque;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::Receiver;
@@ -39,8 +40,9 @@ pub struct Shared {
     pub error: Mutex<Option<String>>,
 }
 
-/// Output kept while the reader is slow; beyond this, replies are discarded (counted), as a
-/// sensor's buffer would overflow.
+/// Output kept while the reader is slow (the tty's own ~64 KiB are full); beyond this, replies
+/// are discarded (counted), as a sensor's buffer would overflow. Scans never pile up here: a new
+/// scan replaces the unsent older ones ([`push`]).
 const MAX_PENDING: usize = 256 * 1024;
 
 /// The sensor's ms clock: `start + elapsed · (1 + drift)`, 24 bits (scip2.md §2).
@@ -61,8 +63,40 @@ struct Plugged {
     pty: Pty,
     responder: Responder,
     reader: scip2::LineReader,
+    /// Output not yet taken by the pty, as whole replies.
     pending: Vec<u8>,
+    /// Bytes of `pending` already written.
     sent: usize,
+    /// End offset in `pending` of each queued reply, oldest first.
+    reply_ends: VecDeque<usize>,
+    /// Client fds on the slave at the last look.
+    clients: i64,
+}
+
+impl Plugged {
+    fn new(pty: Pty, responder: Responder) -> Plugged {
+        Plugged { pty, responder, reader: scip2::LineReader::new(), pending: Vec::new(), sent: 0, reply_ends: VecDeque::new(), clients: 0 }
+    }
+
+    /// Looks at the slave's opens and closes; when the last client has gone, empties the tty
+    /// and the queue (a real USB tty goes away with its last fd, so the next open starts clean).
+    fn watch_clients(&mut self, shared: &Shared) {
+        let before = self.clients;
+        self.clients = self.pty.clients();
+        if before > 0 && self.clients == 0 {
+            self.discard_all(shared);
+        }
+    }
+
+    /// Discards everything not yet read: the tty's input queue and the unsent output.
+    fn discard_all(&mut self, shared: &Shared) {
+        let dropped = self.pty.unread() + (self.pending.len() - self.sent);
+        self.pty.flush_input();
+        self.pending.clear();
+        self.reply_ends.clear();
+        self.sent = 0;
+        lock(&shared.counters).bytes_discarded += dropped as u64;
+    }
 }
 
 fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
@@ -74,7 +108,7 @@ pub fn run(config: EmulatorConfig, mut source: Box<dyn RangeSource>, pty: Pty, s
     let period_ns = (config.scan_period_s * 1e9) as u64;
     let new_responder = || Responder::new(config.model, &config.serial, config.start_in_scip11);
     let mut clock = SensorClock { origin: Stamp::now(), start_ms: config.clock_start_ms, rate: 1.0 + config.clock_drift_ppm * 1e-6 };
-    let mut device = Some(Plugged { pty, responder: new_responder(), reader: scip2::LineReader::new(), pending: Vec::new(), sent: 0 });
+    let mut device = Some(Plugged::new(pty, new_responder()));
     let mut faults = LineFaults::new(&config.faults);
     let mut next_scan = Stamp::now().add_nanos(period_ns);
     let mut stall_until: Option<Stamp> = None;
@@ -119,7 +153,7 @@ pub fn run(config: EmulatorConfig, mut source: Box<dyn RangeSource>, pty: Pty, s
             match Pty::open().and_then(|pty| replace_symlink(pty.slave_path(), &config.link_path).map(|()| pty)) {
                 Ok(pty) => {
                     *lock(&shared.slave_path) = Some(pty.slave_path().to_path_buf());
-                    device = Some(Plugged { pty, responder: new_responder(), reader: scip2::LineReader::new(), pending: Vec::new(), sent: 0 });
+                    device = Some(Plugged::new(pty, new_responder()));
                     // Power-on: the sensor clock restarts at 0.
                     clock = SensorClock { origin: Stamp::now(), start_ms: 0, rate: clock.rate };
                     next_scan = Stamp::now().add_nanos(period_ns);
@@ -135,6 +169,7 @@ pub fn run(config: EmulatorConfig, mut source: Box<dyn RangeSource>, pty: Pty, s
             }
         }
         let Some(dev) = device.as_mut() else { continue };
+        dev.watch_clients(&shared);
         if let Some(until) = stall_until {
             if now < until {
                 std::thread::sleep(Duration::from_millis(2));
@@ -189,6 +224,13 @@ pub fn run(config: EmulatorConfig, mut source: Box<dyn RangeSource>, pty: Pty, s
             dev.pty.clear_exclusive();
             if dev.responder.wants_scan() {
                 if source.fill(scan_start, &mut ranges) {
+                    // Nobody holds the tty: the sensor keeps scanning but only its newest scan
+                    // waits for the next open (looked at again here, after the requests, so a
+                    // client that opened and wrote this round is seen).
+                    dev.watch_clients(&shared);
+                    if dev.clients == 0 {
+                        dev.discard_all(&shared);
+                    }
                     reply.clear();
                     let sent = dev.responder.on_scan(clock.ms_at(scan_start), &ranges, &mut reply);
                     {
@@ -218,6 +260,7 @@ pub fn run(config: EmulatorConfig, mut source: Box<dyn RangeSource>, pty: Pty, s
         }
         if dev.sent == dev.pending.len() {
             dev.pending.clear();
+            dev.reply_ends.clear();
             dev.sent = 0;
         }
     }
@@ -226,7 +269,28 @@ pub fn run(config: EmulatorConfig, mut source: Box<dyn RangeSource>, pty: Pty, s
     }
 }
 
-fn push(dev: &mut Plugged, bytes: &[u8], faults: Option<&mut LineFaults>, shared: &Shared) {
+/// Queues one reply. A scan first drops the unsent replies queued before it (all but the one
+/// being written, which must end whole for the stream to stay parseable): a reader that does not
+/// read gets the newest scan after the tty's own buffer, never a backlog (issue 16).
+fn push(dev: &mut Plugged, bytes: &[u8], faults: Option<&mut LineFaults>, is_scan: bool, shared: &Shared) {
+    if is_scan && dev.sent < dev.pending.len() {
+        let in_flight = dev.reply_ends.iter().position(|&end| end > dev.sent);
+        let keep = match in_flight {
+            Some(i) => {
+                let start = if i == 0 { 0 } else { dev.reply_ends[i - 1] };
+                if dev.sent > start {
+                    dev.reply_ends.truncate(i + 1);
+                    dev.reply_ends[i]
+                } else {
+                    dev.reply_ends.truncate(i);
+                    dev.sent
+                }
+            }
+            None => dev.pending.len(),
+        };
+        lock(&shared.counters).bytes_discarded += (dev.pending.len() - keep) as u64;
+        dev.pending.truncate(keep);
+    }
     if dev.pending.len() - dev.sent + bytes.len() > MAX_PENDING {
         lock(&shared.counters).bytes_discarded += bytes.len() as u64;
         return;
@@ -240,13 +304,14 @@ fn push(dev: &mut Plugged, bytes: &[u8], faults: Option<&mut LineFaults>, shared
         }
         None => dev.pending.extend_from_slice(bytes),
     }
+    dev.reply_ends.push_back(dev.pending.len());
 }
 
 fn queue(dev: &mut Plugged, faults: &mut LineFaults, scan_lines_only: bool, bytes: &[u8], shared: &Shared) {
     let f = if scan_lines_only { None } else { Some(faults) };
-    push(dev, bytes, f, shared);
+    push(dev, bytes, f, false, shared);
 }
 
 fn queue_scan(dev: &mut Plugged, faults: &mut LineFaults, bytes: &[u8], shared: &Shared) {
-    push(dev, bytes, Some(faults), shared);
+    push(dev, bytes, Some(faults), true, shared);
 }
