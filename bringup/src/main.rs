@@ -6,7 +6,6 @@ mod children;
 mod link;
 mod record;
 mod run;
-mod stats;
 mod summary;
 mod trace;
 

@@ -18,7 +18,7 @@ use crate::binaries;
 use crate::record;
 use crate::children::{describe, ChildProc};
 use crate::link::{drain, latest, Link};
-use crate::stats::percentile;
+use shared_types::stats::percentile;
 use crate::summary::Summary;
 
 /// Arguments of `robot run`.

@@ -38,8 +38,8 @@ fn main() {
             samples.push(dt.as_secs_f64() * 1e6);
         }
     }
-    samples.sort_by(|a, b| a.total_cmp(b));
-    let pct = |p: f64| samples[((samples.len() - 1) as f64 * p) as usize];
+    let samples = shared_types::stats::sorted(&samples);
+    let pct = |q: f64| shared_types::stats::percentile_of_sorted(&samples, q).unwrap_or(f64::NAN);
     println!(
         "{{\"bench\":\"scip2_decode_md_682\",\"bytes\":{},\"samples\":{},\"median_us\":{:.2},\"p99_us\":{:.2},\"max_us\":{:.2},\"check\":{}}}",
         reply.len(),

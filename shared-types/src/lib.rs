@@ -12,6 +12,7 @@ pub mod geometry;
 pub mod map;
 pub mod run_state;
 pub mod stamp;
+pub mod stats;
 pub mod stop_signal;
 
 pub use channel::{Channel, ChannelSpec};

@@ -71,9 +71,9 @@ pub fn run(scenario: &Scenario, poses: usize) -> Result<BenchResult, crate::data
     std::hint::black_box(c);
     let clearance_us = t0.elapsed().as_secs_f64() * 1e6 / samples.len().max(1) as f64;
     let n = times.len().max(1) as f64;
-    let mean = times.iter().sum::<f64>() / n;
-    times.sort_by(f64::total_cmp);
-    let median = times.get(times.len() / 2).copied().unwrap_or(0.0);
-    let max = times.last().copied().unwrap_or(0.0);
+    let mean = shared_types::stats::mean(&times).unwrap_or(0.0);
+    let sorted = shared_types::stats::sorted(&times);
+    let median = shared_types::stats::percentile_of_sorted(&sorted, 0.5).unwrap_or(0.0);
+    let max = shared_types::stats::percentile_of_sorted(&sorted, 1.0).unwrap_or(0.0);
     Ok(BenchResult { poses: samples.len(), raycast_best_of_5_us: best_total / n, raycast_mean_us: mean, raycast_median_us: median, raycast_max_us: max, plant_step_us, clearance_us })
 }

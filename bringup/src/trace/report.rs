@@ -44,14 +44,13 @@ impl Summary {
         let mut sorted = values.to_vec();
         sorted.sort_unstable();
         let n = sorted.len();
-        // Integer ranks: ⌈N·permille/1000⌉, so 99.9 % of 1000 values is rank 999 exactly.
-        let at = |permille: usize| (n > 0).then(|| sorted[(n * permille).div_ceil(1000).clamp(1, n) - 1]);
+        let at = |q: f64| shared_types::stats::percentile_of_sorted(&sorted, q);
         let sum: i128 = sorted.iter().map(|&v| i128::from(v)).sum();
         Summary {
             count: n,
-            p50_ns: at(500),
-            p99_ns: at(990),
-            p999_ns: at(999),
+            p50_ns: at(0.5),
+            p99_ns: at(0.99),
+            p999_ns: at(0.999),
             max_ns: sorted.last().copied(),
             min_ns: sorted.first().copied(),
             mean_ns: (n > 0).then(|| sum.div_euclid(n as i128) as i64),

@@ -193,9 +193,8 @@ fn replan_after_change(
     Ok((median(wall), median(cpu)))
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+fn median(v: Vec<f64>) -> f64 {
+    shared_types::stats::median(&v).unwrap_or(f64::NAN)
 }
 
 fn parse_xy(flag: &str, text: &str) -> anyhow::Result<(f64, f64)> {
