@@ -7,22 +7,8 @@ use shared_types::{Pose2, Stamp};
 
 use super::planner::{PlanInfo, Planner};
 use super::smooth::{polyline_length, pull_string, resample_clear, smooth, Clearance, GridPoint};
-use super::timing::{time_law, TimingScratch};
+use super::timing::time_law;
 use super::PlanError;
-
-/// Buffers of the last three stages, reused between plans.
-#[derive(Debug, Default)]
-pub struct FinishBuffers {
-    raw: Vec<GridPoint>,
-    pulled: Vec<GridPoint>,
-    coarse: Vec<GridPoint>,
-    scratch: Vec<GridPoint>,
-    fine: Vec<GridPoint>,
-    metres: Vec<(f64, f64)>,
-    clearance: Vec<f64>,
-    times: Vec<f64>,
-    timing: TimingScratch,
-}
 
 impl Planner {
     /// Stage 4: string pulling, smoothing, resampling of the last cell path. `start` / `goal` are

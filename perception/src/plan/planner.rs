@@ -1,15 +1,17 @@
 //! The planner: inflation, goal and start handling, distance field and descent (thesis §7).
-//! Inflation is in `inflate.rs`; smoothing, the time law and the payload in `finish.rs`. Buffers live in the struct and
-//! are reused, so a replan allocates nothing once the grid is sized.
+//! Inflation is in `inflate.rs`; smoothing, the time law and the payload in `finish.rs`, which
+//! builds on this file (never the other way round). Buffers live in the struct and are reused:
+//! a replan allocates only while a buffer grows past its largest size so far (a bigger overlay,
+//! a longer path), never in the steady state.
 
 use shared_types::map::{OccupancyGrid, UNKNOWN};
 use shared_types::Pose2;
 
 use super::edt::EdtScratch;
 use super::field::{DistanceField, BLOCKED};
-use super::finish::FinishBuffers;
 use super::settings::{squared_cells, PlanSettings};
-use super::smooth::floor;
+use super::smooth::{floor, GridPoint};
+use super::timing::TimingScratch;
 use super::PlanError;
 
 /// Cell flag: an obstacle of the static map (occupied, or unknown when configured so).
@@ -82,6 +84,21 @@ pub struct PlanInfo {
     pub time_scale: f64,
 }
 
+/// Buffers of the last three stages (`finish.rs`), reused between plans. Declared here, with
+/// the planner that owns them, so that `finish.rs` depends on this file and not the reverse.
+#[derive(Debug, Default)]
+pub(crate) struct FinishBuffers {
+    pub(crate) raw: Vec<GridPoint>,
+    pub(crate) pulled: Vec<GridPoint>,
+    pub(crate) coarse: Vec<GridPoint>,
+    pub(crate) scratch: Vec<GridPoint>,
+    pub(crate) fine: Vec<GridPoint>,
+    pub(crate) metres: Vec<(f64, f64)>,
+    pub(crate) clearance: Vec<f64>,
+    pub(crate) times: Vec<f64>,
+    pub(crate) timing: TimingScratch,
+}
+
 /// The planner for one static map, with an obstacle overlay.
 #[derive(Debug)]
 pub struct Planner {
@@ -97,7 +114,11 @@ pub struct Planner {
     pub(crate) edt_cap: u32,
     pub(crate) field: DistanceField,
     pub(crate) edt: EdtScratch,
+    /// The overlay's cells, sorted and unique.
     overlay: Vec<usize>,
+    /// The next overlay while [`Planner::set_overlay`] compares it with `overlay` (swapped in,
+    /// so neither is reallocated).
+    overlay_next: Vec<usize>,
     /// The inflation must be rebuilt from scratch (new planner, or `invalidate`).
     pub(crate) needs_full: bool,
     /// Cells whose obstacle state changed since the inflation was last brought up to date.
@@ -148,6 +169,7 @@ impl Planner {
             field: DistanceField::default(),
             edt: EdtScratch::default(),
             overlay: Vec::new(),
+            overlay_next: Vec::new(),
             needs_full: true,
             changed: Vec::new(),
             window_sq: Vec::new(),
@@ -171,12 +193,16 @@ impl Planner {
 
     /// Replaces the overlay obstacle cells (indices into the grid). Records which cells changed,
     /// so the next plan re-inflates only around them; an unchanged overlay keeps the field.
+    /// Allocates only when the overlay is larger than any before.
     pub fn set_overlay(&mut self, cells: &[usize]) {
         let n = self.flags.len();
-        let mut new: Vec<usize> = cells.iter().copied().filter(|&i| i < n).collect();
+        let mut new = std::mem::take(&mut self.overlay_next);
+        new.clear();
+        new.extend(cells.iter().copied().filter(|&i| i < n));
         new.sort_unstable();
         new.dedup();
         if new == self.overlay {
+            self.overlay_next = new;
             return;
         }
         for &i in &self.overlay {
@@ -207,7 +233,7 @@ impl Planner {
                 b += 1;
             }
         }
-        self.overlay = new;
+        self.overlay_next = std::mem::replace(&mut self.overlay, new);
     }
 
     /// Forces the next plan to rebuild inflation and field from scratch (the benchmark's full
