@@ -10,7 +10,7 @@
 //! live loop did: before a scan exactly when the command was stamped before the scan was picked
 //! up (`decoded_stamp + decode_ns`; the loop drains commands just before that moment). JSON
 //! numbers round-trip exactly only with serde_json's `float_roundtrip` (without it, 1 in 9 recorded
-//! poses and angles of two real runs parsed 1 ulp off).
+//! poses and angles of two real runs parsed 1 ulp off); the shared reader (`recording`) has it.
 //!
 //! Not reproduced exactly: plans. `SetGoal` plans from the last fix or the initial pose (live
 //! may use a newer odometry pose) and the path index is the last `robot/status` before the scan.
@@ -30,42 +30,10 @@ use crate::pipeline::{Pipeline, PipelineError, ScanInput};
 /// Why a recording cannot be replayed.
 #[derive(Debug, thiserror::Error)]
 pub enum ReplayError {
-    /// The file cannot be read.
-    #[error("{}: cannot read: {reason}", path.display())]
-    Io {
-        /// The file.
-        path: PathBuf,
-        /// The OS's reason.
-        reason: String,
-    },
-    /// The file does not start with the MCAP magic.
-    #[error("{}: not an MCAP file (it does not start with the MCAP magic bytes)", path.display())]
-    NotMcap {
-        /// The file.
-        path: PathBuf,
-    },
-    /// A record inside the file is damaged.
-    #[error("{}: corrupt MCAP after message {after_messages}: {reason}", path.display())]
-    Corrupt {
-        /// The file.
-        path: PathBuf,
-        /// Messages read before the damage.
-        after_messages: u64,
-        /// The reader's reason.
-        reason: String,
-    },
-    /// A message lacks a field replay needs.
-    #[error("{}: message {index} on `{topic}`: {reason}", path.display())]
-    Message {
-        /// The file.
-        path: PathBuf,
-        /// The topic.
-        topic: String,
-        /// Its position among all messages, from 0.
-        index: u64,
-        /// serde_json's reason.
-        reason: String,
-    },
+    /// The recording cannot be read: absent, not MCAP, damaged, or a message without the
+    /// fields replay needs (the shared reader's error names the file and the place).
+    #[error(transparent)]
+    Read(#[from] recording::RecordingError),
     /// A topic replay cannot do without has no messages.
     #[error("{}: no `{topic}` messages: {why}", path.display())]
     MissingTopic {
@@ -170,56 +138,28 @@ pub struct Recording {
 /// Reads the topics replay uses from the recording at `path`. A recording without `robot/scan`
 /// is an error; one without `robot/pose_fix` is compared against the scans' own `localized`.
 pub fn load(path: &Path) -> Result<Recording, ReplayError> {
-    let bytes = std::fs::read(path).map_err(|e| ReplayError::Io { path: path.to_path_buf(), reason: e.to_string() })?;
-    if !bytes.starts_with(mcap::MAGIC) {
-        return Err(ReplayError::NotMcap { path: path.to_path_buf() });
-    }
-    let complete = bytes.len() >= 2 * mcap::MAGIC.len() && bytes.ends_with(mcap::MAGIC);
-    let corrupt = |after_messages, reason: String| ReplayError::Corrupt { path: path.to_path_buf(), after_messages, reason };
-    let stream = mcap::MessageStream::new(&bytes).map_err(|e| corrupt(0, e.to_string()))?;
+    let file = recording::McapFile::open(path)?;
     let mut rec = Recording { path: path.to_path_buf(), ..Recording::default() };
-    let mut index = 0u64;
-    for message in stream {
-        let message = match message {
-            Ok(m) => m,
-            Err(e) if complete => return Err(corrupt(index, e.to_string())),
-            Err(e) => {
-                // A killed recorder leaves its last chunk open; what came before is still good.
-                rec.warning = Some(format!("{}: ends without its summary; read {index} messages, then: {e}", path.display()));
-                break;
-            }
-        };
-        let bad = |e: serde_json::Error| ReplayError::Message { path: path.to_path_buf(), topic: message.channel.topic.clone(), index, reason: e.to_string() };
-        match message.channel.topic.as_str() {
-            "robot/scan" => rec.scans.push(serde_json::from_slice(&message.data).map_err(bad)?),
-            "robot/pose_fix" => rec.fixes.push(serde_json::from_slice(&message.data).map_err(bad)?),
-            "robot/command" => rec.commands.push(serde_json::from_slice(&message.data).map_err(bad)?),
-            "robot/status" => rec.status.push(serde_json::from_slice(&message.data).map_err(bad)?),
+    let read = file.for_each_message(|m| {
+        match m.topic {
+            "robot/scan" => rec.scans.push(m.decode()?),
+            "robot/pose_fix" => rec.fixes.push(m.decode()?),
+            "robot/command" => rec.commands.push(m.decode()?),
+            "robot/status" => rec.status.push(m.decode()?),
             _ => {}
         }
-        index += 1;
-    }
+        Ok(())
+    })?;
+    rec.warning = read.warning;
     if rec.scans.is_empty() {
         return Err(ReplayError::MissingTopic { path: path.to_path_buf(), topic: "robot/scan", why: "replay re-runs the recorded scans" });
     }
-    if complete {
-        rec.attachments = read_attachments(&bytes).map_err(|e| corrupt(index, format!("attachments: {e}")))?;
-    }
+    rec.attachments = file.attachments()?;
     rec.scans.sort_by_key(|s| s.scan_stamp);
     rec.fixes.sort_by_key(|f| f.scan_stamp);
     rec.commands.sort_by_key(|c| c.stamp);
     rec.status.sort_by_key(|s| s.stamp);
     Ok(rec)
-}
-
-fn read_attachments(bytes: &[u8]) -> Result<Vec<(String, Vec<u8>)>, mcap::McapError> {
-    let Some(summary) = mcap::Summary::read(bytes)? else { return Ok(Vec::new()) };
-    let mut out = Vec::new();
-    for index in &summary.attachment_indexes {
-        let a = mcap::read::attachment(bytes, index)?;
-        out.push((a.name, a.data.into_owned()));
-    }
-    Ok(out)
 }
 
 impl Recording {

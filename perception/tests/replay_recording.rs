@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use perception::replay::{load, replay, Recording, ReplayError, ReplayReport};
+use recording::RecordingError;
 use shared_types::config::{repo_configs_dir, PerceptionConfig, RobotConfig};
 use shared_types::map::load_map;
 
@@ -124,7 +125,7 @@ fn bad_files_are_errors_naming_the_file_and_the_fault() {
     let text = dir.path().join("notes.mcap");
     std::fs::write(&text, "hello").unwrap();
     let e = load(&text).unwrap_err();
-    assert!(matches!(e, ReplayError::NotMcap { .. }) && e.to_string().contains("notes.mcap"), "{e}");
+    assert!(matches!(e, ReplayError::Read(RecordingError::NotMcap { .. })) && e.to_string().contains("notes.mcap"), "{e}");
 
     // Damage inside a complete file (magic at both ends): the chunk's bytes no longer decode.
     let mut bytes = std::fs::read(data(TRACE)).unwrap();
@@ -133,7 +134,7 @@ fn bad_files_are_errors_naming_the_file_and_the_fault() {
     let damaged = dir.path().join("damaged.mcap");
     std::fs::write(&damaged, &bytes).unwrap();
     let e = load(&damaged).unwrap_err();
-    assert!(matches!(e, ReplayError::Corrupt { .. } | ReplayError::Message { .. }) && e.to_string().contains("damaged.mcap"), "{e}");
+    assert!(matches!(e, ReplayError::Read(RecordingError::Corrupt { .. } | RecordingError::Message { .. })) && e.to_string().contains("damaged.mcap"), "{e}");
 
     // A real recording without perception's scans (rt-loop alone).
     let e = load(&data("rt-loop-null-5s.mcap")).unwrap_err();
@@ -141,5 +142,5 @@ fn bad_files_are_errors_naming_the_file_and_the_fault() {
     assert!(e.to_string().contains("rt-loop-null-5s.mcap") && e.to_string().contains("robot/scan"), "{e}");
 
     let e = load(&dir.path().join("absent.mcap")).unwrap_err();
-    assert!(matches!(e, ReplayError::Io { .. }) && e.to_string().contains("absent.mcap"), "{e}");
+    assert!(matches!(e, ReplayError::Read(RecordingError::Io { .. })) && e.to_string().contains("absent.mcap"), "{e}");
 }

@@ -82,6 +82,12 @@ enum Command {
 
 fn main() -> anyhow::Result<()> {
     let cli = Cli::parse();
+    // Diagnostics go to stderr through tracing (RUST_LOG, default info); stdout carries only the
+    // commands' own output (the `sim: ready` line the launcher waits for, the bench figures).
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()))
+        .with_writer(std::io::stderr)
+        .init();
     shared_types::channel::init_iceoryx_logging();
     match cli.command {
         Some(Command::Dataset { scenario, poses, seed, range_noise, max_range, output }) => {
@@ -91,7 +97,7 @@ fn main() -> anyhow::Result<()> {
             let max_range = max_range.unwrap_or(scenario.file.lidar.max_range_m);
             let text = sim::dataset::to_log(&scenario, &options, &samples, max_range);
             std::fs::write(&output, text).with_context(|| format!("cannot write {}", output.display()))?;
-            eprintln!("sim dataset: {} scans written to {}", samples.len(), output.display());
+            tracing::info!("sim dataset: {} scans written to {}", samples.len(), output.display());
             Ok(())
         }
         Some(Command::Drive { scenario, duty, encoder_distance, seed, json }) => {
@@ -132,9 +138,14 @@ fn main() -> anyhow::Result<()> {
                 println!("sim: ready lidar={}", link.display());
                 let _ = std::io::stdout().flush();
             })?;
-            eprintln!(
+            tracing::info!(
                 "sim: stopped after {:.1} s: {} collisions, {} scans, {} duty samples ({} refused), {} late cycles",
-                summary.duration_s, summary.collisions, summary.scans, summary.duties_received, summary.duties_refused, summary.overruns
+                summary.duration_s,
+                summary.collisions,
+                summary.scans,
+                summary.duties_received,
+                summary.duties_refused,
+                summary.overruns
             );
             Ok(())
         }

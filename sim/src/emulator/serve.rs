@@ -84,6 +84,8 @@ impl Plugged {
         let before = self.clients;
         self.clients = self.pty.clients();
         if before > 0 && self.clients == 0 {
+            let unread = self.pty.unread() + (self.pending.len() - self.sent);
+            tracing::debug!("lidar emulator: the last client closed {}; {unread} unread bytes discarded", self.pty.slave_path().display());
             self.discard_all(shared);
         }
     }
