@@ -70,6 +70,8 @@ pub struct Controller {
     model: Model,
     pd: PathPd,
     limiter: Limiter,
+    /// The nominal cycle period (s): the limiter's step (see [`Controller::step`]).
+    period_s: f64,
     /// Newest laser pose (the simple loop closes on it).
     laser: Option<Pose2>,
     heartbeat: Stamp,
@@ -111,6 +113,7 @@ impl Controller {
             model: Model::new(pose, capacity, cfg.control.correction_gain, cfg.safety.max_fix_jump_m),
             pd: PathPd::new(&cfg.control),
             limiter: Limiter::new(&cfg.limits, drive),
+            period_s: 1.0 / cfg.cycle.rate_hz,
             laser: None,
             heartbeat: Stamp::ZERO,
             last_fix: Stamp::ZERO,
@@ -343,23 +346,32 @@ impl Controller {
         }
     }
 
-    /// One cycle of `dt` seconds at `now`, after this cycle's inputs were passed in.
+    /// One cycle at `now`, `dt` seconds after the previous one, after this cycle's inputs were
+    /// passed in. `dt` is the time that really passed (the cycle passes the gap between wake
+    /// stamps, bounded): after skipped deadlines the model, the trajectory's set point and the
+    /// PD's derivatives advance by it, so a stall does not leave the model behind the robot,
+    /// which drove on with the held duties all along (thesis §8: the model is the integral of
+    /// what the wheels were told). The limiter alone steps by the nominal period: the duties
+    /// were held through the gap, so allowing `a_max · dt` at once would be a step the wheels
+    /// feel in one cycle.
     pub fn step(&mut self, now: Stamp, dt: f64) -> Output {
+        // First the model: the last cycle's output drove the wheels for the `dt` up to `now`.
+        let encoder_speeds = match self.encoder {
+            Some((counts, speeds)) if self.use_encoders && now.secs_since(counts.stamp) <= ENCODER_FRESH_S => Some(speeds),
+            _ => None,
+        };
+        let last = self.output;
+        let (model_v, model_omega) = encoder_speeds.map_or((last.v, last.omega), |w| self.drive.body_from_wheels(w));
+        self.model.integrate(now, model_v, model_omega, dt);
         self.check_timeouts(now);
         let (v_req, omega_req) = self.phase(now, dt);
         let (v, omega) = if self.machine.state().is_moving() {
-            self.limiter.apply(v_req, omega_req, dt)
+            self.limiter.apply(v_req, omega_req, self.period_s)
         } else {
             // Thesis §2: on stop, fault or end the duty is exactly 0.5, at once.
             self.limiter.reset();
             (0.0, 0.0)
         };
-        let encoder_speeds = match self.encoder {
-            Some((counts, speeds)) if self.use_encoders && now.secs_since(counts.stamp) <= ENCODER_FRESH_S => Some(speeds),
-            _ => None,
-        };
-        let (model_v, model_omega) = encoder_speeds.map_or((v, omega), |w| self.drive.body_from_wheels(w));
-        self.model.integrate(now, model_v, model_omega, dt);
         let wheels = self.drive.wheels_from_body(v, omega);
         self.output = if self.machine.state().is_moving() {
             Output {

@@ -4,16 +4,17 @@
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
+use shared_types::channels::timing::flags as cycle_flags;
 use shared_types::channels::{CycleRecord, Odometry, Status, TIMING_BATCH};
 use shared_types::config::rt_loop::MotorBackend;
 use shared_types::config::{RobotConfig, RtLoopConfig};
 use shared_types::{Pose2, Stamp};
 
-use crate::controller::Controller;
-use crate::io::{Io, IoError};
+use crate::controller::{Controller, Output};
+use crate::io::{Io, IoError, Seen};
 use crate::motor::{Motor, OpenError, PwmSysfs, SimMotor};
 use crate::rt_setup::{self, RtError, RtGuard};
-use crate::timing::{HistogramError, TimingStats};
+use crate::timing::{HistogramError, Input, TimingStats};
 
 /// Everything `configure` needs.
 #[derive(Debug, Clone)]
@@ -58,7 +59,8 @@ pub struct RtLoop {
     /// Records in the timing batch being filled.
     batch_fill: usize,
     period_ns: u64,
-    dt: f64,
+    /// Wake stamp of the previous cycle (zero before the first).
+    last_wake: Stamp,
     status_every: u64,
     cycle: u64,
     /// What the real-time setup did not manage (best-effort mode).
@@ -88,7 +90,7 @@ impl RtLoop {
             timing: TimingStats::new()?,
             batch_fill: 0,
             period_ns,
-            dt: period_ns as f64 * 1e-9,
+            last_wake: Stamp::ZERO,
             status_every: (cfg.cycle.rate_hz / 100.0).round().max(1.0) as u64,
             cycle: 0,
             rt,
@@ -99,6 +101,7 @@ impl RtLoop {
     /// Never allocates.
     pub fn run(&mut self, stop: &AtomicBool, until: Option<Stamp>, max_cycles: Option<u64>) {
         let mut deadline = Stamp::now().add_nanos(self.period_ns);
+        self.io.set_next_deadline(deadline);
         let first = self.cycle;
         while !stop.load(Ordering::Relaxed)
             && until.is_none_or(|end| deadline <= end)
@@ -113,18 +116,23 @@ impl RtLoop {
             self.timing.record(wake.nanos_since(deadline), done.nanos_since(wake));
             let missed;
             (deadline, missed) = next_deadline(deadline, done, self.period_ns);
+            self.io.set_next_deadline(deadline);
             self.timing.overruns += missed;
         }
         self.shutdown();
     }
 
-    /// One cycle: read → update → write.
+    /// One cycle: read → update → write. The step is the time since the previous cycle's wake
+    /// ([`measured_step`]), so a late cycle advances by what really passed.
     pub fn cycle(&mut self, deadline: Stamp, wake: Stamp) {
+        let (step_ns, flags) = measured_step(self.last_wake, wake, self.period_ns);
+        self.last_wake = wake;
         let seen = self.io.read(wake, &mut self.controller);
-        let out = self.controller.step(wake, self.dt);
+        let out = self.controller.step(wake, step_ns as f64 * 1e-9);
         if self.motor.write(wake, self.cycle, out.duty_left, out.duty_right).is_err() {
             self.controller.motor_failed();
         }
+        self.input_latencies(&seen, wake, out);
         let pose = self.controller.model_pose();
         let state = self.controller.state() as u8;
         self.io.publish_odometry(Odometry { stamp: wake, pose_in_map: pose, v: out.v, omega: out.omega, seq: self.cycle, run_state: state, reserved: [0; 7] });
@@ -140,6 +148,9 @@ impl RtLoop {
             safety_scan_stamp: seen.safety_scan,
             cycle: self.cycle,
             applied_pose_fix_seq: seen.applied_fix_seq,
+            step_ns,
+            flags,
+            reserved: 0,
         };
         // Filled in place, one record per cycle: no 6.4 kB copy in any one cycle.
         if let Some(batch) = self.io.timing_batch() {
@@ -154,6 +165,20 @@ impl RtLoop {
             self.batch_fill = 0; // the recorder fell behind: this batch is lost
         }
         self.cycle += 1;
+    }
+
+    /// Publish → use of this cycle's inputs, for `--timing-summary` (issue #17). The stop's ends
+    /// at the neutral duties' write, so it is timed after the write.
+    fn input_latencies(&mut self, seen: &Seen, wake: Stamp, out: Output) {
+        if seen.applied_fix_seq != 0 && !seen.pose_fix.1.is_zero() {
+            self.timing.input(Input::PoseFix, wake.nanos_since(seen.pose_fix.1));
+        }
+        if !seen.safety_publish.is_zero() {
+            self.timing.input(Input::Safety, wake.nanos_since(seen.safety_publish));
+        }
+        if !seen.stop.is_zero() && (out.duty_left, out.duty_right) == (0.5, 0.5) {
+            self.timing.input(Input::Stop, Stamp::now().nanos_since(seen.stop));
+        }
     }
 
     fn status(&self, now: Stamp) -> Status {
@@ -181,13 +206,19 @@ impl RtLoop {
         }
     }
 
-    /// Neutral duties (and PWM disabled) and a last status. Called on every way out.
+    /// Neutral duties (and PWM disabled), a last status and the last, partial timing batch
+    /// (its `len` says how many records it holds), so a recording has every cycle that ran.
+    /// Called on every way out.
     pub fn shutdown(&mut self) {
         let now = Stamp::now();
         let _ = self.motor.shutdown(now, self.cycle);
         let mut status = self.status(now);
         (status.duty_left, status.duty_right) = (0.5, 0.5);
         self.io.publish_status(status);
+        if self.batch_fill > 0 {
+            self.io.publish_timing();
+            self.batch_fill = 0;
+        }
     }
 
     /// After [`RtLoop::run`]: sends what is still queued (the neutral duties among it) and stops
@@ -215,6 +246,33 @@ impl RtLoop {
     pub fn controller(&self) -> &Controller {
         &self.controller
     }
+}
+
+/// The longest step one cycle takes (ns): a longer gap between wakes (the process was stopped,
+/// the VM froze) advances the model, trajectory and controllers by this much only. The stalls
+/// seen on a busy VM last a few ms, up to tens (issue #17); 100 ms is a third of the heartbeat
+/// timeout, so perception's verdicts still reach the state machine in time. Integrating the held
+/// command over a longer blind gap would only trade one model error for another — the robot may
+/// have been stopped by its driver meanwhile — and either is corrected by the next pose fixes
+/// like any model error (thesis §8); the cycle is flagged [`cycle_flags::STEP_BOUNDED`].
+pub const MAX_STEP_NS: u64 = 100_000_000;
+
+/// The step of a cycle that woke at `wake` after one that woke at `last_wake` (zero: first
+/// cycle), bounded to [`MAX_STEP_NS`], and its [`cycle_flags`]. A cycle less than 1.5 periods
+/// after the last is a normal one (wake jitter only) and steps by the measured gap too.
+pub fn measured_step(last_wake: Stamp, wake: Stamp, period_ns: u64) -> (u64, u32) {
+    if last_wake.is_zero() || wake <= last_wake {
+        return (period_ns, 0);
+    }
+    let gap = wake.nanos_since(last_wake);
+    let mut flags = 0;
+    if 2 * gap > 3 * period_ns {
+        flags |= cycle_flags::LONG_STEP;
+    }
+    if gap > MAX_STEP_NS {
+        flags |= cycle_flags::STEP_BOUNDED;
+    }
+    (gap.min(MAX_STEP_NS), flags)
 }
 
 /// The deadline after `deadline` that is still ahead of `done`, and how many were missed: a
@@ -250,5 +308,16 @@ mod tests {
         assert_eq!(next_deadline(t0, t0.add_nanos(ms), ms), (t0.add_nanos(2 * ms), 1));
         // 3.5 periods late: three deadlines missed, the next is still on the 1 ms grid.
         assert_eq!(next_deadline(t0, t0.add_nanos(3 * ms + ms / 2), ms), (t0.add_nanos(4 * ms), 3));
+    }
+
+    #[test]
+    fn steps_are_the_measured_gap_flagged_and_bounded() {
+        let ms = 1_000_000;
+        let t0 = Stamp::from_nanos(1_000 * ms);
+        assert_eq!(measured_step(Stamp::ZERO, t0, ms), (ms, 0), "first cycle: one period");
+        assert_eq!(measured_step(t0, t0.add_nanos(ms + 40_000), ms), (ms + 40_000, 0), "jitter only");
+        assert_eq!(measured_step(t0, t0.add_nanos(50 * ms), ms), (50 * ms, cycle_flags::LONG_STEP));
+        assert_eq!(measured_step(t0, t0.add_nanos(MAX_STEP_NS + ms), ms), (MAX_STEP_NS, cycle_flags::LONG_STEP | cycle_flags::STEP_BOUNDED));
+        assert_eq!(measured_step(t0, t0, ms), (ms, 0), "a clock that did not move");
     }
 }

@@ -2,33 +2,14 @@
 //! the controller; outputs pushed into rings the relay sends (`relay.rs`). Opening allocates
 //! (configure); [`Io::read`] and the `publish_*` methods are real-time safe: atomics and copies.
 
-use shared_types::channels::{MotorDuties, Odometry, Status, TimingBatch};
+use shared_types::channels::{CommandKind, MotorDuties, Odometry, Status, TimingBatch};
 use shared_types::Stamp;
 
 use crate::controller::Controller;
 use crate::relay::{self, CycleSide, RelayThread};
+// Defined beside the ports that fail with it; `io` depends on `relay`, never the reverse.
+pub use crate::relay::IoError;
 use crate::spsc::Producer;
-
-/// A channel could not be opened.
-#[derive(Debug, thiserror::Error)]
-pub enum IoError {
-    /// The node or the relay thread.
-    #[error("iceoryx2 node: {0}")]
-    Node(String),
-    /// A service.
-    #[error(transparent)]
-    Channel(#[from] shared_types::channel::ChannelError),
-    /// A port on a service.
-    #[error("channel `{name}`: cannot create the {port}: {reason}")]
-    Port {
-        /// Service name without prefix.
-        name: &'static str,
-        /// Publisher or subscriber.
-        port: &'static str,
-        /// iceoryx2's reason.
-        reason: String,
-    },
-}
 
 /// What the cycle read, for its timing record.
 #[derive(Debug, Clone, Copy, Default)]
@@ -39,6 +20,10 @@ pub struct Seen {
     pub safety_scan: Stamp,
     /// Seq of the last pose fix received this cycle (0: none).
     pub applied_fix_seq: u64,
+    /// Publish stamp of the newest safety verdict received this cycle (zero: none).
+    pub safety_publish: Stamp,
+    /// Stamp of the newest stop command received this cycle (zero: none).
+    pub stop: Stamp,
 }
 
 /// The cycle's ends of the relay rings, and the relay thread.
@@ -73,6 +58,7 @@ impl Io {
         let r = &mut self.rings;
         while r.path.pop_with(|path| controller.path(now, path)).is_some() {}
         self.seen.applied_fix_seq = 0;
+        (self.seen.safety_publish, self.seen.stop) = (Stamp::ZERO, Stamp::ZERO);
         while let Some(fix) = r.pose_fix.pop() {
             controller.pose_fix(now, &fix);
             self.seen.pose_fix = self.seen.pose_fix.max((fix.scan_stamp, fix.publish_stamp));
@@ -81,14 +67,23 @@ impl Io {
         while let Some(safety) = r.safety.pop() {
             controller.safety(now, &safety);
             self.seen.safety_scan = self.seen.safety_scan.max(safety.scan_stamp);
+            self.seen.safety_publish = self.seen.safety_publish.max(safety.publish_stamp);
         }
         while let Some(counts) = r.encoder.pop() {
             controller.encoder(now, &counts);
         }
         while let Some(command) = r.command.pop() {
             controller.command(now, &command);
+            if command.kind == CommandKind::Stop as u32 {
+                self.seen.stop = self.seen.stop.max(command.stamp);
+            }
         }
         self.seen
+    }
+
+    /// Tells the relay when the cycle reads next, so it ticks just before (one atomic store).
+    pub fn set_next_deadline(&self, deadline: Stamp) {
+        self.rings.next_deadline.set(deadline);
     }
 
     /// Queues the model pose (every cycle). A full ring means the relay fell behind: the value

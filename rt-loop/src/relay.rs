@@ -1,21 +1,49 @@
-//! The relay thread: the only place iceoryx2 runs. Every 1 ms (absolute grid) it receives the
-//! inputs into SPSC rings for the cycle and sends what the cycle queued. iceoryx2 0.10 allocates
-//! an `Rc` per loaned sample and opens shared-memory files when a peer (re)connects, so neither
-//! may happen on the real-time thread (README, "Real-time structure"). Costs ≤ ~1 ms of latency
-//! each way, against 100 ms scans and a 300 ms heartbeat limit.
+//! The relay thread: the only place iceoryx2 runs. It moves received inputs into SPSC rings for
+//! the cycle and sends what the cycle queued. iceoryx2 0.10 allocates an `Rc` per loaned sample
+//! and opens shared-memory files when a peer (re)connects, so neither may happen on the
+//! real-time thread (README, "Real-time structure").
+//!
+//! When it runs (issue #17: an input must be used by the first cycle that starts after it was
+//! published): it waits on a WaitSet for `robot/rt_wake`, which perception notifies after each
+//! pose fix and safety verdict, and takes those inputs at once; and it ticks once per period
+//! [`LEAD_NS`] before the cycle's next deadline (the cycle publishes it), taking everything else
+//! (commands, plans, encoders) and sending the cycle's outputs. After a stall the tick skips to
+//! the next slot on that grid instead of running a catch-up burst.
 
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::time::Duration;
 use std::sync::{mpsc, Arc};
 use std::thread::JoinHandle;
 
+use iceoryx2::port::listener::Listener;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use shared_types::channels::{Command, EncoderCounts, MotorDuties, Odometry, PoseFix, Safety, Status, TimedPath, TimingBatch};
 use shared_types::{Channel, Stamp};
 
-use crate::io::IoError;
 use crate::spsc::{ring, Consumer, Producer};
+
+/// A channel could not be opened.
+#[derive(Debug, thiserror::Error)]
+pub enum IoError {
+    /// The node or the relay thread.
+    #[error("iceoryx2 node: {0}")]
+    Node(String),
+    /// A service.
+    #[error(transparent)]
+    Channel(#[from] shared_types::channel::ChannelError),
+    /// A port on a service.
+    #[error("channel `{name}`: cannot create the {port}: {reason}")]
+    Port {
+        /// Service name without prefix.
+        name: &'static str,
+        /// Publisher or subscriber.
+        port: &'static str,
+        /// iceoryx2's reason.
+        reason: String,
+    },
+}
 
 /// The cycle's ends of the rings.
 pub struct CycleSide {
@@ -37,6 +65,45 @@ pub struct CycleSide {
     pub timing: Producer<TimingBatch>,
     /// `sim/motor` duties, when the sim backend was asked for.
     pub motor: Option<Producer<MotorDuties>>,
+    /// The cycle's next deadline, for the relay's phase.
+    pub next_deadline: NextDeadline,
+}
+
+/// The cycle's next deadline (ns, `CLOCK_MONOTONIC`; 0 before the first), shared with the relay
+/// so it ticks just before the cycle reads. One relaxed atomic store per cycle.
+#[derive(Debug, Clone, Default)]
+pub struct NextDeadline(Arc<AtomicU64>);
+
+impl NextDeadline {
+    /// Called by the cycle once it knows its next deadline. Real-time safe.
+    pub fn set(&self, deadline: Stamp) {
+        self.0.store(deadline.nanos, Ordering::Relaxed);
+    }
+
+    fn get(&self) -> Stamp {
+        Stamp::from_nanos(self.0.load(Ordering::Relaxed))
+    }
+}
+
+/// How long before the cycle's deadline the relay ticks (ns): enough for its wake latency
+/// (p99 ~0.1 ms on this VM) and one pass over the subscribers, so what it takes reaches that
+/// cycle's read.
+pub const LEAD_NS: u64 = 200_000;
+/// The relay's period when the cycle has not said its deadline yet (ns).
+const PERIOD_NS: u64 = 1_000_000;
+
+/// The relay's next tick after `now`: [`LEAD_NS`] before a deadline on the cycle's grid
+/// (`cycle_deadline` and whole periods from it), the first still ahead. After a stall, slots
+/// that passed are skipped, never run in a burst; before the cycle's first deadline, one period.
+pub fn next_tick(cycle_deadline: Stamp, now: Stamp, period_ns: u64) -> Stamp {
+    if cycle_deadline.nanos <= LEAD_NS {
+        return now.add_nanos(period_ns);
+    }
+    let slot = Stamp::from_nanos(cycle_deadline.nanos - LEAD_NS);
+    if slot > now {
+        return slot;
+    }
+    slot.add_nanos((now.nanos_since(slot) / period_ns + 1) * period_ns)
 }
 
 struct RelaySide {
@@ -63,6 +130,8 @@ struct Ports {
     status: Publisher<ipc::Service, Status, ()>,
     timing: Publisher<ipc::Service, TimingBatch, ()>,
     motor: Option<Publisher<ipc::Service, MotorDuties, ()>>,
+    /// `robot/rt_wake`: perception published a pose fix or safety verdict.
+    wake: Listener<ipc::Service>,
     _node: Node<ipc::Service>,
 }
 
@@ -96,6 +165,10 @@ fn open_ports(prefix: &str, with_motor: bool) -> Result<Ports, IoError> {
         status: publisher(&node, prefix)?,
         timing: publisher(&node, prefix)?,
         motor: if with_motor { Some(publisher(&node, prefix)?) } else { None },
+        wake: shared_types::channels::rt_wake::open(&node, prefix)?
+            .listener_builder()
+            .create()
+            .map_err(|e| IoError::Port { name: shared_types::channels::rt_wake::NAME, port: "listener", reason: format!("{e:?}") })?,
         _node: node,
     })
 }
@@ -108,6 +181,7 @@ fn forward<T: Channel + Copy + Send>(sub: &Subscriber<ipc::Service, T, ()>, ring
 }
 
 impl Ports {
+    /// Takes everything received. Cheap when nothing came (one atomic check per subscriber).
     fn receive(&self, r: &mut RelaySide) {
         if let Some(path) = r.pending_path.take_if(|_| !r.path.is_full()) {
             r.path.push(*path);
@@ -180,6 +254,8 @@ pub fn spawn(prefix: &str, with_motor: bool, priority: Option<i32>) -> Result<(C
         pending_path: None,
     };
     let stop = Arc::new(AtomicBool::new(false));
+    let next_deadline = NextDeadline::default();
+    let deadline = next_deadline.clone();
     let (ready_tx, ready_rx) = mpsc::channel();
     let (prefix, thread_stop) = (prefix.to_string(), stop.clone());
     let handle = std::thread::Builder::new()
@@ -199,20 +275,47 @@ pub fn spawn(prefix: &str, with_motor: bool, priority: Option<i32>) -> Result<(C
             };
             // Connect to the publishers that exist before the cycle starts.
             ports.receive(&mut relay);
+            let waitset = WaitSetBuilder::new().signal_handling_mode(SignalHandlingMode::Disabled).create::<ipc::Service>();
+            let guard = waitset.as_ref().ok().and_then(|w| w.attach_notification(&ports.wake).ok());
             let _ = ready_tx.send(Ok(()));
-            let mut tick = Stamp::now();
+            let mut tick = next_tick(deadline.get(), Stamp::now(), PERIOD_NS);
             while !thread_stop.load(Ordering::Acquire) {
-                tick = tick.add_nanos(1_000_000);
-                let ts = tick.to_timespec();
-                // SAFETY: valid timespec, absolute sleep; EINTR only means an early tick.
-                unsafe { libc::clock_nanosleep(libc::CLOCK_MONOTONIC, libc::TIMER_ABSTIME, &ts, core::ptr::null_mut()) };
-                ports.receive(&mut relay);
-                ports.send(&mut relay);
+                let now = Stamp::now();
+                if now >= tick {
+                    ports.receive(&mut relay);
+                    ports.send(&mut relay);
+                    tick = next_tick(deadline.get(), Stamp::now(), PERIOD_NS);
+                    continue;
+                }
+                let woken = match (&waitset, &guard) {
+                    (Ok(waitset), Some(guard)) => waitset
+                        .wait_and_process_once_with_timeout(
+                            |id| {
+                                if id.has_event_from(guard) {
+                                    // Level-triggered: drain, or the next wait returns at once.
+                                    let _ = ports.wake.try_wait(|_| {});
+                                }
+                                CallbackProgression::Continue
+                            },
+                            Duration::from_nanos(tick.nanos_since(now)),
+                        )
+                        .is_ok(),
+                    _ => false,
+                };
+                if woken {
+                    // Woken by perception (or the timeout, then the tick follows at once).
+                    ports.receive(&mut relay);
+                } else {
+                    // No WaitSet: the grid alone, sleeping to the tick (never spinning).
+                    let ts = tick.to_timespec();
+                    // SAFETY: valid timespec, absolute sleep; EINTR only means an early wake.
+                    unsafe { libc::clock_nanosleep(libc::CLOCK_MONOTONIC, libc::TIMER_ABSTIME, &ts, core::ptr::null_mut()) };
+                }
             }
             ports.send(&mut relay);
         })
         .map_err(|e| IoError::Node(format!("cannot start the relay thread: {e}")))?;
-    let cycle = CycleSide { command, path, pose_fix, safety, encoder, odometry, status, timing, motor: with_motor.then_some(motor) };
+    let cycle = CycleSide { command, path, pose_fix, safety, encoder, odometry, status, timing, motor: with_motor.then_some(motor), next_deadline };
     match ready_rx.recv() {
         Ok(Ok(())) => Ok((cycle, RelayThread { stop, handle: Some(handle) })),
         Ok(Err(e)) => Err(e),

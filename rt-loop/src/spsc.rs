@@ -21,9 +21,10 @@ struct Ring<T> {
 // read only by the one consumer after it saw `head` (Acquire) and before it frees it via `tail`.
 unsafe impl<T: Copy + Send> Sync for Ring<T> {}
 
-/// The writing end (the real-time cycle).
+/// The writing end: the real-time cycle on the outbound rings (odometry, status, timing,
+/// duties), the relay thread on the inbound ones (commands, plans, pose fixes, safety, encoders).
 pub struct Producer<T>(Arc<Ring<T>>);
-/// The reading end (the publishing thread).
+/// The reading end: the relay thread on the outbound rings, the cycle on the inbound ones.
 pub struct Consumer<T>(Arc<Ring<T>>);
 
 /// A ring of `capacity` slots, each set to `fill`, allocated and touched here (configure time).
@@ -35,7 +36,7 @@ pub fn ring<T: Copy + Send>(capacity: usize, fill: T) -> (Producer<T>, Consumer<
 
 impl<T: Copy + Send> Producer<T> {
     /// Appends `value`; when the ring is full the value is dropped and counted (the reader fell
-    /// behind; the cycle never waits). Real-time safe: two atomics and a copy.
+    /// behind; neither side ever waits). Real-time safe: two atomics and a copy.
     pub fn push(&mut self, value: T) -> bool {
         let r = &self.0;
         let head = r.head.load(Ordering::Relaxed);

@@ -3,11 +3,17 @@
 
 use hdrhistogram::Histogram;
 
-/// Both histograms, in nanoseconds, 1 ns … 10 s at 3 significant digits.
+/// The histograms, in nanoseconds, 1 ns … 10 s at 3 significant digits.
 #[derive(Debug)]
 pub struct TimingStats {
     wake: Histogram<u64>,
     compute: Histogram<u64>,
+    /// Pose fix publish stamp → wake of the cycle that used it.
+    fix_to_applied: Histogram<u64>,
+    /// Safety verdict publish stamp → wake of the cycle that used it.
+    safety_to_applied: Histogram<u64>,
+    /// Stop command stamp → end of the cycle that wrote neutral duties to the backend.
+    stop_to_neutral: Histogram<u64>,
     /// Cycles run.
     pub cycles: u64,
     /// Deadlines missed.
@@ -35,6 +41,41 @@ pub struct Summary {
     pub compute_p99_us: f64,
     /// Maximum.
     pub compute_max_us: f64,
+    /// Pose fixes used; publish → the wake of the cycle that used it, p50 µs.
+    pub pose_fixes: u64,
+    /// p50.
+    pub pose_fix_to_applied_p50_us: f64,
+    /// p99.
+    pub pose_fix_to_applied_p99_us: f64,
+    /// Maximum.
+    pub pose_fix_to_applied_max_us: f64,
+    /// Safety verdicts used; publish → the wake of the cycle that used it.
+    pub safety_verdicts: u64,
+    /// p50.
+    pub safety_to_applied_p50_us: f64,
+    /// p99.
+    pub safety_to_applied_p99_us: f64,
+    /// Maximum.
+    pub safety_to_applied_max_us: f64,
+    /// Stop commands seen; stamp → neutral duties written to the motor backend.
+    pub stops: u64,
+    /// p50.
+    pub stop_to_neutral_p50_us: f64,
+    /// p99.
+    pub stop_to_neutral_p99_us: f64,
+    /// Maximum.
+    pub stop_to_neutral_max_us: f64,
+}
+
+/// Which input latency [`TimingStats::input`] records.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Input {
+    /// A pose fix, publish → wake.
+    PoseFix,
+    /// A safety verdict, publish → wake.
+    Safety,
+    /// A stop command, stamp → neutral written.
+    Stop,
 }
 
 /// Histograms could not be created (a bug in the bounds).
@@ -46,7 +87,15 @@ impl TimingStats {
     /// Empty statistics (allocates the histograms; configure only).
     pub fn new() -> Result<TimingStats, HistogramError> {
         let make = || Histogram::<u64>::new_with_bounds(1, 10_000_000_000, 3).map_err(|e| HistogramError(e.to_string()));
-        Ok(TimingStats { wake: make()?, compute: make()?, cycles: 0, overruns: 0 })
+        Ok(TimingStats {
+            wake: make()?,
+            compute: make()?,
+            fix_to_applied: make()?,
+            safety_to_applied: make()?,
+            stop_to_neutral: make()?,
+            cycles: 0,
+            overruns: 0,
+        })
     }
 
     /// Records one cycle. Real-time safe (counts into preallocated buckets; out-of-range values
@@ -57,9 +106,20 @@ impl TimingStats {
         self.cycles += 1;
     }
 
+    /// Records one input's latency. Real-time safe.
+    pub fn input(&mut self, input: Input, latency_ns: u64) {
+        let h = match input {
+            Input::PoseFix => &mut self.fix_to_applied,
+            Input::Safety => &mut self.safety_to_applied,
+            Input::Stop => &mut self.stop_to_neutral,
+        };
+        h.saturating_record(latency_ns.max(1));
+    }
+
     /// The summary so far.
     pub fn summary(&self) -> Summary {
         let us = |ns: u64| ns as f64 / 1000.0;
+        let q = |h: &Histogram<u64>, q: f64| if h.is_empty() { 0.0 } else { us(h.value_at_quantile(q)) };
         Summary {
             cycles: self.cycles,
             overruns: self.overruns,
@@ -70,6 +130,18 @@ impl TimingStats {
             compute_p50_us: us(self.compute.value_at_quantile(0.5)),
             compute_p99_us: us(self.compute.value_at_quantile(0.99)),
             compute_max_us: us(self.compute.max()),
+            pose_fixes: self.fix_to_applied.len(),
+            pose_fix_to_applied_p50_us: q(&self.fix_to_applied, 0.5),
+            pose_fix_to_applied_p99_us: q(&self.fix_to_applied, 0.99),
+            pose_fix_to_applied_max_us: q(&self.fix_to_applied, 1.0),
+            safety_verdicts: self.safety_to_applied.len(),
+            safety_to_applied_p50_us: q(&self.safety_to_applied, 0.5),
+            safety_to_applied_p99_us: q(&self.safety_to_applied, 0.99),
+            safety_to_applied_max_us: q(&self.safety_to_applied, 1.0),
+            stops: self.stop_to_neutral.len(),
+            stop_to_neutral_p50_us: q(&self.stop_to_neutral, 0.5),
+            stop_to_neutral_p99_us: q(&self.stop_to_neutral, 0.99),
+            stop_to_neutral_max_us: q(&self.stop_to_neutral, 1.0),
         }
     }
 }
@@ -90,5 +162,12 @@ mod tests {
         assert!((s.wake_p99_us - 990.0).abs() < 1.0, "{s:?}");
         assert!((s.wake_max_us - 1000.0).abs() < 1.0, "{s:?}");
         assert!((s.compute_p99_us - 5.0).abs() < 0.01, "{s:?}");
+        assert_eq!((s.pose_fixes, s.stops, s.pose_fix_to_applied_p99_us), (0, 0, 0.0), "nothing recorded: zeros");
+        t.input(Input::Stop, 300_000);
+        t.input(Input::PoseFix, 800_000);
+        let s = t.summary();
+        assert_eq!((s.stops, s.pose_fixes, s.safety_verdicts), (1, 1, 0));
+        assert!((s.stop_to_neutral_max_us - 300.0).abs() < 0.5, "{s:?}");
+        assert!((s.pose_fix_to_applied_p50_us - 800.0).abs() < 1.0, "{s:?}");
     }
 }

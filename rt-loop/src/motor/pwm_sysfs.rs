@@ -142,7 +142,10 @@ impl PwmSysfs {
         (duty * self.period_ns as f64).round() as u64
     }
 
-    /// Writes the duties that changed. Real-time safe: a `write(2)` of ≤ 21 bytes per change.
+    /// Writes the duties that changed. Real-time safe: a `write(2)` of ≤ 21 bytes per change to
+    /// an open file, no allocation. It runs in the cycle on purpose (ros2_control writes the
+    /// hardware in its cycle too): a stop reaches the pins in the cycle that decided it and a
+    /// failed write faults that cycle; the kernel's PWM driver takes its chip lock for it.
     pub fn write(&mut self, duty_left: f64, duty_right: f64) -> Result<(), WriteError> {
         let (left, right) = (self.duty_ns(duty_left), self.duty_ns(duty_right));
         self.left.set_duty(left)?;

@@ -8,6 +8,7 @@ pub mod motor;
 pub mod odometry;
 pub mod path;
 pub mod pose_fix;
+pub mod rt_wake;
 pub mod safety;
 pub mod scan;
 pub mod status;

@@ -27,6 +27,22 @@ pub struct CycleRecord {
     pub cycle: u64,
     /// Sequence of the pose fix *applied in this cycle* (0: none applied this cycle).
     pub applied_pose_fix_seq: u64,
+    /// Time this cycle advanced the model, trajectory and controllers by (ns): the gap since the
+    /// previous cycle's wake, bounded (rt-loop `cycle::MAX_STEP_NS`).
+    pub step_ns: u64,
+    /// [`flags`] of this cycle.
+    pub flags: u32,
+    /// Padding, zero.
+    pub reserved: u32,
+}
+
+/// [`CycleRecord::flags`] bits.
+pub mod flags {
+    /// Deadlines were skipped before this cycle (its step is longer than 1.5 periods): it
+    /// advanced by the measured time, not by one period.
+    pub const LONG_STEP: u32 = 1;
+    /// The gap since the previous wake exceeded the bound; the step was cut to it.
+    pub const STEP_BOUNDED: u32 = 2;
 }
 
 /// A batch of consecutive cycle records; `len` of `records` are valid.
@@ -56,6 +72,9 @@ impl TimingBatch {
             safety_scan_stamp: Stamp::ZERO,
             cycle: 0,
             applied_pose_fix_seq: 0,
+            step_ns: 0,
+            flags: 0,
+            reserved: 0,
         }; TIMING_BATCH],
     };
 

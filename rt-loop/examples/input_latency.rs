@@ -1,0 +1,92 @@
+//! Benchmark (issue #17): how long an input takes from its publisher to the cycle that uses it,
+//! through real iceoryx2 channels and the relay thread. A stand-in perception publishes a pose
+//! fix and a safety verdict every 100 ms at a random phase against the cycle, each followed by
+//! the `robot/rt_wake` notification as perception does; a stand-in operator sends a stop
+//! command every 100 ms (no notification: `robot` does not send one). Prints rt-loop's
+//! `--timing-summary` figures: publish → the wake of the first cycle that used it, and stop →
+//! neutral duties written. The real-time setup runs best-effort, as in the binary.
+//! `cargo run --release -p rt-loop --example input_latency [-- SECONDS]`
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use iceoryx2::prelude::*;
+use rt_loop::{Options, RtLoop};
+use shared_types::channel::open;
+use shared_types::channels::{rt_wake, Command, CommandKind, PoseFix, Safety};
+use shared_types::config::rt_loop::MotorBackend;
+use shared_types::config::{self, repo_configs_dir};
+use shared_types::{Pose2, Stamp};
+
+fn peers(prefix: String, seconds: f64, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
+    let node = NodeBuilder::new().signal_handling_mode(SignalHandlingMode::Disabled).create::<ipc::Service>()?;
+    let fix = open::<ipc::Service, PoseFix>(&node, &prefix)?.publisher_builder().create()?;
+    let safety = open::<ipc::Service, Safety>(&node, &prefix)?.publisher_builder().create()?;
+    let command = open::<ipc::Service, Command>(&node, &prefix)?.publisher_builder().create()?;
+    let wake = rt_wake::open(&node, &prefix)?.notifier_builder().create()?;
+    let start = Instant::now();
+    let mut k = 0u64;
+    // Xorshift: the phase against the cycle's grid differs every time.
+    let mut noise = 0x9e37_79b9_7f4a_7c15u64;
+    while start.elapsed().as_secs_f64() < seconds {
+        noise ^= noise << 13;
+        noise ^= noise >> 7;
+        noise ^= noise << 17;
+        std::thread::sleep(Duration::from_micros(33_000 + noise % 1000));
+        k += 1;
+        let now = Stamp::now();
+        match k % 3 {
+            0 => {
+                let scan_stamp = Stamp::from_nanos(now.nanos - 100_000_000);
+                fix.send_copy(PoseFix { scan_stamp, publish_stamp: Stamp::now(), pose_in_map: Pose2::default(), rms_m: 0.01, inlier_ratio: 0.9, seq: k, ..Default::default() })?;
+                let _ = wake.notify();
+            }
+            1 => {
+                safety.send_copy(Safety { scan_stamp: now, publish_stamp: Stamp::now(), nearest_m: 1.0, seq: k, ..Default::default() })?;
+                let _ = wake.notify();
+            }
+            _ => {
+                command.send_copy(Command::new(CommandKind::Stop, Pose2::default(), k))?;
+            }
+        }
+    }
+    stop.store(true, Ordering::Relaxed);
+    Ok(())
+}
+
+fn main() -> anyhow::Result<()> {
+    let seconds: f64 = std::env::args().nth(1).map(|s| s.parse()).transpose()?.unwrap_or(30.0);
+    let prefix = format!("rt_input_latency_{}", std::process::id());
+    let opts = Options {
+        config: config::load(&repo_configs_dir().join("rt-loop.toml"))?,
+        robot: config::load(&repo_configs_dir().join("robot.toml"))?,
+        prefix: prefix.clone(),
+        motor: Some(MotorBackend::Null),
+        realtime: true,
+        require_rt: false,
+    };
+    // The peers first: threads spawned after the real-time setup would inherit its SCHED_FIFO
+    // and core. They start publishing once the loop runs.
+    let stop = Arc::new(AtomicBool::new(false));
+    let peer = {
+        let stop = stop.clone();
+        std::thread::spawn(move || {
+            std::thread::sleep(Duration::from_millis(500));
+            peers(prefix, seconds, stop)
+        })
+    };
+    let mut rt = RtLoop::configure(&opts)?;
+    for warning in &rt.rt.warnings {
+        eprintln!("warning: {warning}; best-effort");
+    }
+    rt.run(&stop, None, None);
+    rt.finish();
+    peer.join().map_err(|_| anyhow::anyhow!("the peer thread panicked"))??;
+    let s = rt.timing().summary();
+    println!("cycles {} overruns {}  wake p50 {:.1} µs p99 {:.1} µs max {:.1} µs", s.cycles, s.overruns, s.wake_p50_us, s.wake_p99_us, s.wake_max_us);
+    println!("pose fix → applied (n {}): p50 {:.0} µs  p99 {:.0} µs  max {:.0} µs", s.pose_fixes, s.pose_fix_to_applied_p50_us, s.pose_fix_to_applied_p99_us, s.pose_fix_to_applied_max_us);
+    println!("safety → applied   (n {}): p50 {:.0} µs  p99 {:.0} µs  max {:.0} µs", s.safety_verdicts, s.safety_to_applied_p50_us, s.safety_to_applied_p99_us, s.safety_to_applied_max_us);
+    println!("stop → neutral     (n {}): p50 {:.0} µs  p99 {:.0} µs  max {:.0} µs", s.stops, s.stop_to_neutral_p50_us, s.stop_to_neutral_p99_us, s.stop_to_neutral_max_us);
+    Ok(())
+}
