@@ -13,6 +13,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use anyhow::{Context, Result};
+use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::prelude::*;
 use perception::lidar::{LidarDriver, LidarScan, LidarState};
@@ -88,6 +89,8 @@ struct Outputs {
     safety: Publisher<ipc::Service, Safety, ()>,
     path: Publisher<ipc::Service, TimedPath, ()>,
     scan: Publisher<ipc::Service, ScanRecord, ()>,
+    /// Wakes rt-loop's relay after a pose fix or safety verdict (`robot/rt_wake`, issue #17).
+    rt_wake: Notifier<ipc::Service>,
     fix_seq: u64,
     safety_seq: u64,
     last_safety: Safety,
@@ -99,6 +102,7 @@ impl Outputs {
         safety.seq = self.safety_seq;
         safety.publish_stamp = Stamp::now();
         self.safety.loan_uninit()?.write_payload(safety).send()?;
+        let _ = self.rt_wake.notify(); // unheard, the relay's own 1 ms tick still takes it
         self.last_safety = safety;
         Ok(())
     }
@@ -135,6 +139,7 @@ pub fn run(args: Args) -> Result<()> {
         safety: open::<_, Safety>(&node, p)?.publisher_builder().create()?,
         path: open::<_, TimedPath>(&node, p)?.publisher_builder().create()?,
         scan: open::<_, ScanRecord>(&node, p)?.publisher_builder().create()?,
+        rt_wake: shared_types::channels::rt_wake::open(&node, p)?.notifier_builder().create()?,
         fix_seq: 0,
         safety_seq: 0,
         last_safety: Safety::default(),
@@ -228,6 +233,7 @@ pub fn run(args: Args) -> Result<()> {
                         reserved: [0; 7],
                     };
                     out.pose_fix.loan_uninit()?.write_payload(fix).send()?;
+                    let _ = out.rt_wake.notify();
                 }
                 if result.new_plan {
                     out.path(pipeline.path())?;
