@@ -27,6 +27,8 @@ enum Command {
 
 #[derive(Debug, Subcommand)]
 enum Bench {
+    /// Global localisation (no initial pose) on a CARMEN log with TRUEPOS.
+    Global(cli::bench_global::Args),
     /// Localisation on a CARMEN log against a map.
     Localize(cli::bench_localize::Args),
     /// Planning on a map.
@@ -41,6 +43,7 @@ fn main() -> std::process::ExitCode {
         Command::Run(a) => cli::run::run(a),
         Command::LidarDump(a) => cli::lidar_dump::run(a),
         Command::Replay(a) => cli::replay::run(a),
+        Command::Bench(Bench::Global(a)) => cli::bench_global::run(a),
         Command::Bench(Bench::Localize(a)) => cli::bench_localize::run(a),
         Command::Bench(Bench::Plan(a)) => cli::bench_plan::run(a),
     };

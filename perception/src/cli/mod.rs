@@ -1,4 +1,5 @@
 //! Subcommands of the `perception` binary.
+pub mod bench_global;
 pub mod bench_localize;
 pub mod bench_plan;
 pub mod lidar_dump;

@@ -1,0 +1,231 @@
+//! Global localisation from one scan (issue 13): no initial pose. The whole map is searched with
+//! the correlative matcher ([`crate::correlative`], Hess et al. 2016 §V.C), a pose is claimed
+//! only when the best distinct alternative — a different place or heading, not a neighbour of the
+//! best — scores clearly lower, and the claim is refined by the ICP of [`crate::localize`], whose
+//! quality gate must accept it and must land where the search said (a refinement that wanders off
+//! means the search's peak was not the scan's place). Everything else is "cannot localise", with
+//! the reason; a doubtful pose is never returned as a fix.
+
+use std::collections::HashSet;
+
+use shared_types::geometry::wrap_angle;
+use shared_types::map::OccupancyGrid;
+use shared_types::Pose2;
+
+use crate::correlative::{CorrelativeError, CorrelativeMatcher, Exclusion, GridParams, Match, MatchGrid, SearchStats, SearchWindow};
+use crate::localize::{filtered_points, map_cloud, IcpResult, LocalizeError, LocalizeParams, Localizer, ScanGeometry};
+
+/// Tuning of the global search. Defaults are set from the lab and Nav2 depot maps (issue 13).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GlobalParams {
+    /// The search grid.
+    pub grid: GridParams,
+    /// Pyramid levels (7 at 5 cm: blocks up to 3.2 m, as Cartographer).
+    pub depth: usize,
+    /// Lowest mean likelihood a claimed match may have.
+    pub min_score: f64,
+    /// A distinct alternative scoring at least this fraction of the best makes the answer
+    /// ambiguous.
+    pub ambiguity_ratio: f64,
+    /// Poses farther than this from the best are distinct places (m)…
+    pub distinct_radius_m: f64,
+    /// … and so are poses turned by more than this (rad).
+    pub distinct_angle_rad: f64,
+    /// Fewer filtered points than this: cannot localise.
+    pub min_points: usize,
+    /// The refined pose must lie within this of the search's pose (m) …
+    pub agreement_m: f64,
+    /// … and turn less than this (rad).
+    pub agreement_rad: f64,
+}
+
+impl Default for GlobalParams {
+    fn default() -> GlobalParams {
+        GlobalParams {
+            grid: GridParams::default(),
+            depth: 7,
+            min_score: 0.5,
+            ambiguity_ratio: 0.9,
+            distinct_radius_m: 0.5,
+            distinct_angle_rad: 20f64.to_radians(),
+            min_points: 40,
+            agreement_m: 0.15,
+            agreement_rad: 3f64.to_radians(),
+        }
+    }
+}
+
+/// Why no pose was claimed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum NotLocalized {
+    /// The scan has too few usable beams.
+    #[error("cannot localise: the scan has {points} usable points, at least {needed} are needed")]
+    TooFewPoints {
+        /// Filtered points of the scan.
+        points: usize,
+        /// [`GlobalParams::min_points`].
+        needed: usize,
+    },
+    /// No pose of the map explains the scan well enough.
+    #[error("cannot localise: no pose of the map scores {min_score:.2} or more (the scan fits nowhere)")]
+    NoMatch {
+        /// [`GlobalParams::min_score`].
+        min_score: f64,
+    },
+    /// A different place fits nearly as well.
+    #[error("ambiguous: {best:?} scores {:.3}, but the distinct {alternative:?} scores {:.3}", best.score, alternative.score)]
+    Ambiguous {
+        /// The best match.
+        best: Match,
+        /// The best distinct alternative.
+        alternative: Match,
+    },
+    /// The refinement's quality gate rejected the best match.
+    #[error("cannot localise: the best match {best:?} did not pass the refinement's quality gate ({refined:?})")]
+    RefinementRejected {
+        /// The search's match.
+        best: Match,
+        /// The refinement.
+        refined: Option<IcpResult>,
+    },
+    /// The refinement moved far from the search's pose.
+    #[error("cannot localise: refining {best:?} moved it {moved_m:.3} m and {turned_rad:.3} rad")]
+    RefinementDisagrees {
+        /// The search's match.
+        best: Match,
+        /// Distance moved (m).
+        moved_m: f64,
+        /// Heading change (rad).
+        turned_rad: f64,
+    },
+}
+
+/// A claimed pose.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GlobalFix {
+    /// `map_from_base`, refined.
+    pub pose: Pose2,
+    /// The search's match before refinement.
+    pub search: Match,
+    /// The refinement.
+    pub refined: IcpResult,
+}
+
+/// What one scan gave, with the search's effort.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GlobalOutcome {
+    /// The fix, or why there is none.
+    pub result: Result<GlobalFix, NotLocalized>,
+    /// The best search's statistics (`None` when no search ran).
+    pub stats: Option<SearchStats>,
+}
+
+/// Input global localisation cannot work with at all.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum GlobalError {
+    /// The map or a parameter is unusable for the search.
+    #[error("cannot localise on this map: {0}")]
+    Map(#[from] CorrelativeError),
+    /// The scan or the refinement's input is unusable.
+    #[error("cannot localise: {0}")]
+    Localize(#[from] LocalizeError),
+}
+
+/// Global localisation on one map.
+#[derive(Debug)]
+pub struct GlobalLocalizer {
+    matcher: CorrelativeMatcher,
+    refiner: Localizer,
+    params: LocalizeParams,
+    base_from_laser: Pose2,
+    global: GlobalParams,
+}
+
+impl GlobalLocalizer {
+    /// Precomputes the search grid and the refinement's map cloud (once per map).
+    pub fn new(map: &OccupancyGrid, params: LocalizeParams, base_from_laser: Pose2, global: GlobalParams) -> Result<GlobalLocalizer, GlobalError> {
+        check_params(&global)?;
+        let matcher = CorrelativeMatcher::new(MatchGrid::from_occupancy(map, &global.grid)?, global.depth);
+        let refiner = Localizer::new(map_cloud(map)?, params.clone(), base_from_laser);
+        Ok(GlobalLocalizer { matcher, refiner, params, base_from_laser, global })
+    }
+
+    /// The matcher (map building and tests reuse it).
+    pub fn matcher(&self) -> &CorrelativeMatcher {
+        &self.matcher
+    }
+
+    /// Searches the whole map for the scan `ranges` (m, raw) with `geometry`.
+    pub fn localize(&mut self, ranges: &[f64], geometry: &ScanGeometry) -> Result<GlobalOutcome, GlobalError> {
+        let window = SearchWindow::whole_map(self.matcher.grid());
+        self.localize_in(ranges, geometry, &window)
+    }
+
+    /// As [`GlobalLocalizer::localize`] within `window` (an operator's hint narrows the search).
+    pub fn localize_in(&mut self, ranges: &[f64], geometry: &ScanGeometry, window: &SearchWindow) -> Result<GlobalOutcome, GlobalError> {
+        let points = filtered_points(ranges, geometry, &self.base_from_laser, &self.params.filters)?;
+        self.locate_points(points, window)
+    }
+
+    /// The search on already filtered points (in `base`, from [`filtered_points`]).
+    pub fn locate_points(&mut self, points_in_base: Vec<[f64; 2]>, window: &SearchWindow) -> Result<GlobalOutcome, GlobalError> {
+        let g = self.global;
+        if points_in_base.len() < g.min_points {
+            return Ok(GlobalOutcome { result: Err(NotLocalized::TooFewPoints { points: points_in_base.len(), needed: g.min_points }), stats: None });
+        }
+        let sparse = one_per_cell(&points_in_base, self.matcher.grid().resolution());
+        let (best, stats) = self.matcher.best(&sparse, window, g.min_score)?;
+        let Some(best) = best else {
+            return Ok(GlobalOutcome { result: Err(NotLocalized::NoMatch { min_score: g.min_score }), stats: Some(stats) });
+        };
+        let exclusion = Exclusion { centre: best.pose, radius_m: g.distinct_radius_m, angle_rad: g.distinct_angle_rad };
+        let (alternative, _) = self.matcher.best_excluding(&sparse, window, g.ambiguity_ratio * best.score, &exclusion)?;
+        if let Some(alternative) = alternative {
+            return Ok(GlobalOutcome { result: Err(NotLocalized::Ambiguous { best, alternative }), stats: Some(stats) });
+        }
+        Ok(GlobalOutcome { result: self.refine(points_in_base, best)?, stats: Some(stats) })
+    }
+
+    fn refine(&mut self, points_in_base: Vec<[f64; 2]>, best: Match) -> Result<Result<GlobalFix, NotLocalized>, GlobalError> {
+        // A global fix is a new start: the obstacle filter must not compare with an old scan.
+        self.refiner.forget_previous();
+        let outcome = self.refiner.locate(points_in_base, best.pose)?;
+        self.refiner.forget_previous();
+        let Some(refined) = outcome.icp.filter(|_| outcome.localized) else {
+            return Ok(Err(NotLocalized::RefinementRejected { best, refined: outcome.icp }));
+        };
+        let moved_m = refined.pose.distance_to(&best.pose);
+        let turned_rad = wrap_angle(refined.pose.theta - best.pose.theta).abs();
+        if moved_m > self.global.agreement_m || turned_rad > self.global.agreement_rad {
+            return Ok(Err(NotLocalized::RefinementDisagrees { best, moved_m, turned_rad }));
+        }
+        Ok(Ok(GlobalFix { pose: refined.pose, search: best, refined }))
+    }
+}
+
+fn check_params(g: &GlobalParams) -> Result<(), CorrelativeError> {
+    let bad = |name: &'static str, reason: String| Err(CorrelativeError::BadParameter { name, reason });
+    if !(1..=12).contains(&g.depth) {
+        return bad("depth", format!("{} is not in 1…12", g.depth));
+    }
+    if !(g.min_score.is_finite() && (0.0..=1.0).contains(&g.min_score)) {
+        return bad("min_score", format!("{} is not in 0…1", g.min_score));
+    }
+    if !(g.ambiguity_ratio.is_finite() && g.ambiguity_ratio > 0.0 && g.ambiguity_ratio <= 1.0) {
+        return bad("ambiguity_ratio", format!("{} is not in (0, 1]", g.ambiguity_ratio));
+    }
+    for (name, v) in [("distinct_radius_m", g.distinct_radius_m), ("distinct_angle_rad", g.distinct_angle_rad), ("agreement_m", g.agreement_m), ("agreement_rad", g.agreement_rad)] {
+        if !(v.is_finite() && v >= 0.0) {
+            return bad(name, format!("{v} is not a finite, non-negative number"));
+        }
+    }
+    Ok(())
+}
+
+/// One point per search cell (in `base`): near walls the URG gives several beams per cell, far
+/// ones one per several cells; without this the near wall outvotes the room (Cartographer
+/// filters the same way before its search, its `adaptive_voxel_filter`).
+pub fn one_per_cell(points_in_base: &[[f64; 2]], cell_m: f64) -> Vec<[f64; 2]> {
+    let mut seen = HashSet::with_capacity(points_in_base.len());
+    points_in_base.iter().copied().filter(|p| seen.insert(((p[0] / cell_m).floor() as i64, (p[1] / cell_m).floor() as i64))).collect()
+}

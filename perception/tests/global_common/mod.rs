@@ -1,0 +1,126 @@
+//! Fixtures of the global-localisation tests: hand-made maps, scans ray-cast exactly against
+//! them, and scans of the real maps in `maps/` made by the simulator (`sim::dataset`).
+#![allow(dead_code, clippy::unwrap_used, clippy::expect_used)]
+
+use std::path::{Path, PathBuf};
+
+use shared_types::carmen::{read_log, Entry, LaserScan};
+use shared_types::config::{self, PerceptionConfig, RobotConfig};
+use shared_types::map::{OccupancyGrid, FREE, OCCUPIED};
+use shared_types::Pose2;
+
+use perception::localize::ScanGeometry;
+
+pub fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+pub fn perception_config() -> PerceptionConfig {
+    config::load(&repo().join("configs/perception.toml")).unwrap()
+}
+
+pub fn robot_config() -> RobotConfig {
+    config::load(&repo().join("configs/robot.toml")).unwrap()
+}
+
+/// An L-shaped room with a pillar and a box (no symmetry): free inside, 10 cm walls, unknown
+/// outside; `res` cells, origin (−0.5, −0.5).
+pub fn l_room(res: f64) -> OccupancyGrid {
+    let (w, h) = (8.0, 6.0);
+    let (cols, rows) = (((w + 1.0) / res).round() as usize, ((h + 1.0) / res).round() as usize);
+    let mut grid = OccupancyGrid::filled(cols, rows, res, Pose2::new(-0.5, -0.5, 0.0), -1);
+    let inside = |x: f64, y: f64| (0.0..=w).contains(&x) && (0.0..=h).contains(&y) && !(x > 5.0 && y > 3.5);
+    for iy in 0..rows as i64 {
+        for ix in 0..cols as i64 {
+            let (x, y) = grid.cell_center(ix, iy);
+            let pillar = (x - 2.0).hypot(y - 4.0) < 0.25;
+            let boxed = (3.5..=4.3).contains(&x) && (1.0..=1.4).contains(&y);
+            if inside(x, y) && !pillar && !boxed {
+                grid.set(ix, iy, FREE);
+            } else if [(-0.1, 0.0), (0.1, 0.0), (0.0, -0.1), (0.0, 0.1), (0.0, 0.0)].iter().any(|(dx, dy)| inside(x + dx, y + dy)) {
+                grid.set(ix, iy, OCCUPIED);
+            }
+        }
+    }
+    grid
+}
+
+/// A plain walled rectangle `w × h` (two-fold symmetric), as [`l_room`] otherwise.
+pub fn rectangle(res: f64, w: f64, h: f64) -> OccupancyGrid {
+    let (cols, rows) = (((w + 1.0) / res).round() as usize, ((h + 1.0) / res).round() as usize);
+    let mut grid = OccupancyGrid::filled(cols, rows, res, Pose2::new(-0.5, -0.5, 0.0), -1);
+    for iy in 0..rows as i64 {
+        for ix in 0..cols as i64 {
+            let (x, y) = grid.cell_center(ix, iy);
+            if (0.0..=w).contains(&x) && (0.0..=h).contains(&y) {
+                grid.set(ix, iy, FREE);
+            } else if (-0.1..=w + 0.1).contains(&x) && (-0.1..=h + 0.1).contains(&y) {
+                grid.set(ix, iy, OCCUPIED);
+            }
+        }
+    }
+    grid
+}
+
+/// Range from (x, y) along `angle` to the first occupied cell, marched in 1/20-cell steps;
+/// `None` beyond `max_range`.
+pub fn raycast(grid: &OccupancyGrid, x: f64, y: f64, angle: f64, max_range: f64) -> Option<f64> {
+    let step = grid.resolution / 20.0;
+    let (dx, dy) = (angle.cos(), angle.sin());
+    let mut r = 0.0;
+    while r < max_range {
+        let (ix, iy) = grid.cell_of(x + r * dx, y + r * dy);
+        if grid.get(ix, iy).is_some_and(|v| v > 50) {
+            return Some(r);
+        }
+        r += step;
+    }
+    None
+}
+
+/// Points (in `base`) of a 360-beam, 360° noiseless scan from `pose` (laser at `base`).
+pub fn scan_points(grid: &OccupancyGrid, pose: Pose2, max_range: f64) -> Vec<[f64; 2]> {
+    (0..360)
+        .filter_map(|i| {
+            let a = (i as f64).to_radians();
+            raycast(grid, pose.x, pose.y, pose.theta + a, max_range).map(|r| [r * a.cos(), r * a.sin()])
+        })
+        .collect()
+}
+
+/// A scenario on `map` (repo-relative) for `sim::dataset`, parsed as if it sat in
+/// `configs/scenarios/`.
+pub fn scenario(map: &str) -> sim::scenario::Scenario {
+    let text = format!(
+        "description = \"global localisation test\"\nmap = \"../../{map}\"\nrobot = \"../robot.toml\"\n\
+         start = {{ x = 2.0, y = 2.0, theta = 0.0 }}\ngoal = {{ x = 2.0, y = 2.0, theta = 0.0 }}\nseed = 1\n\
+         [lidar]\nrange_noise_m = 0.01\nmax_range_m = 5.6\n"
+    );
+    sim::scenario::Scenario::parse(&repo().join("configs/scenarios/global_test.toml"), &text).unwrap()
+}
+
+/// `n` random poses on `map` with their 240° URG scans (1 cm noise, 5.6 m), as `sim dataset` makes
+/// them, read back through the CARMEN writer and reader.
+pub fn dataset(map: &str, n: usize, seed: u64) -> Vec<(Pose2, LaserScan)> {
+    let scenario = scenario(map);
+    let options = sim::dataset::DatasetOptions { poses: n, seed, range_noise_m: Some(0.01), max_range_m: Some(5.6) };
+    let samples = sim::dataset::generate(&scenario, &options).unwrap();
+    let text = sim::dataset::to_log(&scenario, &options, &samples, 5.6);
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("dataset.clf");
+    std::fs::write(&path, text).unwrap();
+    let mut truth = None;
+    let mut out = Vec::new();
+    for entry in read_log(&path).unwrap() {
+        match entry {
+            Entry::TruePos { truth: t, .. } => truth = Some(t),
+            Entry::Laser(scan) => out.push((truth.unwrap(), scan)),
+            Entry::Odom { .. } => {}
+        }
+    }
+    out
+}
+
+pub fn geometry(scan: &LaserScan) -> ScanGeometry {
+    ScanGeometry { start_angle: scan.start_angle, angle_increment: scan.angle_increment, max_range: scan.max_range }
+}

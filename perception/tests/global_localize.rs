@@ -1,0 +1,103 @@
+//! Global localisation from one scan (issue 13) on simulated URG scans of the real maps in
+//! `maps/`: a claim is right, a symmetric place is refused as ambiguous, bad input says why.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod global_common;
+
+use global_common::{dataset, geometry, perception_config, robot_config};
+use perception::correlative::CorrelativeError;
+use perception::global::{GlobalError, GlobalLocalizer, GlobalParams, NotLocalized};
+use perception::localize::LocalizeParams;
+use shared_types::geometry::wrap_angle;
+use shared_types::map::{load_map, OccupancyGrid, FREE};
+use shared_types::Pose2;
+
+fn localizer(map: &OccupancyGrid) -> GlobalLocalizer {
+    GlobalLocalizer::new(map, LocalizeParams::from(&perception_config()), robot_config().laser.base_from_laser(), GlobalParams::default()).unwrap()
+}
+
+fn map(name: &str) -> OccupancyGrid {
+    load_map(&global_common::repo().join(name)).unwrap().1
+}
+
+/// On the 30 m × 15 m Nav2 depot (5 cm), most random poses are claimed, and every claim is
+/// within 5 cm and 2° of the truth.
+#[test]
+fn depot_claims_are_right() {
+    let grid = map("maps/nav2-depot.yaml");
+    let mut global = localizer(&grid);
+    let (mut claimed, mut refused) = (0, Vec::new());
+    let samples = dataset("maps/nav2-depot.yaml", 8, 3);
+    for (i, (truth, scan)) in samples.iter().enumerate() {
+        match global.localize(&scan.ranges, &geometry(scan)).unwrap().result {
+            Ok(fix) => {
+                claimed += 1;
+                let (d, a) = (fix.pose.distance_to(truth), wrap_angle(fix.pose.theta - truth.theta).abs());
+                assert!(d <= 0.05 && a <= 2f64.to_radians(), "scan {i}: claimed {:?}, truth {truth:?} ({d:.3} m, {a:.3} rad)", fix.pose);
+            }
+            Err(why) => refused.push(format!("scan {i}: {why}")),
+        }
+    }
+    assert!(claimed >= 6, "only {claimed} of {} claimed: {refused:#?}", samples.len());
+}
+
+/// In the lab (a near-symmetric room), every claim is right; a refusal names an alternative.
+#[test]
+fn lab_never_claims_a_wrong_pose() {
+    let grid = map("maps/lab.yaml");
+    let mut global = localizer(&grid);
+    let samples = dataset("maps/lab.yaml", 6, 5);
+    let mut claimed = 0;
+    for (i, (truth, scan)) in samples.iter().enumerate() {
+        match global.localize(&scan.ranges, &geometry(scan)).unwrap().result {
+            Ok(fix) => {
+                claimed += 1;
+                let (d, a) = (fix.pose.distance_to(truth), wrap_angle(fix.pose.theta - truth.theta).abs());
+                assert!(d <= 0.05 && a <= 2f64.to_radians(), "scan {i}: claimed {:?}, truth {truth:?}", fix.pose);
+            }
+            Err(NotLocalized::Ambiguous { best, alternative }) => {
+                assert!(best.pose.distance_to(&alternative.pose) > 0.5 || wrap_angle(best.pose.theta - alternative.pose.theta).abs() > 0.3, "scan {i}: {best:?} and {alternative:?} are neighbours");
+            }
+            Err(other) => panic!("scan {i}: {other}"),
+        }
+    }
+    assert!(claimed >= 1, "nothing claimed in the lab");
+}
+
+/// A scan with almost no valid beams and a map with no walls: "cannot localise" with the reason.
+#[test]
+fn bad_input_cannot_localise_with_a_reason() {
+    let grid = map("maps/nav2-depot.yaml");
+    let mut global = localizer(&grid);
+    let (_, scan) = dataset("maps/nav2-depot.yaml", 1, 9).remove(0);
+    let mut ranges = vec![0.0; scan.ranges.len()];
+    ranges[100..110].copy_from_slice(&scan.ranges[100..110]);
+    let outcome = global.localize(&ranges, &geometry(&scan)).unwrap();
+    let why = outcome.result.unwrap_err();
+    assert!(matches!(why, NotLocalized::TooFewPoints { needed: 40, .. }), "{why:?}");
+    assert!(why.to_string().starts_with("cannot localise: the scan has"), "{why}");
+
+    let mut bad = scan.clone();
+    bad.angle_increment = f64::NAN;
+    assert!(matches!(global.localize(&bad.ranges, &geometry(&bad)), Err(GlobalError::Localize(_))));
+
+    let empty = OccupancyGrid::filled(200, 200, 0.05, Pose2::default(), FREE);
+    let err = GlobalLocalizer::new(&empty, LocalizeParams::from(&perception_config()), Pose2::default(), GlobalParams::default()).unwrap_err();
+    assert_eq!(err, GlobalError::Map(CorrelativeError::NoWalls));
+    assert!(err.to_string().contains("cannot localise on this map: the map has no walls"), "{err}");
+
+    let params = GlobalParams { ambiguity_ratio: 1.5, ..GlobalParams::default() };
+    let err = GlobalLocalizer::new(&grid, LocalizeParams::from(&perception_config()), Pose2::default(), params).unwrap_err();
+    assert!(err.to_string().contains("ambiguity_ratio"), "{err}");
+}
+
+/// A scan of a room that is not on the map fits nowhere: no claim.
+#[test]
+fn a_scan_from_another_map_is_not_claimed() {
+    let grid = map("maps/nav2-depot.yaml");
+    let mut global = localizer(&grid);
+    for (i, (_, scan)) in dataset("maps/lab.yaml", 3, 21).iter().enumerate() {
+        let result = global.localize(&scan.ranges, &geometry(scan)).unwrap().result;
+        assert!(result.is_err(), "lab scan {i} claimed on the depot: {result:?}");
+    }
+}
