@@ -119,7 +119,7 @@ fn status(prefix: &str, json: bool) -> Result<()> {
 
 fn main() -> ExitCode {
     tracing_subscriber::fmt().with_env_filter(tracing_subscriber::EnvFilter::from_default_env()).with_writer(std::io::stderr).init();
-    let args = Args::parse();
+    let args: Args = shared_types::cli::parse();
     shared_types::channel::init_iceoryx_logging();
     let none = Pose2::default();
     let result = match args.command {

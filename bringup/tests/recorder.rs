@@ -93,7 +93,7 @@ fn records_every_channel_with_schemas_and_contents() {
     path_msg.points[..3].copy_from_slice(&[PathPoint { x: 0.0, y: 0.0, t: 0.0 }, PathPoint { x: 1.0, y: 0.0, t: 5.0 }, PathPoint { x: 1.0, y: 1.0, t: 10.0 }]);
     send(&paths, &*path_msg);
     let safety = publisher::<Safety>(&node, &prefix);
-    send(&safety, &Safety { scan_stamp: stamp(1), publish_stamp: stamp(2), nearest_m: 0.4, beams_inside: 0, flags: 5, seq: 1, too_close: false, reserved: [0; 7] });
+    send(&safety, &Safety { scan_stamp: stamp(1), publish_stamp: stamp(2), nearest_m: 0.4, beams_inside: 0, flags: 5, seq: 1, too_close: false, ..Default::default() });
     let commands = publisher::<Command>(&node, &prefix);
     send(&commands, &Command { stamp: stamp(3), pose_in_map: Pose2::new(3.0, 4.0, 1.0), seq: 1, kind: CommandKind::SetGoal as u32, reserved: 0 });
     let status = publisher::<Status>(&node, &prefix);

@@ -35,7 +35,7 @@ enum Bench {
 
 fn main() -> std::process::ExitCode {
     tracing_subscriber::fmt().with_env_filter(tracing_subscriber::EnvFilter::from_default_env()).with_writer(std::io::stderr).init();
-    let args = Args::parse();
+    let args: Args = shared_types::cli::parse();
     shared_types::channel::init_iceoryx_logging();
     let result = match args.command {
         Command::Run(a) => cli::run::run(a),

@@ -5,6 +5,7 @@
 
 use std::time::Instant;
 
+use shared_types::channels::safety::NoPathReason;
 use shared_types::channels::TimedPath;
 use shared_types::config::{PerceptionConfig, RobotConfig};
 use shared_types::map::OccupancyGrid;
@@ -47,6 +48,8 @@ pub struct ScanResult {
     pub new_plan: bool,
     /// The planner has no path to the goal (kept the old one, or has none).
     pub no_path: bool,
+    /// Why, when `no_path`.
+    pub no_path_reason: Option<NoPath>,
     /// An obstacle lies on the path ahead.
     pub obstacle_on_path: bool,
     /// Filters + obstacle filter + ICP time (ns).
@@ -55,6 +58,17 @@ pub struct ScanResult {
     pub plan_ns: u64,
     /// Why the scan could not be used, if it could not.
     pub error: Option<String>,
+}
+
+/// Why the planner has no path this scan.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NoPath {
+    /// The reason, as carried on `robot/safety`.
+    pub reason: NoPathReason,
+    /// With [`NoPathReason::BlockedByObstacles`]: an obstacle point closing the way (`map`, m).
+    pub at: Option<[f64; 2]>,
+    /// The planner's own message (empty when not localised).
+    pub detail: String,
 }
 
 /// Offsets tried around the operator's pose when the first match fails (thesis §8: the scan
@@ -225,10 +239,14 @@ impl Pipeline {
                 let _ = self.replanner.on_scan(scan.scan_stamp.as_secs_f64(), &obstacles, out.pose_in_map, 0, scan.scan_stamp, &mut self.path);
                 match self.replanner.plan_to(out.pose_in_map, goal, scan.scan_stamp, &mut self.path) {
                     Ok(_) => out.new_plan = true,
-                    Err(_) => out.no_path = true,
+                    Err(e) => {
+                        let pose = out.pose_in_map;
+                        self.no_path(out, &e, pose, 0);
+                    }
                 }
             } else {
                 out.no_path = true;
+                out.no_path_reason = Some(NoPath { reason: NoPathReason::NotLocalized, at: None, detail: String::new() });
             }
             return;
         }
@@ -243,11 +261,45 @@ impl Pipeline {
                 out.new_plan = true;
                 out.obstacle_on_path = reason == crate::plan::ReplanReason::Obstacle;
             }
-            Decision::NoPath(_) => {
-                out.no_path = true;
+            Decision::NoPath(e) => {
+                let pose = out.pose_in_map;
+                self.no_path(out, &e, pose, scan.path_index);
                 out.obstacle_on_path = true;
             }
         }
+    }
+
+    /// Records "no path" and why: the planner's error says which end is unusable; a split free
+    /// space with unknown obstacles in the overlay is blamed on them (the static map was
+    /// planned on when the goal was set), and the one nearest the path ahead is named.
+    fn no_path(&self, out: &mut ScanResult, e: &PlanError, pose: Pose2, path_index: usize) {
+        out.no_path = true;
+        let reason = match e {
+            PlanError::StartOffMap { .. } => NoPathReason::StartOffMap,
+            PlanError::StartBlocked { .. } => NoPathReason::StartInObstacle,
+            PlanError::GoalOffMap { .. } => NoPathReason::GoalOffMap,
+            PlanError::GoalInObstacle { .. } | PlanError::GoalBlocked { .. } => NoPathReason::GoalInObstacle,
+            PlanError::NoPath if !self.replanner.overlay().is_empty() => NoPathReason::BlockedByObstacles,
+            PlanError::NoPath => NoPathReason::MapSplit,
+            _ => NoPathReason::Other,
+        };
+        let at = (reason == NoPathReason::BlockedByObstacles).then(|| self.blocking_obstacle(pose, path_index)).flatten();
+        out.no_path_reason = Some(NoPath { reason, at, detail: e.to_string() });
+    }
+
+    /// The overlay cell nearest the path ahead (or, without a path, nearest the robot).
+    fn blocking_obstacle(&self, pose: Pose2, path_index: usize) -> Option<[f64; 2]> {
+        let frame = self.replanner.planner().frame();
+        let ahead = self.path.valid_points().get(path_index..).unwrap_or(&[]);
+        // Every 5th path point (≥ 1 cm apart) is close enough to rank obstacles by.
+        let targets: Vec<(f64, f64)> = if ahead.is_empty() { vec![(pose.x, pose.y)] } else { ahead.iter().step_by(5).map(|p| (p.x, p.y)).collect() };
+        let distance = |(x, y): (f64, f64)| targets.iter().map(|t| (t.0 - x).hypot(t.1 - y)).fold(f64::INFINITY, f64::min);
+        self.replanner
+            .overlay()
+            .cells()
+            .map(|i| frame.to_map(frame.centre(i)))
+            .min_by(|a, b| distance(*a).total_cmp(&distance(*b)))
+            .map(|(x, y)| [x, y])
     }
 }
 

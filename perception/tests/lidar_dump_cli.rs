@@ -55,3 +55,38 @@ fn text_output_and_missing_device() {
         assert!(stderr.contains(&missing.display().to_string()), "{stderr}");
     });
 }
+
+/// A missing device is reported at once (not after the scan timeout), naming the serial devices
+/// that exist; `--wait` waits until it appears and then dumps it.
+#[test]
+fn missing_device_fails_at_once_and_wait_waits_for_it() {
+    with_timeout(60, || {
+        let dir = tempfile::tempdir().unwrap();
+        let missing = dir.path().join("ttyACM9");
+        // A scan timeout far longer than the test's own: only an immediate answer passes.
+        let out = Command::new(env!("CARGO_BIN_EXE_perception")).args(["lidar-dump", "--device"]).arg(&missing).args(["--timeout-s", "600"]).output().unwrap();
+        assert!(!out.status.success());
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(stderr.contains(&format!("{}: no such device", missing.display())), "{stderr}");
+        assert!(stderr.contains("serial devices present:") && stderr.contains("--wait"), "{stderr}");
+
+        // With --wait it waits; the emulator's pty link appears later and the dump succeeds.
+        let mut child = Command::new(env!("CARGO_BIN_EXE_perception"))
+            .args(["lidar-dump", "--wait", "--count", "1", "--json", "--device"])
+            .arg(&missing)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(500));
+        assert!(child.try_wait().unwrap().is_none(), "lidar-dump --wait did not wait for the device");
+        let mut config = EmulatorConfig::new(&missing);
+        config.scan_period_s = 0.025;
+        let emulator = Emulator::start(config, Box::new(PatternSource::new())).unwrap();
+        let out = child.wait_with_output().unwrap();
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert!(out.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
+        assert!(stdout.lines().any(|l| l.contains("\"beams\":682")), "{stdout}");
+        emulator.stop().unwrap();
+    });
+}

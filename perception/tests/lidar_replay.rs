@@ -13,13 +13,14 @@ use shared_types::carmen::{read_log, Entry};
 use sim::emulator::{CarmenReplay, Emulator, EmulatorConfig};
 
 fn log_path() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/mines-exp1.clf")
+    // The real run, committed gzip-compressed so that a clone alone runs this test.
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../tests/data/mines-exp1.clf.gz")
 }
 
 #[test]
 fn mines_exp1_round_trips_through_emulator_and_driver() {
     let path = log_path();
-    assert!(path.exists(), "{} is missing (the project's shared data)", path.display());
+    assert!(path.is_file(), "{} is missing from the repository", path.display());
     with_timeout(120, move || {
         // What the log says, in mm, independently of the replay source.
         let logged: Vec<Vec<u16>> = read_log(&path)

@@ -1,4 +1,4 @@
-//! The real URG-04LX log (`../shared/data/mines-exp1.clf`, see its README) reads completely and
+//! The real URG-04LX log (`tests/data/mines-exp1.clf.gz`, see tests/data/README.md) reads completely and
 //! every scan goes through the filters and scan-to-scan matching without an error.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
@@ -11,11 +11,7 @@ use shared_types::Pose2;
 
 #[test]
 fn mines_log_reads_and_matches_scan_to_scan() {
-    let path = fx::repo().join("../shared/data/mines-exp1.clf");
-    if !path.is_file() {
-        eprintln!("skipped: {} is not on this machine", path.display());
-        return;
-    }
+    let path = fx::repo().join("tests/data/mines-exp1.clf.gz");
     let entries = read_log(&path).unwrap();
     let scans: Vec<_> = entries.iter().filter_map(|e| if let Entry::Laser(s) = e { Some(s) } else { None }).collect();
     let odoms = entries.iter().filter(|e| matches!(e, Entry::Odom { .. })).count();

@@ -27,12 +27,16 @@ enum MotorArg {
 #[derive(Debug, Parser)]
 #[command(name = "rt-loop")]
 struct Args {
-    /// rt-loop configuration.
-    #[arg(long, default_value = "configs/rt-loop.toml")]
-    config: PathBuf,
-    /// Robot description.
-    #[arg(long, default_value = "configs/robot.toml")]
-    robot: PathBuf,
+    /// Directory of `rt-loop.toml` and `robot.toml` (default: `$ROBOT_CONFIG_DIR`, else
+    /// `./configs`, else `/etc/robot`).
+    #[arg(long)]
+    config_dir: Option<PathBuf>,
+    /// rt-loop configuration (default: `rt-loop.toml` in the config directory).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Robot description (default: `robot.toml` in the config directory).
+    #[arg(long)]
+    robot: Option<PathBuf>,
     /// Service name prefix (`<prefix>/robot/odometry`).
     #[arg(long, default_value = "")]
     prefix: String,
@@ -40,7 +44,7 @@ struct Args {
     #[arg(long, value_enum)]
     motor: Option<MotorArg>,
     /// Stop after this many seconds.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     duration: Option<f64>,
     /// Write the timing summary as JSON here at exit.
     #[arg(long)]
@@ -69,7 +73,7 @@ fn install_panic_hook(motor: &Motor) {
 }
 
 fn main() {
-    let args = Args::parse();
+    let args: Args = shared_types::cli::parse();
     shared_types::channel::init_iceoryx_logging();
     tracing_subscriber::fmt()
         .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()))
@@ -87,9 +91,11 @@ fn main() {
 }
 
 fn run(args: &Args) -> Result<()> {
-    let config: RtLoopConfig = config::load(&args.config)?;
-    let robot: RobotConfig = config::load(&args.robot)?;
-    config.check_against_robot(&robot).map_err(|reason| anyhow::anyhow!("{}: {reason}", args.config.display()))?;
+    let config_path = config::config_file(args.config.as_deref(), args.config_dir.as_deref(), "rt-loop.toml")?;
+    let robot_path = config::config_file(args.robot.as_deref(), args.config_dir.as_deref(), "robot.toml")?;
+    let config: RtLoopConfig = config::load(&config_path)?;
+    let robot: RobotConfig = config::load(&robot_path)?;
+    config.check_against_robot(&robot).map_err(|reason| anyhow::anyhow!("{}: {reason}", config_path.display()))?;
     if let Some(d) = args.duration {
         anyhow::ensure!(d.is_finite() && d > 0.0, "--duration must be a positive number of seconds, got {d}");
     }

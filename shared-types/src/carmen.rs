@@ -6,7 +6,9 @@
 //!   n_remissions rem_1…rem_m ipc_ts host logger_ts`
 //! - `FLASER n r_1…r_n x y theta odom_x odom_y odom_theta ipc_ts host logger_ts`
 //!
-//! Other message types and `#` comments are skipped. Ranges are metres; values below 0.020 m are
+//! A log may be gzip-compressed (`.clf.gz`, recognised by its magic bytes, not its name): the
+//! repository keeps its real log that way, and map building reads compressed logs as they are
+//! distributed. Other message types and `#` comments are skipped. Ranges are metres; values below 0.020 m are
 //! the URG's error codes (0.007 m = code 7) and are kept as recorded.
 
 use std::fmt::Write as _;
@@ -68,10 +70,24 @@ pub struct CarmenError {
     pub reason: String,
 }
 
-/// Reads every supported message of a log, in order.
+/// The first two bytes of every gzip member (RFC 1952 §2.3.1).
+const GZIP_MAGIC: [u8; 2] = [0x1f, 0x8b];
+
+/// Reads every supported message of a log (plain or gzip-compressed), in order.
 pub fn read_log(path: &Path) -> Result<Vec<Entry>, CarmenError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| CarmenError { file: path.to_path_buf(), line: 0, reason: format!("cannot read: {e}") })?;
+    let fail = |reason: String| CarmenError { file: path.to_path_buf(), line: 0, reason };
+    let bytes = std::fs::read(path).map_err(|e| fail(format!("cannot read: {e}")))?;
+    let text = if bytes.starts_with(&GZIP_MAGIC) {
+        use std::io::Read as _;
+        let mut text = String::new();
+        // MultiGzDecoder: `cat a.gz b.gz` is a valid gzip file and a valid log.
+        flate2::read::MultiGzDecoder::new(bytes.as_slice())
+            .read_to_string(&mut text)
+            .map_err(|e| fail(format!("cannot decompress (gzip): {e}")))?;
+        text
+    } else {
+        String::from_utf8(bytes).map_err(|e| fail(format!("not UTF-8 text: {e}")))?
+    };
     parse_log(&text).map_err(|(line, reason)| CarmenError { file: path.to_path_buf(), line, reason })
 }
 
@@ -310,6 +326,24 @@ mod tests {
         assert_eq!(err.line, 3);
         assert_eq!(err.to_string(), format!("{}:3: ODOM: field 3 (x y theta) is not a number: `zero`", file.display()));
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn gzip_logs_read_like_plain_ones_and_a_truncated_one_is_an_error() {
+        use std::io::Write as _;
+        let text = "# header\nODOM 1 2 0.5 0 0 0 1 h 1\nODOM 3 4 0.25 0 0 0 2 h 2\n";
+        let dir = tempfile::tempdir().unwrap();
+        let (plain, gz, cut) = (dir.path().join("a.clf"), dir.path().join("a.clf.gz"), dir.path().join("cut.clf.gz"));
+        std::fs::write(&plain, text).unwrap();
+        let mut encoder = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::best());
+        encoder.write_all(text.as_bytes()).unwrap();
+        let bytes = encoder.finish().unwrap();
+        std::fs::write(&gz, &bytes).unwrap();
+        assert_eq!(read_log(&gz).unwrap(), read_log(&plain).unwrap());
+        assert_eq!(read_log(&gz).unwrap().len(), 2);
+        std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+        let err = read_log(&cut).unwrap_err();
+        assert!(err.to_string().starts_with(&format!("{}:0: cannot decompress (gzip)", cut.display())), "{err}");
     }
 
     #[test]

@@ -7,6 +7,7 @@
 pub mod carmen;
 pub mod channel;
 pub mod channels;
+pub mod cli;
 pub mod config;
 pub mod geometry;
 pub mod map;

@@ -37,7 +37,7 @@ fn every_channel_round_trips_locally() {
     path.len = PATH_CAPACITY as u32;
     path.points[PATH_CAPACITY - 1] = PathPoint { x: 2.0, y: 4.0, t: 99.5 };
     round_trip_local(*path);
-    round_trip_local(Safety { scan_stamp: stamp, publish_stamp: stamp, nearest_m: 0.2, beams_inside: 6, flags: 5, seq: 1, too_close: true, reserved: [0; 7] });
+    round_trip_local(Safety { scan_stamp: stamp, publish_stamp: stamp, nearest_m: 0.2, beams_inside: 6, flags: 5, seq: 1, too_close: true, no_path_reason: 7, blocked_at: [1.5, -2.0], ..Default::default() });
     round_trip_local(Command::new(CommandKind::SetGoal, pose, 4));
     round_trip_local(Status { stamp, run_state: 4, cycles: 1000, plan_id: 2, ..Default::default() });
     let mut batch = Box::new(TimingBatch::EMPTY);
@@ -66,7 +66,8 @@ fn payload_layouts_are_fixed() {
     assert_eq!(size_of::<PoseFix>(), 80);
     assert_eq!(size_of::<PathPoint>(), 24);
     assert_eq!(size_of::<TimedPath>(), 64 + 24 * PATH_CAPACITY);
-    assert_eq!(size_of::<Safety>(), 48);
+    // 56: the no-path reason and where unknown obstacles block the way (issue #16).
+    assert_eq!(size_of::<Safety>(), 56);
     assert_eq!(size_of::<Command>(), 48);
     assert_eq!(size_of::<MotorDuties>(), 32);
     assert_eq!(size_of::<EncoderCounts>(), 24);

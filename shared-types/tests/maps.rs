@@ -10,10 +10,9 @@ fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
-fn nav2_depot() -> Option<PathBuf> {
-    // ../shared sits beside the repository (on CI too); a checkout without it skips this input.
-    let path = repo().join("../shared/data/nav2-depot.yaml");
-    path.is_file().then_some(path)
+/// Nav2's depot map, committed in `maps/` so that a clone alone runs this test.
+fn nav2_depot() -> PathBuf {
+    repo().join("maps/nav2-depot.yaml")
 }
 
 #[test]
@@ -37,10 +36,7 @@ fn lab_map_has_the_thesis_start_and_goal_free() {
 
 #[test]
 fn nav2_depot_loads_as_map_server_reads_it() {
-    let Some(yaml) = nav2_depot() else {
-        eprintln!("../shared/data/nav2-depot.yaml not present: skipped");
-        return;
-    };
+    let yaml = nav2_depot();
     let (meta, grid) = load_map(&yaml).unwrap();
     assert_eq!((grid.width, grid.height), (604, 307));
     assert_eq!(meta.resolution, 0.05);
@@ -53,7 +49,7 @@ fn nav2_depot_loads_as_map_server_reads_it() {
 
 #[test]
 fn nav2_depot_grey_is_unknown_with_map_saver_thresholds() {
-    let Some(yaml) = nav2_depot() else { return };
+    let yaml = nav2_depot();
     // The same image with map_saver's free_thresh 0.196 gives the three classes the pixels were
     // written as: 170587 free, 5947 occupied, 8894 unknown.
     let dir = tempfile::tempdir().unwrap();

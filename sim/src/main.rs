@@ -24,6 +24,7 @@ struct Cli {
     /// rt-loop and perception are configured with).
     #[arg(long)]
     robot: Option<PathBuf>,
+
     #[command(subcommand)]
     command: Option<Command>,
 }
@@ -42,10 +43,10 @@ enum Command {
         #[arg(long, default_value_t = 1)]
         seed: u64,
         /// Range noise standard deviation (m); default: the scenario's `lidar.range_noise_m`.
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         range_noise: Option<f64>,
         /// Maximum range (m); default: the scenario's `lidar.max_range_m`.
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         max_range: Option<f64>,
         /// Output `.clf` file.
         #[arg(short, long)]
@@ -53,15 +54,20 @@ enum Command {
     },
     /// The thesis's encoder experiment: straight at one duty until the encoders report a distance.
     Drive {
-        /// Scenario whose plant and robot to use.
-        #[arg(long, default_value_os_t = shared_types::config::repo_configs_dir().join("scenarios/thesis_a_to_b.toml"))]
-        scenario: PathBuf,
-        /// Duty on both wheels (0 ≤ duty < 0.5 drives forward).
+        /// Scenario whose plant and robot to use (default: `scenarios/thesis_a_to_b.toml` in the
+        /// config directory).
         #[arg(long)]
+        scenario: Option<PathBuf>,
+        /// Duty on both wheels (0 ≤ duty < 0.5 drives forward).
+        #[arg(long, allow_negative_numbers = true)]
         duty: f64,
         /// Encoder distance to stop at (m).
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         encoder_distance: f64,
+        /// Config directory whose `scenarios/thesis_a_to_b.toml` is the default scenario
+        /// (default: `$ROBOT_CONFIG_DIR`, else `./configs`, else `/etc/robot`).
+        #[arg(long)]
+        config_dir: Option<PathBuf>,
         /// Seed of the lateral drift; default: the scenario's seed.
         #[arg(long)]
         seed: Option<u64>,
@@ -71,17 +77,31 @@ enum Command {
     },
     /// Time one 682-beam raycast on the scenario's map and one plant step (use --release).
     Bench {
-        /// Scenario (map, obstacles, plant).
-        #[arg(long, default_value_os_t = shared_types::config::repo_configs_dir().join("scenarios/thesis_a_to_b.toml"))]
-        scenario: PathBuf,
+        /// Scenario (map, obstacles, plant); default: `scenarios/thesis_a_to_b.toml` in the config
+        /// directory.
+        #[arg(long)]
+        scenario: Option<PathBuf>,
+        /// Config directory whose `scenarios/thesis_a_to_b.toml` is the default scenario
+        /// (default: `$ROBOT_CONFIG_DIR`, else `./configs`, else `/etc/robot`).
+        #[arg(long)]
+        config_dir: Option<PathBuf>,
         /// Random free poses to cast from.
         #[arg(long, default_value_t = 2000)]
         poses: usize,
     },
 }
 
+/// `--scenario` when given, else the thesis scenario of the config directory (README: one rule
+/// for every binary).
+fn default_scenario(given: Option<PathBuf>, config_dir: Option<&std::path::Path>) -> anyhow::Result<PathBuf> {
+    match given {
+        Some(path) => Ok(path),
+        None => Ok(shared_types::config::config_dir(config_dir)?.join("scenarios/thesis_a_to_b.toml")),
+    }
+}
+
 fn main() -> anyhow::Result<()> {
-    let cli = Cli::parse();
+    let cli: Cli = shared_types::cli::parse();
     shared_types::channel::init_iceoryx_logging();
     match cli.command {
         Some(Command::Dataset { scenario, poses, seed, range_noise, max_range, output }) => {
@@ -94,8 +114,8 @@ fn main() -> anyhow::Result<()> {
             eprintln!("sim dataset: {} scans written to {}", samples.len(), output.display());
             Ok(())
         }
-        Some(Command::Drive { scenario, duty, encoder_distance, seed, json }) => {
-            let scenario = sim::scenario::Scenario::load(&scenario)?;
+        Some(Command::Drive { scenario, duty, encoder_distance, config_dir, seed, json }) => {
+            let scenario = sim::scenario::Scenario::load(&default_scenario(scenario, config_dir.as_deref())?)?;
             let seed = seed.unwrap_or(scenario.file.seed);
             let r = sim::drive::drive(&scenario.robot, &scenario.file.plant, duty, encoder_distance, seed)?;
             if json {
@@ -105,8 +125,8 @@ fn main() -> anyhow::Result<()> {
             }
             Ok(())
         }
-        Some(Command::Bench { scenario, poses }) => {
-            let scenario = sim::scenario::Scenario::load(&scenario)?;
+        Some(Command::Bench { scenario, config_dir, poses }) => {
+            let scenario = sim::scenario::Scenario::load(&default_scenario(scenario, config_dir.as_deref())?)?;
             let r = sim::bench::run(&scenario, poses)?;
             println!(
                 "raycast (682 beams, {} poses on {}): mean {:.1} µs, median {:.1} µs, max {:.1} µs, best of 5 {:.1} µs\nplant step: {:.3} µs\nfootprint clearance: {:.1} µs",

@@ -23,7 +23,7 @@ pub struct Args {
     #[arg(long, required_unless_present = "generate_floor")]
     map: Option<PathBuf>,
     /// Generate an S × S m office floor at 1 cm instead of loading a map.
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
     generate_floor: Option<f64>,
     /// Start position `x,y` in `map` (m).
     #[arg(long, allow_hyphen_values = true)]
@@ -32,7 +32,7 @@ pub struct Args {
     #[arg(long, allow_hyphen_values = true)]
     goal: String,
     /// Safety distance (m); default `planner.safety_distance_m` of the config.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     inflate: Option<f64>,
     /// Text file of obstacle points `x y` (m, `map`), one per line, added as the overlay.
     #[arg(long)]
@@ -43,19 +43,22 @@ pub struct Args {
     /// Print one JSON object.
     #[arg(long)]
     json: bool,
-    /// perception.toml (for `[planner]`).
+    /// Directory of `perception.toml` and `robot.toml` (default: `$ROBOT_CONFIG_DIR`, else
+    /// `./configs`, else `/etc/robot`).
+    #[arg(long)]
+    config_dir: Option<PathBuf>,
+    /// perception.toml (for `[planner]`; default: in the config directory).
     #[arg(long)]
     config: Option<PathBuf>,
-    /// robot.toml (for `geometry.track_m`).
+    /// robot.toml (for `geometry.track_m`; default: in the config directory).
     #[arg(long)]
     robot: Option<PathBuf>,
 }
 
 /// Runs the subcommand.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let configs = config::repo_configs_dir();
-    let config_path = args.config.clone().unwrap_or_else(|| configs.join("perception.toml"));
-    let robot_path = args.robot.clone().unwrap_or_else(|| configs.join("robot.toml"));
+    let config_path = config::config_file(args.config.as_deref(), args.config_dir.as_deref(), "perception.toml")?;
+    let robot_path = config::config_file(args.robot.as_deref(), args.config_dir.as_deref(), "robot.toml")?;
     let perception: PerceptionConfig = config::load(&config_path)?;
     let robot: RobotConfig = config::load(&robot_path)?;
     let mut planner_config = perception.planner.clone();

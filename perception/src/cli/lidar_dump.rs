@@ -1,5 +1,7 @@
 //! `perception lidar-dump --device PATH [--count N] [--json]`: connect to a URG, print its VV/PP
 //! and N scans (stamp, beams, first ranges, error-code counts). Users check a sensor with this.
+//! A device that does not exist is an error at once, naming the serial devices that do; with
+//! `--wait` the command waits for it to appear (a sensor being plugged in).
 
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -26,6 +28,48 @@ pub struct Args {
     /// Bit rate (ignored over USB).
     #[arg(long, default_value_t = 115_200)]
     pub baud_rate: u32,
+    /// Wait for the device to appear instead of failing when it does not exist.
+    #[arg(long)]
+    pub wait: bool,
+}
+
+/// Serial devices present on this machine (what a user could have meant), sorted.
+fn serial_devices() -> Vec<PathBuf> {
+    let mut found = Vec::new();
+    if let Ok(entries) = std::fs::read_dir("/dev") {
+        for entry in entries.flatten() {
+            let name = entry.file_name().to_string_lossy().into_owned();
+            if ["ttyACM", "ttyUSB", "urg"].iter().any(|p| name.starts_with(p)) {
+                found.push(entry.path());
+            }
+        }
+    }
+    if let Ok(entries) = std::fs::read_dir("/dev/serial/by-id") {
+        found.extend(entries.flatten().map(|e| e.path()));
+    }
+    found.sort();
+    found
+}
+
+/// Fails at once when `device` does not exist, or with `wait` waits until it does.
+fn check_device(device: &std::path::Path, wait: bool) -> anyhow::Result<()> {
+    if device.exists() {
+        return Ok(());
+    }
+    if !wait {
+        let present = serial_devices();
+        let present = if present.is_empty() {
+            "none".to_string()
+        } else {
+            present.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")
+        };
+        bail!("{}: no such device (serial devices present: {present}); use --wait to wait for it to appear", device.display());
+    }
+    eprintln!("perception lidar-dump: waiting for {} to appear …", device.display());
+    while !device.exists() {
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    Ok(())
 }
 
 fn error_codes(scan: &LidarScan) -> Vec<(u16, usize)> {
@@ -41,6 +85,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if !(args.timeout_s.is_finite() && args.timeout_s > 0.0) {
         bail!("--timeout-s must be > 0, got {}", args.timeout_s);
     }
+    check_device(&args.device, args.wait)?;
     let config = Lidar {
         device: args.device.clone(),
         baud_rate: args.baud_rate,

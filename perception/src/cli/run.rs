@@ -28,12 +28,20 @@ use shared_types::{stop_signal, Pose2, Stamp};
 /// Arguments of `perception run`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// perception.toml.
-    #[arg(long, default_value_os_t = config::repo_configs_dir().join("perception.toml"))]
-    pub config: PathBuf,
-    /// robot.toml (footprint, laser mount, track).
-    #[arg(long, default_value_os_t = config::repo_configs_dir().join("robot.toml"))]
-    pub robot: PathBuf,
+    /// Directory of `perception.toml` and `robot.toml` (default: `$ROBOT_CONFIG_DIR`, else
+    /// `./configs`, else `/etc/robot`).
+    #[arg(long)]
+    pub config_dir: Option<PathBuf>,
+    /// perception.toml (default: in the config directory).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// robot.toml: footprint, laser mount, track (default: in the config directory).
+    #[arg(long)]
+    pub robot: Option<PathBuf>,
+    /// map_server YAML to localise and plan on; overrides `[map] yaml` of perception.toml
+    /// (`robot run` passes its scenario's map).
+    #[arg(long)]
+    pub map: Option<PathBuf>,
     /// Run prefix of the channel names.
     #[arg(long, default_value = "")]
     pub prefix: String,
@@ -117,11 +125,14 @@ impl Outputs {
 
 /// Runs the process until SIGINT/SIGTERM.
 pub fn run(args: Args) -> Result<()> {
-    let config: PerceptionConfig = config::load(&args.config)?;
-    let robot: RobotConfig = config::load(&args.robot)?;
-    let base_dir = args.config.parent().unwrap_or(std::path::Path::new("."));
-    let map_yaml = config.map_yaml(base_dir);
+    let config_path = config::config_file(args.config.as_deref(), args.config_dir.as_deref(), "perception.toml")?;
+    let robot_path = config::config_file(args.robot.as_deref(), args.config_dir.as_deref(), "robot.toml")?;
+    let config: PerceptionConfig = config::load(&config_path)?;
+    let robot: RobotConfig = config::load(&robot_path)?;
+    let base_dir = config_path.parent().unwrap_or(std::path::Path::new("."));
+    let map_yaml = args.map.clone().unwrap_or_else(|| config.map_yaml(base_dir));
     let (_, grid) = load_map(&map_yaml)?;
+    tracing::info!("map {}", map_yaml.display());
     let mut pipeline = Pipeline::new(&grid, &config, &robot).context("cannot set up the scan pipeline")?;
     let mut lidar = config.lidar.clone();
     if let Some(device) = &args.device {
@@ -278,6 +289,7 @@ fn publish_safety(out: &mut Outputs, scan: &LidarScan, result: &ScanResult, pose
     if result.obstacle_on_path {
         f |= flags::OBSTACLE_ON_PATH;
     }
+    let no_path = result.no_path_reason.as_ref().filter(|_| result.no_path);
     let safety = Safety {
         scan_stamp: scan.scan_stamp,
         publish_stamp: Stamp::ZERO,
@@ -286,8 +298,19 @@ fn publish_safety(out: &mut Outputs, scan: &LidarScan, result: &ScanResult, pose
         flags: f,
         seq: 0,
         too_close: verdict.is_some_and(|v| v.too_close),
-        reserved: [0; 7],
+        no_path_reason: no_path.map_or(0, |n| n.reason.code()),
+        blocked_at: no_path.and_then(|n| n.at).map_or([0.0; 2], |[x, y]| [x as f32, y as f32]),
+        ..Safety::default()
     };
+    // Say why there is no path once when it starts or the reason changes, not every scan.
+    if out.last_safety.no_path() != safety.no_path() {
+        match (&safety.no_path_text(), no_path) {
+            (Some(text), Some(n)) if n.detail.is_empty() => tracing::warn!("no path to the goal: {text}"),
+            (Some(text), Some(n)) => tracing::warn!("no path to the goal: {text} ({})", n.detail),
+            (Some(text), None) => tracing::warn!("no path to the goal: {text}"),
+            (None, _) => tracing::info!("a path to the goal exists again"),
+        }
+    }
     out.safety(safety)?;
     Ok(f)
 }

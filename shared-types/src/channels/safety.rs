@@ -16,6 +16,57 @@ pub mod flags {
     pub const OBSTACLE_ON_PATH: u32 = 1 << 3;
 }
 
+/// Why the planner has no path ([`Safety::no_path_reason`]; 0 when there is one).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u8)]
+pub enum NoPathReason {
+    /// No scan has matched the map yet: there is no start to plan from.
+    NotLocalized = 1,
+    /// The start (the robot's pose) lies outside the map.
+    StartOffMap = 2,
+    /// The start lies inside the inflated obstacles (safety distance, thesis §7).
+    StartInObstacle = 3,
+    /// The goal lies outside the map.
+    GoalOffMap = 4,
+    /// The goal lies inside an obstacle or the inflated band around one.
+    GoalInObstacle = 5,
+    /// The map's own free space does not connect start and goal.
+    MapSplit = 6,
+    /// Unknown obstacles (not on the map) close the way; [`Safety::blocked_at`] is one of them.
+    BlockedByObstacles = 7,
+    /// Anything else (a planner error; perception's log says which).
+    Other = 8,
+}
+
+impl NoPathReason {
+    /// The code carried in [`Safety::no_path_reason`].
+    pub fn code(self) -> u8 {
+        self as u8
+    }
+
+    /// The reason of a code; `None` for 0 (a path exists) and unknown codes.
+    pub fn from_code(code: u8) -> Option<NoPathReason> {
+        use NoPathReason::*;
+        [NotLocalized, StartOffMap, StartInObstacle, GoalOffMap, GoalInObstacle, MapSplit, BlockedByObstacles, Other]
+            .into_iter()
+            .find(|r| r.code() == code)
+    }
+
+    /// A short phrase for progress lines and logs.
+    pub fn describe(self) -> &'static str {
+        match self {
+            NoPathReason::NotLocalized => "not yet localised",
+            NoPathReason::StartOffMap => "start off the map",
+            NoPathReason::StartInObstacle => "start inside the inflated obstacles",
+            NoPathReason::GoalOffMap => "goal off the map",
+            NoPathReason::GoalInObstacle => "goal inside the inflated obstacles",
+            NoPathReason::MapSplit => "the map's free space does not connect start and goal",
+            NoPathReason::BlockedByObstacles => "blocked by unknown obstacles",
+            NoPathReason::Other => "planner error",
+        }
+    }
+}
+
 /// Sent once per scan, good or bad. rt-loop stops when `too_close` is set and faults when no
 /// heartbeat arrives within its configured limit (default 300 ms).
 #[repr(C)]
@@ -37,8 +88,36 @@ pub struct Safety {
     pub seq: u64,
     /// More than the configured number of beams are inside the stop zone.
     pub too_close: bool,
+    /// [`NoPathReason::code`] while [`flags::NO_PATH`] is set, else 0.
+    pub no_path_reason: u8,
     /// Padding, zero.
-    pub reserved: [u8; 7],
+    pub reserved: [u8; 2],
+    /// With [`NoPathReason::BlockedByObstacles`]: an obstacle point closing the way, `map` (m);
+    /// else zero.
+    pub blocked_at: [f32; 2],
+    /// Padding, zero.
+    pub reserved_tail: [u8; 4],
+}
+
+impl Safety {
+    /// Why there is no path, when [`flags::NO_PATH`] is set and perception said why.
+    pub fn no_path(&self) -> Option<NoPathReason> {
+        if self.flags & flags::NO_PATH == 0 {
+            return None;
+        }
+        NoPathReason::from_code(self.no_path_reason)
+    }
+
+    /// "no path: blocked by unknown obstacles at (1.90, 1.80) m" and the like.
+    pub fn no_path_text(&self) -> Option<String> {
+        let reason = self.no_path()?;
+        Some(match reason {
+            NoPathReason::BlockedByObstacles => {
+                format!("{} at ({:.2}, {:.2}) m", reason.describe(), self.blocked_at[0], self.blocked_at[1])
+            }
+            other => other.describe().to_string(),
+        })
+    }
 }
 
 impl Channel for Safety {

@@ -2,6 +2,7 @@
 //! `deny_unknown_fields`, validation after parsing, and every error naming the file, the key,
 //! the line and the reason. Bad combinations are rejected, never silently repaired.
 
+mod dir;
 mod locate;
 pub mod perception;
 pub mod robot;
@@ -11,6 +12,7 @@ use std::path::{Path, PathBuf};
 
 use serde::de::DeserializeOwned;
 
+pub use dir::{config_dir, config_dir_from, config_file, ConfigDirError, CONFIG_DIR_ENV, SYSTEM_CONFIG_DIR};
 pub use perception::PerceptionConfig;
 pub use robot::RobotConfig;
 pub use rt_loop::RtLoopConfig;
@@ -140,8 +142,9 @@ pub fn resolve(base_dir: &Path, path: &Path) -> PathBuf {
     }
 }
 
-/// The `configs/` directory of this source tree (for tests, benchmarks and the default paths of
-/// the binaries when run from the repository).
+/// The `configs/` directory of this source tree, for tests and examples only. Binaries never use
+/// it (an installed binary must not read the build machine's source tree): they use
+/// [`config_dir`].
 pub fn repo_configs_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join("configs")
 }
