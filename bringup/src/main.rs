@@ -3,6 +3,7 @@
 
 mod binaries;
 mod children;
+mod foxglove;
 mod link;
 mod record;
 mod run;
@@ -51,6 +52,9 @@ enum Command {
     },
     /// Record every channel under `--prefix` into an MCAP file.
     Record(record::RecordArgs),
+    /// Serve every channel under `--prefix` live to Foxglove (ws://127.0.0.1:8765); goals and
+    /// initial poses published from its 3D panel become commands.
+    Foxglove(foxglove::FoxgloveArgs),
     /// Reports on recorded timing traces.
     Trace {
         #[command(subcommand)]
@@ -144,6 +148,7 @@ fn main() -> ExitCode {
         Command::Pose { x, y, theta } => send(&args.prefix, CommandKind::SetInitialPose, Pose2::new(x, y, theta)),
         Command::Status { json } => status(&args.prefix, json),
         Command::Record(record_args) => record::record_command(&args.prefix, &record_args),
+        Command::Foxglove(fox_args) => foxglove::foxglove_command(&args.prefix, &fox_args),
         Command::Trace { command } => trace::trace_command(&command),
     };
     match result {

@@ -46,6 +46,9 @@ pub struct RunArgs {
     /// Record every channel to this MCAP file (see `robot record`).
     #[arg(long)]
     pub record: Option<PathBuf>,
+    /// Serve the run live to Foxglove (see `robot foxglove`), on 127.0.0.1:8765 or `--foxglove=ADDR`.
+    #[arg(long, num_args = 0..=1, require_equals = true, default_missing_value = crate::foxglove::DEFAULT_LISTEN, value_name = "ADDR")]
+    pub foxglove: Option<std::net::SocketAddr>,
 }
 
 struct Paths {
@@ -202,6 +205,16 @@ pub fn run(args: RunArgs) -> Result<Summary> {
             let mut options = record::RecordOptions::from_config_files(&paths.robot, &paths.rt_loop, &paths.perception)?;
             options.attachments.push(("scenario.toml".into(), paths.scenario.clone()));
             Some(record::start(&prefix, file, options)?)
+        }
+        None => None,
+    };
+    // Like the recorder: subscribed before anything publishes; stops when run() returns.
+    let _live = match args.foxglove {
+        Some(listen) => {
+            let options = record::RecordOptions::from_config_files(&paths.robot, &paths.rt_loop, &paths.perception)?;
+            let live = crate::foxglove::start(&prefix, crate::foxglove::LiveOptions::new(listen, options))?;
+            eprintln!("robot: Foxglove live on ws://{}:{}", listen.ip(), live.port());
+            Some(live)
         }
         None => None,
     };

@@ -1,7 +1,6 @@
 //! `robot record -o run.mcap [--duration S]`: records until SIGINT/SIGTERM or the duration.
 
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
@@ -28,12 +27,6 @@ pub struct RecordArgs {
     pub no_configs: bool,
 }
 
-static STOP: AtomicBool = AtomicBool::new(false);
-
-extern "C" fn on_signal(_: libc::c_int) {
-    STOP.store(true, Ordering::SeqCst);
-}
-
 /// Runs `robot record` on the channels under `prefix`.
 pub fn record_command(prefix: &str, args: &RecordArgs) -> Result<()> {
     if let Some(d) = args.duration {
@@ -50,15 +43,12 @@ pub fn record_command(prefix: &str, args: &RecordArgs) -> Result<()> {
     if let Some(map) = &args.map {
         options.set_map(map);
     }
-    // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
-    unsafe {
-        libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
-        libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
-    }
+    // The one SIGINT/SIGTERM flag every process uses (shared_types::stop_signal).
+    shared_types::stop_signal::install().context("cannot install SIGINT/SIGTERM handlers")?;
     let handle = super::start(prefix, &args.output, options).context("cannot start recording")?;
     eprintln!("robot: recording prefix `{prefix}` into {} (Ctrl-C stops)", args.output.display());
     let until = args.duration.map(|d| Instant::now() + Duration::from_secs_f64(d));
-    while !STOP.load(Ordering::SeqCst) && until.is_none_or(|t| Instant::now() < t) && handle.is_running() {
+    while !shared_types::stop_signal::requested() && until.is_none_or(|t| Instant::now() < t) && handle.is_running() {
         std::thread::sleep(Duration::from_millis(20));
     }
     let stats = handle.stop().context("recording failed")?;

@@ -24,6 +24,11 @@ pub trait Recordable: Channel + Copy {
     fn map_from_base(&self) -> Option<(Stamp, Pose2)> {
         None
     }
+    /// A few figures of the message for a viewer's plots (only the timing batch has them; the
+    /// live server publishes them as `robot/timing_summary`).
+    fn summary(&self) -> Option<Value> {
+        None
+    }
 }
 
 /// Foxglove's `time`: seconds and nanoseconds.
@@ -199,6 +204,20 @@ impl Recordable for TimingBatch {
                 "safety_scan_stamp": r.safety_scan_stamp.nanos, "cycle": r.cycle, "applied_pose_fix_seq": r.applied_pose_fix_seq }))
             .collect();
         json!({ "records": records })
+    }
+    fn summary(&self) -> Option<Value> {
+        let records = self.valid_records();
+        let last = records.last()?;
+        let us = |a: Stamp, b: Stamp| a.nanos.saturating_sub(b.nanos) as f64 * 1e-3;
+        let wake: Vec<f64> = records.iter().map(|r| us(r.wake, r.deadline)).collect();
+        let compute: Vec<f64> = records.iter().map(|r| us(r.compute_end, r.wake)).collect();
+        let max = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
+        // Thesis §8's dead time as rt-loop sees it: the newest fix's scan stamp to this cycle.
+        let fix_age_ms = (!last.pose_fix_scan_stamp.is_zero()).then(|| us(last.compute_end, last.pose_fix_scan_stamp) * 1e-3);
+        Some(json!({
+            "stamp": last.compute_end.nanos, "cycles": records.len(), "last_cycle": last.cycle,
+            "wake_latency_max_us": max(&wake), "wake_latency_mean_us": wake.iter().sum::<f64>() / wake.len() as f64,
+            "compute_max_us": max(&compute), "pose_fix_age_ms": fix_age_ms }))
     }
 }
 

@@ -1,15 +1,17 @@
 //! The recorder: subscribes to every channel of ARCHITECTURE.md's table and writes one MCAP file
-//! (`schemas.rs`, `encode.rs`, `sink.rs`). It runs on its own thread in the operator tool, never in
-//! a real-time process; the channels overwrite their oldest sample when a subscriber falls behind,
-//! so a slow recorder loses samples but can never block a publisher. It drains every few
-//! milliseconds, far inside the smallest buffer's time (odometry: 512 samples = 0.5 s at 1 kHz).
+//! (`schemas.rs`, `encode.rs`; the topics are Foxglove SDK channels on a `bus.rs`, the file is the
+//! SDK's MCAP writer in `sink.rs`; the live server in `crate::foxglove` reads the same kind of
+//! bus). It runs on its own thread in the operator tool, never in a real-time process; the
+//! channels overwrite their oldest sample when a subscriber falls behind, so a slow recorder
+//! loses samples but can never block a publisher. It drains every few milliseconds, far inside the smallest buffer's time (odometry: 512 samples = 0.5 s at 1 kHz).
 
+pub mod bus;
 mod cli;
-mod encode;
+pub mod encode;
 mod map;
-mod schemas;
+pub mod schemas;
 mod sink;
-mod taps;
+pub mod taps;
 #[cfg(test)]
 mod tests;
 
@@ -206,13 +208,15 @@ fn record_loop(
     ready: mpsc::SyncSender<Result<(), RecordError>>,
 ) -> Result<RecordStats, RecordError> {
     let setup = || -> Result<_, RecordError> {
-        let mut sink = sink::Sink::create(path)?;
-        let taps = taps::Taps::open(prefix, &mut sink)?;
-        write_static(&mut sink, prefix, options)?;
-        sink.flush()?;
-        Ok((sink, taps))
+        let mut bus = bus::Bus::new();
+        let file = sink::McapFile::create(path, &bus)?;
+        let taps = taps::Taps::open(prefix, &mut bus, false)?;
+        write_file_static(&file, prefix, options)?;
+        write_static(&mut bus, options)?;
+        file.flush()?;
+        Ok((bus, file, taps))
     };
-    let (mut sink, mut taps) = match setup() {
+    let (mut bus, file, mut taps) = match setup() {
         Ok(parts) => parts,
         Err(e) => {
             // start() reports it; the thread's own result is then not read.
@@ -226,28 +230,28 @@ fn record_loop(
     loop {
         // Read the flag first: everything published before stop() is drained once more.
         let stopping = stop.load(Ordering::SeqCst);
-        taps.drain(&mut sink)?;
+        taps.drain(&mut bus)?;
         if stopping {
             break;
         }
         if last_flush.elapsed() >= FLUSH_EVERY {
-            sink.flush()?;
+            file.flush()?;
             last_flush = Instant::now();
         }
         std::thread::sleep(DRAIN_EVERY);
     }
     let stats = RecordStats {
         path: path.to_path_buf(),
-        messages: sink.messages(),
+        messages: bus.messages(),
         per_topic: taps.counts(),
         duration_s: started.elapsed().as_secs_f64(),
     };
-    sink.finish()?;
+    file.finish()?;
     Ok(stats)
 }
 
-/// The recording's metadata, attachments, map grid and the static base → laser transform.
-fn write_static(sink: &mut sink::Sink, prefix: &str, options: &RecordOptions) -> Result<(), RecordError> {
+/// The recording's metadata and attachments.
+fn write_file_static(sink: &sink::McapFile, prefix: &str, options: &RecordOptions) -> Result<(), RecordError> {
     let mut meta = options.metadata.clone();
     meta.insert("prefix".into(), prefix.to_string());
     meta.insert("start_monotonic_ns".into(), Stamp::now().nanos.to_string());
@@ -257,15 +261,20 @@ fn write_static(sink: &mut sink::Sink, prefix: &str, options: &RecordOptions) ->
     for (name, file) in &options.attachments {
         sink.attach(name, file)?;
     }
+    Ok(())
+}
+
+/// The map grid and the static base → laser transform, latched for viewers that come later.
+pub fn write_static(bus: &mut bus::Bus, options: &RecordOptions) -> Result<(), RecordError> {
     let now = Stamp::now();
     if let Some(yaml) = &options.map_yaml {
         let (_, grid) = shared_types::map::load_map(yaml).map_err(|e| RecordError::Config(e.to_string()))?;
-        let topic = sink.add_topic("robot/map", "foxglove.Grid", &schemas::grid(), BTreeMap::new())?;
-        sink.write(topic, now, &map::grid_message(&grid, now))?;
+        let topic = bus.add_topic("robot/map", "foxglove.Grid", &schemas::grid(), BTreeMap::new())?;
+        bus.write_latched(topic, "map", now, &map::grid_message(&grid, now))?;
     }
     let laser = options.base_from_laser.unwrap_or_default();
-    let tf = sink.add_topic("tf", "foxglove.FrameTransform", &schemas::frame_transform(), BTreeMap::new())?;
+    let tf = bus.add_topic("tf", "foxglove.FrameTransform", &schemas::frame_transform(), BTreeMap::new())?;
     // Stamped at the start (not at zero, which would stretch a viewer's timeline back to boot).
-    sink.write(tf, now, &encode::frame_transform(now, "base", "laser", laser))?;
+    bus.write_latched(tf, "base_from_laser", now, &encode::frame_transform(now, "base", "laser", laser))?;
     Ok(())
 }

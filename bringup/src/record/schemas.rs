@@ -273,3 +273,15 @@ pub fn encoder() -> Value {
         ("stamp", stamp("read")), ("left_pulses", integer("pulses")), ("right_pulses", integer("pulses")),
     ])
 }
+
+/// `robot/timing_summary` (live only): one batch of rt-loop cycles in a few plottable figures.
+pub fn timing_summary() -> Value {
+    object("robot.TimingSummary", "figures of one robot/timing batch, for plots", vec![
+        ("stamp", stamp("the batch's last cycle finished")), ("cycles", integer("records in the batch")),
+        ("last_cycle", integer("cycle counter of the last record")),
+        ("wake_latency_max_us", number("largest wake − deadline, µs")),
+        ("wake_latency_mean_us", number("mean wake − deadline, µs")),
+        ("compute_max_us", number("largest compute_end − wake, µs")),
+        ("pose_fix_age_ms", json!({ "type": ["number", "null"], "description": "last cycle − newest fix's scan stamp, ms (thesis §8 dead time)" })),
+    ])
+}
