@@ -140,11 +140,18 @@ fn a_foxglove_client_watches_the_run_and_its_goal_becomes_a_command() {
     // The run's content: the URG-04LX's 682 measured beams, and the model pose near the truth.
     assert_eq!(seen["scan"]["ranges"], 682, "{seen}");
     assert_eq!(seen["scan"]["frame_id"], "laser");
-    let (ox, oy) = (seen["odometry"]["x"].as_f64().unwrap(), seen["odometry"]["y"].as_f64().unwrap());
-    let (tx, ty) = (seen["truth"]["x"].as_f64().unwrap(), seen["truth"]["y"].as_f64().unwrap());
-    let off = (ox - tx).hypot(oy - ty);
-    eprintln!("odometry ({ox:.3}, {oy:.3}) vs truth ({tx:.3}, {ty:.3}): {off:.3} m");
-    assert!(off < 0.1, "odometry ({ox}, {oy}) is {off} m from the truth ({tx}, {ty})");
+    // Perception's first fix against the true pose at its scan's stamp, and rt-loop's model pose
+    // afterwards against the truth at its own stamp.
+    let near = |what: &str, truth: &serde_json::Value, limit: f64| {
+        let (x, y) = (seen[what]["x"].as_f64().unwrap(), seen[what]["y"].as_f64().unwrap());
+        let (tx, ty) = (truth["x"].as_f64().unwrap(), truth["y"].as_f64().unwrap());
+        let off = (x - tx).hypot(y - ty);
+        eprintln!("{what} ({x:.3}, {y:.3}) vs truth ({tx:.3}, {ty:.3}): {off:.3} m");
+        assert!(off < limit, "{what} ({x}, {y}) is {off} m from the truth ({tx}, {ty})");
+    };
+    assert_eq!(seen["pose_fix"]["frame_id"], "map");
+    near("pose_fix", &seen["truth_at_fix"], 0.05);
+    near("odometry", &seen["odometry"]["truth"], 0.1);
     assert!(seen["map"]["column_count"].as_u64().unwrap() > 0);
     assert_eq!(seen["bad_goal_refused"], true, "{seen}");
 

@@ -15,7 +15,7 @@ const WebSocket = require("ws");
 const [url, gx, gy, gtheta] = process.argv.slice(2);
 const goal = { x: Number(gx), y: Number(gy), theta: Number(gtheta) };
 const TIMEOUT_MS = 60000;
-const WANTED = ["robot/scan", "robot/odometry", "sim/truth", "robot/map", "tf"];
+const WANTED = ["robot/scan", "robot/odometry", "robot/pose_fix", "sim/truth", "robot/map", "tf"];
 
 const seen = {
   protocol: undefined,
@@ -25,7 +25,9 @@ const seen = {
   topics: {},
   scan: undefined,
   odometry: undefined,
+  pose_fix: undefined,
   truth: undefined,
+  truth_at_fix: undefined,
   map: undefined,
   statuses: [],
   goal_sent: false,
@@ -43,7 +45,8 @@ setTimeout(() => finish(1, "timeout: " + missing().join(", ")), TIMEOUT_MS);
 function missing() {
   const m = [];
   if (!seen.scan) m.push("scan");
-  if (!seen.odometry) m.push("odometry");
+  if (!seen.odometry) m.push("odometry after the first fix");
+  if (!seen.pose_fix) m.push("pose fix");
   if (!seen.truth) m.push("truth");
   if (!seen.map) m.push("map");
   if (!seen.goal_sent) m.push("goal sent");
@@ -51,11 +54,14 @@ function missing() {
   return m;
 }
 
-const ws = new WebSocket(url, [FoxgloveClient.SUPPORTED_SUBPROTOCOL]);
+// The SDK's server (0.30) speaks the protocol as `foxglove.sdk.v1` (the same messages as
+// ws-protocol's `foxglove.websocket.v1`); Foxglove's app offers both, and so do we.
+const ws = new WebSocket(url, ["foxglove.sdk.v1", FoxgloveClient.SUPPORTED_SUBPROTOCOL]);
 const client = new FoxgloveClient({ ws });
 const channels = new Map(); // subscription id → channel
 const decoder = new TextDecoder();
 let published = false;
+const truths = []; // the last 2 s of sim/truth (100 Hz), to find the truth at a fix's scan stamp
 
 client.on("error", (e) => finish(1, e && e.message ? e.message : e));
 client.on("close", () => finish(1, "connection closed"));
@@ -90,20 +96,36 @@ client.on("message", ({ subscriptionId, timestamp, data }) => {
       seen.scan = { ranges: msg.ranges.length, frame_id: msg.frame_id, start_angle: msg.start_angle, end_angle: msg.end_angle, log_time: String(timestamp) };
       break;
     case "robot/odometry":
-      seen.odometry = { x: msg.pose.position.x, y: msg.pose.position.y, frame_id: msg.frame_id, stamp: msg.stamp };
+      // Only once perception has localised: before the operator's pose rt-loop's model is at 0.
+      if (seen.pose_fix) seen.odometry = { x: msg.pose.position.x, y: msg.pose.position.y, frame_id: msg.frame_id, stamp: msg.stamp, truth: nearestTruth(msg.stamp) };
+      break;
+    case "robot/pose_fix":
+      if (!seen.pose_fix) seen.pose_fix = { x: msg.pose.position.x, y: msg.pose.position.y, frame_id: msg.frame_id, scan_stamp: msg.scan_stamp };
       break;
     case "sim/truth":
       seen.truth = { x: msg.pose.position.x, y: msg.pose.position.y, stamp: msg.stamp };
+      truths.push(seen.truth);
+      if (truths.length > 200) truths.shift();
       break;
     case "robot/map":
       seen.map = { column_count: msg.column_count, frame_id: msg.frame_id };
       break;
   }
-  if (!published && seen.scan && seen.odometry && seen.truth && seen.map) {
+  if (seen.pose_fix && !seen.truth_at_fix) seen.truth_at_fix = nearestTruth(seen.pose_fix.scan_stamp);
+  if (!published && seen.scan && seen.pose_fix && seen.truth_at_fix && seen.odometry && seen.odometry.truth && seen.map) {
     published = true;
     publish();
   }
 });
+
+// The truth sample nearest in stamp (CLOCK_MONOTONIC ns, as both messages carry it), if within 20 ms.
+function nearestTruth(stamp) {
+  let best;
+  for (const t of truths) {
+    if (!best || Math.abs(t.stamp - stamp) < Math.abs(best.stamp - stamp)) best = t;
+  }
+  return best && Math.abs(best.stamp - stamp) <= 20e6 ? best : undefined;
+}
 
 // What Foxglove's 3D panel sends for "publish pose" against a non-ROS server (json encoding).
 function poseStamped(x, y, theta) {
