@@ -192,6 +192,9 @@ fn wait_for_plan(link: &Link, seen: &mut Seen, timeout: Duration) -> Result<()> 
 /// Runs the scenario; returns the summary (also printed).
 pub fn run(args: RunArgs) -> Result<Summary> {
     stop_signal::install().context("cannot install SIGINT/SIGTERM handlers")?;
+    if let Some(listen) = args.foxglove {
+        crate::foxglove::check_listen(listen)?;
+    }
     let (paths, scenario) = resolve_paths(&args)?;
     binaries::build_if_under_cargo()?;
     let prefix = args.prefix.clone().unwrap_or_else(|| format!("run-{}", std::process::id()));

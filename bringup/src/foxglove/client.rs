@@ -74,7 +74,8 @@ pub fn parse_pose(payload: &[u8]) -> Result<Pose2, String> {
     let (x, y) = (number("/position/x")?, number("/position/y")?);
     let (qx, qy, qz, qw) = (number("/orientation/x")?, number("/orientation/y")?, number("/orientation/z")?, number("/orientation/w")?);
     let norm = (qx * qx + qy * qy + qz * qz + qw * qw).sqrt();
-    if !(norm > 1e-6) {
+    // The components are finite, so the norm is too.
+    if norm <= 1e-6 {
         return Err("orientation is not a rotation (zero quaternion)".into());
     }
     // Yaw of the rotation (REP 103: about z, counter-clockwise); a planar tool sends x = y = 0.

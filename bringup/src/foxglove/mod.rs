@@ -91,3 +91,19 @@ pub fn check_listen(addr: SocketAddr) -> Result<(), LiveError> {
         Err(LiveError::NotLoopback(addr))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn only_loopback_addresses_are_served() {
+        for ok in ["127.0.0.1:8765", "[::1]:8765", "127.0.0.1:0"] {
+            assert!(check_listen(ok.parse().unwrap()).is_ok(), "{ok}");
+        }
+        for refused in ["0.0.0.0:8765", "192.168.1.20:8765", "[::]:8765"] {
+            let error = check_listen(refused.parse().unwrap()).unwrap_err().to_string();
+            assert!(error.contains(refused) && error.contains("cannot check a token") && error.contains("ssh -L"), "{error}");
+        }
+    }
+}

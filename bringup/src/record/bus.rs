@@ -17,10 +17,13 @@ use super::RecordError;
 #[derive(Debug, Clone, Copy)]
 pub struct TopicId(usize);
 
+/// A latched message: its channel, its bytes and its log time.
+type LatchedMessage = (Arc<RawChannel>, Vec<u8>, u64);
+
 /// The last message of a latched topic per key: what a viewer that subscribes late is sent.
 #[derive(Default)]
 struct Latched {
-    messages: HashMap<(ChannelId, String), (Arc<RawChannel>, Vec<u8>, u64)>,
+    messages: HashMap<(ChannelId, String), LatchedMessage>,
 }
 
 /// The channels of one session and the context their sinks attach to.
