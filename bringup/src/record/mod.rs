@@ -3,7 +3,8 @@
 //! SDK's MCAP writer in `sink.rs`; the live server in `crate::foxglove` reads the same kind of
 //! bus). It runs on its own thread in the operator tool, never in a real-time process; the
 //! channels overwrite their oldest sample when a subscriber falls behind, so a slow recorder
-//! loses samples but can never block a publisher. It drains every few milliseconds, far inside the smallest buffer's time (odometry: 512 samples = 0.5 s at 1 kHz).
+//! loses samples but can never block a publisher. It drains every few milliseconds, far inside
+//! the smallest buffer's time (odometry: 512 samples = 0.5 s at 1 kHz).
 
 pub mod bus;
 mod cli;
