@@ -3,6 +3,7 @@
 
 mod binaries;
 mod children;
+mod console;
 mod link;
 mod record;
 mod run;
@@ -51,6 +52,8 @@ enum Command {
     },
     /// Record every channel under `--prefix` into an MCAP file.
     Record(record::RecordArgs),
+    /// Serve the operator console (a web page to watch and command the robot).
+    Console(console::ConsoleArgs),
     /// Reports on recorded timing traces.
     Trace {
         #[command(subcommand)]
@@ -145,6 +148,7 @@ fn main() -> ExitCode {
         Command::Status { json } => status(&args.prefix, json),
         Command::Record(record_args) => record::record_command(&args.prefix, &record_args),
         Command::Trace { command } => trace::trace_command(&command),
+        Command::Console(console_args) => console::console_command(&args.prefix, &console_args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -46,6 +46,9 @@ pub struct RunArgs {
     /// Record every channel to this MCAP file (see `robot record`).
     #[arg(long)]
     pub record: Option<PathBuf>,
+    /// Serve the operator console beside the run: `--console` (127.0.0.1:8080) or `--console=ADDR` (see `robot console`).
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, require_equals = true, default_missing_value = "127.0.0.1:8080")]
+    pub console: Option<std::net::SocketAddr>,
 }
 
 struct Paths {
@@ -206,6 +209,10 @@ pub fn run(args: RunArgs) -> Result<Summary> {
         None => None,
     };
 
+    let _console = match args.console {
+        Some(listen) => Some(crate::console::start(&prefix, &crate::console::ConsoleArgs { listen, token_file: None, config_dir: paths.robot.parent().map(Path::to_path_buf), beside_run: true })?),
+        None => None,
+    };
     // The plant must be the robot the controllers are configured for; the pty link is the run's
     // own so that parallel runs never share a lidar.
     let lidar_link = log_dir.join("lidar");
@@ -280,7 +287,8 @@ pub fn run(args: RunArgs) -> Result<Summary> {
         }
         match seen.state() {
             Some(RunState::Done) => break "done".to_string(),
-            Some(state @ (RunState::Fault | RunState::Waiting)) if seen.plan_ids.last().is_some() => {
+            // An operator's stop (from the console or `robot stop`) stands until the operator starts again.
+            Some(state @ (RunState::Fault | RunState::Waiting)) if seen.plan_ids.last().is_some() && seen.status.is_none_or(|s| s.reason != shared_types::channels::status::reason::OPERATOR_STOP) => {
                 // rt-loop stopped (lost heartbeat or pose fixes, or our stop): resume as the
                 // operator would once perception is back and localised again.
                 let since = *fault_since.get_or_insert_with(Instant::now);
