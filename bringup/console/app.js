@@ -184,6 +184,8 @@ function showState(s) {
   body.dataset.reason = s.reason || "";
   body.dataset.goal = s.goal ? s.goal.join(",") : "";
   body.dataset.pose = s.pose ? s.pose.join(",") : "";
+  body.dataset.rtPlan = s.plan_id || 0;
+  body.dataset.localized = s.perception.localized ? "1" : "0";
   const f = s.figures;
   $("fig-wake").textContent = fmt(f.wake_p99_us, "µs");
   $("fig-overruns").textContent = f.overruns === null ? "—" : String(f.overruns);
@@ -333,6 +335,12 @@ window.robotConsole = {
     const rect = canvas.getBoundingClientRect();
     const [px, py] = toCanvas(x, y);
     return { x: rect.left + px, y: rect.top + py };
+  },
+  // The drawn canvas's colour at a map point (device pixels), as [r, g, b, a].
+  pixel(x, y) {
+    const [px, py] = toCanvas(x, y);
+    const ratio = canvas.width / view.cssWidth;
+    return Array.from(ctx.getImageData(Math.floor(px * ratio), Math.floor(py * ratio), 1, 1).data);
   },
   stats: () => ({ frames: view.frames, dropped: view.dropped }),
 };
