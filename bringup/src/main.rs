@@ -4,6 +4,7 @@
 mod binaries;
 mod children;
 mod foxglove;
+mod console;
 mod link;
 mod record;
 mod run;
@@ -54,6 +55,8 @@ enum Command {
     /// Serve every channel under `--prefix` live to Foxglove (ws://127.0.0.1:8765); goals and
     /// initial poses published from its 3D panel become commands.
     Foxglove(foxglove::FoxgloveArgs),
+    /// Serve the operator console (a web page to watch and command the robot).
+    Console(console::ConsoleArgs),
     /// Reports on recorded timing traces.
     Trace {
         #[command(subcommand)]
@@ -149,6 +152,7 @@ fn main() -> ExitCode {
         Command::Record(record_args) => record::record_command(&args.prefix, &record_args),
         Command::Foxglove(fox_args) => foxglove::foxglove_command(&args.prefix, &fox_args),
         Command::Trace { command } => trace::trace_command(&command),
+        Command::Console(console_args) => console::console_command(&args.prefix, &console_args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
