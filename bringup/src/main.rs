@@ -4,6 +4,7 @@
 mod binaries;
 mod children;
 mod link;
+mod map_build;
 mod record;
 mod run;
 mod stats;
@@ -51,6 +52,11 @@ enum Command {
     },
     /// Record every channel under `--prefix` into an MCAP file.
     Record(record::RecordArgs),
+    /// Maps: build one from a drive's log.
+    Map {
+        #[command(subcommand)]
+        command: map_build::MapCommand,
+    },
     /// Reports on recorded timing traces.
     Trace {
         #[command(subcommand)]
@@ -145,6 +151,7 @@ fn main() -> ExitCode {
         Command::Status { json } => status(&args.prefix, json),
         Command::Record(record_args) => record::record_command(&args.prefix, &record_args),
         Command::Trace { command } => trace::trace_command(&command),
+        Command::Map { command } => map_build::map_command(&command),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -7,3 +7,4 @@ pub mod odom_history;
 pub mod pipeline;
 pub mod plan;
 pub mod replay;
+pub mod slam;

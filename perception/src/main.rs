@@ -31,6 +31,8 @@ enum Bench {
     Localize(cli::bench_localize::Args),
     /// Planning on a map.
     Plan(cli::bench_plan::Args),
+    /// Map building (SLAM) on a CARMEN log, scored against ground-truth relations.
+    Slam(cli::bench_slam::Args),
 }
 
 fn main() -> std::process::ExitCode {
@@ -43,6 +45,7 @@ fn main() -> std::process::ExitCode {
         Command::Replay(a) => cli::replay::run(a),
         Command::Bench(Bench::Localize(a)) => cli::bench_localize::run(a),
         Command::Bench(Bench::Plan(a)) => cli::bench_plan::run(a),
+        Command::Bench(Bench::Slam(a)) => cli::bench_slam::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

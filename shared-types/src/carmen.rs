@@ -134,7 +134,7 @@ impl<'a> Fields<'a> {
 
 const MAX_BEAMS: usize = 100_000;
 
-fn parse_line(line: &str) -> Result<Option<Entry>, String> {
+pub(crate) fn parse_line(line: &str) -> Result<Option<Entry>, String> {
     let mut tokens = line.split_whitespace();
     let Some(kind) = tokens.next() else { return Ok(None) };
     let mut f = Fields { tokens, kind, index: 0 };

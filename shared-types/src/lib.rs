@@ -5,6 +5,7 @@
 //! See `ARCHITECTURE.md` at the repository root for the process picture.
 
 pub mod carmen;
+pub mod carmen_log;
 pub mod channel;
 pub mod channels;
 pub mod config;

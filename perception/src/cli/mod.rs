@@ -1,6 +1,7 @@
 //! Subcommands of the `perception` binary.
 pub mod bench_localize;
 pub mod bench_plan;
+pub mod bench_slam;
 pub mod lidar_dump;
 pub mod replay;
 pub mod run;

@@ -1,0 +1,110 @@
+//! `robot map build <LOG> -o <DIR> [--resolution M] [--json]`: a map_server map from a drive's
+//! log (issue #12). The work is perception's library (`perception::slam::session::run_log`, the
+//! same call `perception bench slam` makes); this file reads arguments, shows progress, writes.
+
+use std::io::IsTerminal as _;
+use std::path::PathBuf;
+
+use anyhow::{bail, Context, Result};
+use shared_types::Pose2;
+
+use perception::slam::output::{write_outputs, Outputs};
+use perception::slam::session::run_log;
+use perception::slam::SlamConfig;
+
+/// Map subcommands.
+#[derive(Debug, clap::Subcommand)]
+pub enum MapCommand {
+    /// Build a map from a CARMEN log (.clf/.log, plain or gzipped).
+    Build(BuildArgs),
+}
+
+/// Arguments of `robot map build`.
+#[derive(Debug, clap::Args)]
+pub struct BuildArgs {
+    /// The log: CARMEN (`RAWLASER1`, `FLASER`, `ROBOTLASER1` with `ODOM`), plain or gzipped.
+    log: PathBuf,
+    /// Output folder (created; map.yaml, map.pgm, trajectory.txt, map.png, report.json).
+    #[arg(short = 'o', long = "output")]
+    output: PathBuf,
+    /// Grid resolution (m).
+    #[arg(long, default_value_t = 0.05)]
+    resolution: f64,
+    /// Laser mount `x,y,yaw` in `base` (m, m, rad) for scans that carry none (RAWLASER1).
+    #[arg(long, value_name = "X,Y,YAW", default_value = "0,0,0")]
+    laser: String,
+    /// Print the report as one JSON object.
+    #[arg(long)]
+    json: bool,
+}
+
+fn parse_mount(text: &str) -> Result<Pose2> {
+    let v: Vec<f64> = text.split(',').map(|t| t.trim().parse::<f64>()).collect::<Result<_, _>>().with_context(|| format!("--laser `{text}` is not x,y,yaw"))?;
+    match v[..] {
+        [x, y, yaw] if v.iter().all(|a| a.is_finite()) => Ok(Pose2::new(x, y, yaw)),
+        _ => bail!("--laser `{text}` is not three finite numbers x,y,yaw"),
+    }
+}
+
+/// Runs a map subcommand.
+pub fn map_command(command: &MapCommand) -> Result<()> {
+    match command {
+        MapCommand::Build(args) => build(args),
+    }
+}
+
+fn build(args: &BuildArgs) -> Result<()> {
+    if !(args.resolution.is_finite() && (0.005..=1.0).contains(&args.resolution)) {
+        bail!("--resolution {} m: expected 0.005 … 1.0", args.resolution);
+    }
+    let mount = parse_mount(&args.laser)?;
+    // Fail on an unwritable DIR before minutes of work, not after.
+    std::fs::create_dir_all(&args.output).with_context(|| format!("{}: cannot create the output folder", args.output.display()))?;
+    let probe = args.output.join(format!(".map-build-probe-{}", std::process::id()));
+    std::fs::write(&probe, b"").with_context(|| format!("{}: output folder is not writable", args.output.display()))?;
+    let _ = std::fs::remove_file(&probe);
+
+    let config = SlamConfig { resolution: args.resolution, ..SlamConfig::default() };
+    let bar = if std::io::stderr().is_terminal() && !args.json {
+        let bar = indicatif::ProgressBar::new(0);
+        bar.set_style(indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} scans  {elapsed} (eta {eta})").unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()));
+        Some(bar)
+    } else {
+        None
+    };
+    let session = run_log(&args.log, &config, mount, &mut |done: usize, total: usize| {
+        if let Some(bar) = &bar {
+            bar.set_length(total as u64);
+            if done % 20 == 0 || done == total {
+                bar.set_position(done as u64);
+            }
+        }
+    })?;
+    if let Some(bar) = bar {
+        bar.finish_and_clear();
+    }
+    let report = session.report(&args.log, &config);
+    write_outputs(
+        &args.output,
+        &Outputs { grid: &session.grid, stamps: &session.stamps, poses: &session.result.poses, closures: &session.result.loop_closures, report: &report },
+    )?;
+    if args.json {
+        println!("{report}");
+    } else {
+        let s = &session.result.stats;
+        println!(
+            "{}: {} scans, {} submaps, {} loop closures ({} rejected), {} doubtful scans, {} bad lines; {:.1} s ({:.1}× real time) → {}",
+            args.log.display(),
+            s.scans,
+            s.submaps,
+            s.loop_closures,
+            s.loop_rejected,
+            s.doubtful_scans,
+            session.bad_lines.len(),
+            session.wall_s,
+            session.realtime_factor(),
+            args.output.display()
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,212 @@
+//! The likelihood field of a submap: each cell holds max over hits of exp(−d²/2σ²), the
+//! probability-like score Cartographer's scan matchers maximise (Hess et al., ICRA 2016, §IV),
+//! computed by splatting each hit (so inserting a scan costs O(points), not a distance transform).
+//! The grid grows as scans reach beyond it.
+
+/// A growable grid of scores in [0, 1] in its submap's frame (m).
+#[derive(Debug, Clone)]
+pub struct Field {
+    /// Cell edge (m).
+    pub resolution: f64,
+    /// Submap-frame coordinates of cell (0, 0)'s lower-left corner.
+    pub origin: [f64; 2],
+    /// Cells per row.
+    pub width: usize,
+    /// Rows.
+    pub height: usize,
+    /// Row-major scores.
+    pub cells: Vec<f32>,
+    kernel: Vec<(i64, i64, f32)>,
+}
+
+/// Cells added around the grid when it must grow, so growing is rare.
+const GROW_MARGIN: usize = 64;
+
+impl Field {
+    /// An empty field; `sigma` (m) is the blur of each hit.
+    pub fn new(resolution: f64, sigma: f64) -> Field {
+        let radius = (3.0 * sigma / resolution).ceil() as i64;
+        let mut kernel = Vec::new();
+        for dy in -radius..=radius {
+            for dx in -radius..=radius {
+                let d2 = ((dx * dx + dy * dy) as f64) * resolution * resolution;
+                let v = (-d2 / (2.0 * sigma * sigma)).exp();
+                if v > 0.01 {
+                    kernel.push((dx, dy, v as f32));
+                }
+            }
+        }
+        Field { resolution, origin: [0.0, 0.0], width: 0, height: 0, cells: Vec::new(), kernel }
+    }
+
+    /// Cell of a point (may be off the grid).
+    pub fn cell_of(&self, x: f64, y: f64) -> (i64, i64) {
+        (((x - self.origin[0]) / self.resolution).floor() as i64, ((y - self.origin[1]) / self.resolution).floor() as i64)
+    }
+
+    /// Score of cell (ix, iy); 0 off the grid.
+    pub fn at(&self, ix: i64, iy: i64) -> f32 {
+        if ix < 0 || iy < 0 || ix as usize >= self.width || iy as usize >= self.height {
+            return 0.0;
+        }
+        self.cells[iy as usize * self.width + ix as usize]
+    }
+
+    /// Makes the grid cover the box [min, max] (m) plus the kernel.
+    fn cover(&mut self, min: [f64; 2], max: [f64; 2]) {
+        let r = self.resolution;
+        let (x0, y0) = self.cell_of(min[0], min[1]);
+        let (x1, y1) = self.cell_of(max[0], max[1]);
+        let pad = 8;
+        if self.width > 0 && x0 - pad >= 0 && y0 - pad >= 0 && x1 + pad < self.width as i64 && y1 + pad < self.height as i64 {
+            return;
+        }
+        let m = GROW_MARGIN as i64;
+        let (gx0, gy0, gx1, gy1) = if self.width == 0 {
+            (x0 - m, y0 - m, x1 + m, y1 + m)
+        } else {
+            (
+                (x0 - pad).min(0) - if x0 - pad < 0 { m } else { 0 },
+                (y0 - pad).min(0) - if y0 - pad < 0 { m } else { 0 },
+                (x1 + pad).max(self.width as i64 - 1) + if x1 + pad >= self.width as i64 { m } else { 0 },
+                (y1 + pad).max(self.height as i64 - 1) + if y1 + pad >= self.height as i64 { m } else { 0 },
+            )
+        };
+        let width = (gx1 - gx0 + 1) as usize;
+        let height = (gy1 - gy0 + 1) as usize;
+        let mut cells = vec![0.0f32; width * height];
+        for iy in 0..self.height {
+            let dst = (iy as i64 - gy0) as usize * width + (-gx0) as usize;
+            cells[dst..dst + self.width].copy_from_slice(&self.cells[iy * self.width..(iy + 1) * self.width]);
+        }
+        self.origin = [self.origin[0] + gx0 as f64 * r, self.origin[1] + gy0 as f64 * r];
+        self.width = width;
+        self.height = height;
+        self.cells = cells;
+    }
+
+    /// Adds hits (submap frame, m).
+    pub fn insert(&mut self, hits: &[[f64; 2]]) {
+        if hits.is_empty() {
+            return;
+        }
+        let mut min = [f64::INFINITY; 2];
+        let mut max = [f64::NEG_INFINITY; 2];
+        for p in hits {
+            for k in 0..2 {
+                min[k] = min[k].min(p[k]);
+                max[k] = max[k].max(p[k]);
+            }
+        }
+        self.cover(min, max);
+        for p in hits {
+            let (cx, cy) = self.cell_of(p[0], p[1]);
+            for &(dx, dy, v) in &self.kernel {
+                let (ix, iy) = (cx + dx, cy + dy);
+                if ix >= 0 && iy >= 0 && (ix as usize) < self.width && (iy as usize) < self.height {
+                    let c = &mut self.cells[iy as usize * self.width + ix as usize];
+                    if v > *c {
+                        *c = v;
+                    }
+                }
+            }
+        }
+    }
+
+    /// Bilinear score at a point and its gradient (per m).
+    pub fn sample(&self, x: f64, y: f64) -> (f64, [f64; 2]) {
+        let r = self.resolution;
+        let gx = (x - self.origin[0]) / r - 0.5;
+        let gy = (y - self.origin[1]) / r - 0.5;
+        let (ix, iy) = (gx.floor() as i64, gy.floor() as i64);
+        let (fx, fy) = (gx - ix as f64, gy - iy as f64);
+        let v00 = self.at(ix, iy) as f64;
+        let v10 = self.at(ix + 1, iy) as f64;
+        let v01 = self.at(ix, iy + 1) as f64;
+        let v11 = self.at(ix + 1, iy + 1) as f64;
+        let v = v00 * (1.0 - fx) * (1.0 - fy) + v10 * fx * (1.0 - fy) + v01 * (1.0 - fx) * fy + v11 * fx * fy;
+        let dx = ((v10 - v00) * (1.0 - fy) + (v11 - v01) * fy) / r;
+        let dy = ((v01 - v00) * (1.0 - fx) + (v11 - v10) * fx) / r;
+        (v, [dx, dy])
+    }
+}
+
+/// Max-pyramid of a field for branch and bound (Hess et al. 2016, §V-C): level h holds, at cell
+/// (x, y), the max of the field over [x, x+2^h) × [y, y+2^h), so a level-h score bounds every
+/// finer candidate below it. Stored as u8 to keep a long log's submaps within memory.
+#[derive(Debug, Clone)]
+pub struct Pyramid {
+    /// Same geometry as the field.
+    pub width: usize,
+    /// Rows.
+    pub height: usize,
+    /// Cell edge (m).
+    pub resolution: f64,
+    /// Lower-left corner of cell (0, 0) (submap frame, m).
+    pub origin: [f64; 2],
+    /// Level h at index h.
+    pub levels: Vec<Vec<u8>>,
+}
+
+impl Pyramid {
+    /// Builds `depth` levels (level 0 = the field).
+    pub fn new(field: &Field, depth: usize) -> Pyramid {
+        let (w, h) = (field.width, field.height);
+        let mut levels = vec![field.cells.iter().map(|&v| (v * 255.0).round().clamp(0.0, 255.0) as u8).collect::<Vec<u8>>()];
+        for level in 1..depth.max(1) {
+            let half = 1usize << (level - 1);
+            let prev = &levels[level - 1];
+            let mut next = vec![0u8; w * h];
+            for y in 0..h {
+                for x in 0..w {
+                    let mut m = prev[y * w + x];
+                    if x + half < w {
+                        m = m.max(prev[y * w + x + half]);
+                    }
+                    if y + half < h {
+                        m = m.max(prev[(y + half) * w + x]);
+                        if x + half < w {
+                            m = m.max(prev[(y + half) * w + x + half]);
+                        }
+                    }
+                    next[y * w + x] = m;
+                }
+            }
+            levels.push(next);
+        }
+        Pyramid { width: w, height: h, resolution: field.resolution, origin: field.origin, levels }
+    }
+
+    /// Level-`level` value at a cell; 0 off the grid.
+    pub fn at(&self, level: usize, ix: i64, iy: i64) -> u8 {
+        if ix < 0 || iy < 0 || ix as usize >= self.width || iy as usize >= self.height {
+            return 0;
+        }
+        self.levels[level][iy as usize * self.width + ix as usize]
+    }
+
+    /// Bytes held.
+    pub fn bytes(&self) -> usize {
+        self.levels.iter().map(Vec::len).sum()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn grows_and_peaks_at_hits() {
+        let mut f = Field::new(0.05, 0.05);
+        f.insert(&[[0.0, 0.0]]);
+        f.insert(&[[10.0, -5.0]]);
+        let (v, _) = f.sample(10.0, -5.0);
+        assert!(v > 0.7, "{v}");
+        let (v0, _) = f.sample(0.0, 0.0);
+        assert!(v0 > 0.7, "{v0}");
+        assert!(f.sample(5.0, 0.0).0 < 1e-6);
+        let p = Pyramid::new(&f, 4);
+        let (cx, cy) = f.cell_of(10.0, -5.0);
+        assert_eq!(p.at(3, cx - 7, cy - 7), 255);
+    }
+}
