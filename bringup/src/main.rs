@@ -6,6 +6,7 @@ mod children;
 mod foxglove;
 mod console;
 mod link;
+mod map_build;
 mod record;
 mod run;
 mod summary;
@@ -57,6 +58,11 @@ enum Command {
     Foxglove(foxglove::FoxgloveArgs),
     /// Serve the operator console (a web page to watch and command the robot).
     Console(console::ConsoleArgs),
+    /// Maps: build one from a drive's log.
+    Map {
+        #[command(subcommand)]
+        command: map_build::MapCommand,
+    },
     /// Reports on recorded timing traces.
     Trace {
         #[command(subcommand)]
@@ -153,6 +159,7 @@ fn main() -> ExitCode {
         Command::Foxglove(fox_args) => foxglove::foxglove_command(&args.prefix, &fox_args),
         Command::Trace { command } => trace::trace_command(&command),
         Command::Console(console_args) => console::console_command(&args.prefix, &console_args),
+        Command::Map { command } => map_build::map_command(&command),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

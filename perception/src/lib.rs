@@ -9,3 +9,4 @@ pub mod odom_history;
 pub mod pipeline;
 pub mod plan;
 pub mod replay;
+pub mod slam;
