@@ -36,12 +36,12 @@ pub fn sibling(name: &str) -> Result<PathBuf> {
     Ok(path)
 }
 
-/// The repository's `configs/` directory when run from the source tree, else `./configs`.
+/// The config directory by the one rule ([`shared_types::config::config_dir`]: `$ROBOT_CONFIG_DIR`,
+/// else `./configs`, else `/etc/robot`), for callers that name the file they fail to read; when
+/// none exists, `./configs` after logging every place looked at.
 pub fn configs_dir() -> PathBuf {
-    let repo = shared_types::config::repo_configs_dir();
-    if repo.is_dir() {
-        repo
-    } else {
+    shared_types::config::config_dir(None).unwrap_or_else(|e| {
+        tracing::error!("{e}");
         PathBuf::from("configs")
-    }
+    })
 }

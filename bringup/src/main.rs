@@ -154,3 +154,33 @@ fn main() -> ExitCode {
         }
     }
 }
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    fn parse(line: &[&str]) -> Result<Args, clap::Error> {
+        shared_types::cli::try_parse_from::<Args, _, _>(line.iter().copied())
+    }
+
+    #[test]
+    fn goal_and_pose_take_negative_numbers() {
+        let Command::Goal { x, y, theta } = parse(&["robot", "goal", "1", "-0.5", "0"]).unwrap().command else { panic!("not goal") };
+        assert_eq!((x, y, theta), (1.0, -0.5, 0.0));
+        let Command::Pose { x, y, theta } = parse(&["robot", "--prefix", "p", "pose", "-14.5", "-24.5", "-1.5708"]).unwrap().command else { panic!("not pose") };
+        assert_eq!((x, y, theta), (-14.5, -24.5, -1.5708));
+        assert!(parse(&["robot", "goal", "1", "-x", "0"]).is_err(), "a flag is still not a number");
+    }
+
+    #[test]
+    fn run_takes_negative_numbers_and_the_last_config_dir() {
+        let Command::Run(run) = parse(&["robot", "run", "--timeout", "-1", "--position-tolerance", "-0.01", "--config-dir", "a", "--config-dir", "b"]).unwrap().command else {
+            panic!("not run")
+        };
+        // Parsed, so that the launcher can refuse them with its own message.
+        assert_eq!((run.timeout, run.position_tolerance), (-1.0, -0.01));
+        assert_eq!(run.config_dir.as_deref(), Some(std::path::Path::new("b")));
+        let Command::Trace { .. } = parse(&["robot", "trace", "report", "x.mcap", "--stale-fix-s", "-1"]).unwrap().command else { panic!("not trace") };
+    }
+}

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
-use shared_types::channels::{safety::flags, CommandKind, Status, Truth};
+use shared_types::channels::{safety::flags, status::reason, CommandKind, Status, Truth};
 use shared_types::config::{self, PerceptionConfig, RobotConfig, RtLoopConfig};
 use shared_types::geometry::wrap_angle;
 use shared_types::{stop_signal, Pose2, RunState};
@@ -17,7 +17,7 @@ use sim::world::DistanceField;
 use crate::binaries;
 use crate::record;
 use crate::children::{describe, ChildProc};
-use crate::link::{drain, latest, Link};
+use crate::link::{drain, Link};
 use crate::stats::percentile;
 use crate::summary::Summary;
 
@@ -27,10 +27,17 @@ pub struct RunArgs {
     /// Scenario file (default: the thesis run A → B).
     pub scenario: Option<PathBuf>,
     /// Directory with `robot.toml`, `rt-loop.toml`, `perception.toml`; its robot.toml is also
-    /// the simulated robot. Default `configs/fast` (the thesis limits ×10, a run of about 90 s);
-    /// `configs` has the thesis's own limits (a run of about 7½ minutes).
-    #[arg(long)]
+    /// the simulated robot. Default: `$ROBOT_CONFIG_DIR`, else `./configs` (the thesis's own
+    /// limits, a run of about 7½ minutes), else `/etc/robot`; `configs/fast` has the thesis
+    /// limits ×10 (about 90 s). Given twice, the last wins.
+    #[arg(long, overrides_with = "config_dir")]
     pub config_dir: Option<PathBuf>,
+    /// Success needs the true pose (sim/truth) this close to the goal (m; thesis: 2 cells).
+    #[arg(long, default_value_t = 0.02)]
+    pub position_tolerance: f64,
+    /// … and its heading this close to the goal's (degrees; thesis: 1°).
+    #[arg(long, default_value_t = 1.0)]
+    pub heading_tolerance: f64,
     /// Give up after this long (s).
     #[arg(long, default_value_t = 1800.0)]
     pub timeout: f64,
@@ -53,20 +60,88 @@ struct Paths {
     robot: PathBuf,
     rt_loop: PathBuf,
     perception: PathBuf,
+    /// The scenario's map: perception localises and plans on it (`perception run --map`).
+    map: PathBuf,
+}
+
+/// The scenario to run: the given one, else `scenarios/thesis_a_to_b.toml` in the config
+/// directory or beside it (a variant directory such as `configs/fast/` has none of its own).
+fn default_scenario(dir: &Path) -> Result<PathBuf> {
+    let name = Path::new("scenarios/thesis_a_to_b.toml");
+    let candidates = [dir.join(name), dir.join("..").join(name)];
+    match candidates.iter().find(|c| c.is_file()) {
+        Some(found) => Ok(found.clone()),
+        None => bail!("no scenario given and none at {} or {}", candidates[0].display(), candidates[1].display()),
+    }
 }
 
 fn resolve_paths(args: &RunArgs) -> Result<(Paths, Scenario)> {
-    let configs = binaries::configs_dir();
-    let scenario_path = args.scenario.clone().unwrap_or_else(|| configs.join("scenarios/thesis_a_to_b.toml"));
+    if !(args.timeout.is_finite() && args.timeout > 0.0) {
+        bail!("--timeout must be > 0 s, got {}", args.timeout);
+    }
+    if !(args.position_tolerance.is_finite() && args.position_tolerance > 0.0) {
+        bail!("--position-tolerance must be > 0 m, got {}", args.position_tolerance);
+    }
+    if !(args.heading_tolerance.is_finite() && args.heading_tolerance > 0.0) {
+        bail!("--heading-tolerance must be > 0 degrees, got {}", args.heading_tolerance);
+    }
     // Everything is checked before anything starts: a bad file moves nothing (issue: bring-up, test 7).
+    let scenario_path = match &args.scenario {
+        Some(path) => path.clone(),
+        None => default_scenario(&config::config_dir(args.config_dir.as_deref())?)?,
+    };
     let scenario = Scenario::load(&scenario_path).map_err(anyhow::Error::new).context("bad scenario")?;
-    let dir = args.config_dir.clone().unwrap_or_else(|| configs.join("fast"));
-    let paths = Paths { scenario: scenario_path, robot: dir.join("robot.toml"), rt_loop: dir.join("rt-loop.toml"), perception: dir.join("perception.toml") };
+    let dir = config::config_dir(args.config_dir.as_deref())?;
+    let map = config::resolve(scenario_path.parent().unwrap_or(Path::new(".")), &scenario.file.map);
+    let paths = Paths { scenario: scenario_path, robot: dir.join("robot.toml"), rt_loop: dir.join("rt-loop.toml"), perception: dir.join("perception.toml"), map };
     let robot_cfg: RobotConfig = config::load(&paths.robot).context("bad robot config")?;
     let rt_cfg: RtLoopConfig = config::load(&paths.rt_loop).context("bad rt-loop config")?;
     rt_cfg.check_against_robot(&robot_cfg).map_err(|reason| anyhow::anyhow!("{}: {reason}", paths.rt_loop.display()))?;
-    let _: PerceptionConfig = config::load(&paths.perception).context("bad perception config")?;
+    let perception_cfg: PerceptionConfig = config::load(&paths.perception).context("bad perception config")?;
+    // The scenario's world is what the lidar sees: perception must match scans against that map,
+    // not whatever perception.toml names (a scenario on another map never localised).
+    let configured = perception_cfg.map_yaml(paths.perception.parent().unwrap_or(Path::new(".")));
+    if !same_file(&configured, &paths.map) {
+        tracing::info!("perception runs on the scenario's map {} instead of {}'s {}", paths.map.display(), paths.perception.display(), configured.display());
+    }
     Ok((paths, scenario))
+}
+
+fn same_file(a: &Path, b: &Path) -> bool {
+    match (a.canonicalize(), b.canonicalize()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => a == b,
+    }
+}
+
+/// A fresh log directory for this run: `robot-<prefix>` in the temp dir, or `robot-<prefix>.N`
+/// when an earlier run left one (logs of two runs are never mixed).
+fn fresh_log_dir(prefix: &str) -> Result<PathBuf> {
+    let base = std::env::temp_dir();
+    for n in 0..10_000u32 {
+        let dir = if n == 0 { base.join(format!("robot-{prefix}")) } else { base.join(format!("robot-{prefix}.{n}")) };
+        match std::fs::create_dir(&dir) {
+            Ok(()) => return Ok(dir),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+            Err(e) => return Err(e).with_context(|| format!("cannot create {}", dir.display())),
+        }
+    }
+    bail!("no free log directory name robot-{prefix}.N in {}", base.display())
+}
+
+/// Status reason codes as words (summary and messages).
+pub fn reason_name(code: u32) -> &'static str {
+    match code {
+        reason::NONE => "none",
+        reason::HEARTBEAT_LOST => "heartbeat_lost",
+        reason::POSE_FIX_LOST => "pose_fix_lost",
+        reason::INVALID_INPUT => "invalid_input",
+        reason::OPERATOR_STOP => "operator_stop",
+        reason::TOO_CLOSE => "too_close",
+        reason::MOTOR_ERROR => "motor_error",
+        reason::NO_PATH => "no_path",
+        _ => "unknown",
+    }
 }
 
 fn os(args: &[&dyn AsRef<std::ffi::OsStr>]) -> Vec<OsString> {
@@ -86,7 +161,15 @@ struct Seen {
     first_plan_length_m: f64,
     no_path_scans: u64,
     no_path_now: bool,
+    /// Why, as perception says (`robot/safety`).
+    no_path_why: Option<String>,
     last_safety: Option<(Instant, u32)>,
+    /// The last (state, reason) rt-loop reported, to count transitions.
+    last_state: Option<(RunState, u32)>,
+    too_close_stops: u32,
+    no_path_stops: u32,
+    /// Reason of every entry into Fault.
+    faults: Vec<String>,
     scan_to_fix_ms: Vec<f64>,
     fix_to_applied_ms: Vec<f64>,
 }
@@ -106,16 +189,35 @@ impl Seen {
             first_plan_length_m: 0.0,
             no_path_scans: 0,
             no_path_now: false,
+            no_path_why: None,
             last_safety: None,
+            last_state: None,
+            too_close_stops: 0,
+            no_path_stops: 0,
+            faults: Vec::new(),
             scan_to_fix_ms: Vec::new(),
             fix_to_applied_ms: Vec::new(),
         }
     }
 
     fn poll(&mut self, link: &Link) -> Result<()> {
-        if let Some(s) = latest(&link.status)? {
-            self.status = Some(s);
-        }
+        // Every status sample (not only the newest): stops and faults are counted per transition.
+        drain(&link.status, |s| {
+            self.status = Some(*s);
+            let Some(state) = RunState::from_u8(s.run_state) else { return };
+            let now = (state, s.reason);
+            if self.last_state != Some(now) {
+                match now {
+                    (RunState::Blocked, reason::TOO_CLOSE) => self.too_close_stops += 1,
+                    (RunState::Blocked, reason::NO_PATH) => self.no_path_stops += 1,
+                    (RunState::Fault, r) if self.last_state.is_none_or(|(st, _)| st != RunState::Fault) => {
+                        self.faults.push(reason_name(r).to_string());
+                    }
+                    _ => {}
+                }
+                self.last_state = Some(now);
+            }
+        })?;
         drain(&link.truth, |t| {
             if let Some(prev) = self.truth {
                 self.driven_m += prev.pose_in_map.distance_to(&t.pose_in_map);
@@ -137,6 +239,7 @@ impl Seen {
         drain(&link.safety, |s| {
             self.last_safety = Some((Instant::now(), s.flags));
             self.no_path_now = s.flags & flags::NO_PATH != 0;
+            self.no_path_why = s.no_path_text();
             self.no_path_scans += u64::from(self.no_path_now);
         })?;
         drain(&link.pose_fix, |f| {
@@ -168,18 +271,23 @@ impl Seen {
 
 fn wait_for_plan(link: &Link, seen: &mut Seen, timeout: Duration) -> Result<()> {
     let deadline = Instant::now() + timeout;
-    let mut said = false;
+    let mut said: Option<Option<String>> = None;
     while seen.plan_ids.is_empty() {
         seen.poll(link)?;
         if stop_signal::requested() {
             bail!("interrupted while waiting for a path");
         }
-        if seen.no_path_now && !said {
-            eprintln!("robot: perception reports no path to the goal; waiting for the way to open");
-            said = true;
+        if seen.no_path_now && said.as_ref() != Some(&seen.no_path_why) {
+            eprintln!("robot: perception reports no path to the goal ({}); waiting for the way to open", seen.no_path_why.as_deref().unwrap_or("no reason given"));
+            said = Some(seen.no_path_why.clone());
         }
         if Instant::now() > deadline {
-            bail!("perception published no path within {:.0} s{}", timeout.as_secs_f64(), if seen.no_path_now { " (it reports no path to the goal)" } else { "" });
+            let why = match (seen.no_path_now, &seen.no_path_why) {
+                (true, Some(why)) => format!(" (it reports no path to the goal: {why})"),
+                (true, None) => " (it reports no path to the goal)".to_string(),
+                _ => String::new(),
+            };
+            bail!("perception published no path within {:.0} s{why}", timeout.as_secs_f64());
         }
         std::thread::sleep(Duration::from_millis(20));
     }
@@ -192,8 +300,7 @@ pub fn run(args: RunArgs) -> Result<Summary> {
     let (paths, scenario) = resolve_paths(&args)?;
     binaries::build_if_under_cargo()?;
     let prefix = args.prefix.clone().unwrap_or_else(|| format!("run-{}", std::process::id()));
-    let log_dir = std::env::temp_dir().join(format!("robot-{prefix}"));
-    std::fs::create_dir_all(&log_dir).with_context(|| format!("cannot create {}", log_dir.display()))?;
+    let log_dir = fresh_log_dir(&prefix)?;
     let goal = scenario.file.goal.pose();
     let start = scenario.start();
     // The recorder subscribes before anything publishes, so the recording starts with the run.
@@ -201,6 +308,7 @@ pub fn run(args: RunArgs) -> Result<Summary> {
         Some(file) => {
             let mut options = record::RecordOptions::from_config_files(&paths.robot, &paths.rt_loop, &paths.perception)?;
             options.attachments.push(("scenario.toml".into(), paths.scenario.clone()));
+            options.set_map(&paths.map);
             Some(record::start(&prefix, file, options)?)
         }
         None => None,
@@ -216,7 +324,7 @@ pub fn run(args: RunArgs) -> Result<Summary> {
     let mut perception = ChildProc::spawn(
         "perception",
         &binaries::sibling("perception")?,
-        os(&[&"run", &"--config", &paths.perception, &"--robot", &paths.robot, &"--prefix", &prefix, &"--device", &lidar]),
+        os(&[&"run", &"--config", &paths.perception, &"--robot", &paths.robot, &"--map", &paths.map, &"--prefix", &prefix, &"--device", &lidar]),
         &log_dir,
     )?;
     perception.wait_ready("perception: ready", Duration::from_secs(30))?;
@@ -247,7 +355,7 @@ pub fn run(args: RunArgs) -> Result<Summary> {
     let mut last_progress = Instant::now();
     let mut restarts = 0u32;
     let mut fault_since: Option<Instant> = None;
-    let mut recoveries = 0u32;
+    let mut resumes: Vec<String> = Vec::new();
     let outcome = loop {
         std::thread::sleep(Duration::from_millis(20));
         seen.poll(&link)?;
@@ -285,16 +393,17 @@ pub fn run(args: RunArgs) -> Result<Summary> {
                 // operator would once perception is back and localised again.
                 let since = *fault_since.get_or_insert_with(Instant::now);
                 if since.elapsed() > Duration::from_secs(60) {
-                    break format!("{} for 60 s (reason {})", state.name(), seen.status.map_or(0, |s| s.reason));
+                    break format!("{} for 60 s (reason {})", state.name(), reason_name(seen.status.map_or(0, |s| s.reason)));
                 }
                 if since.elapsed() > Duration::from_millis(500) && seen.perception_healthy() {
                     if state == RunState::Fault {
                         link.send(CommandKind::Reset, goal)?;
                     }
                     link.send(CommandKind::Start, goal)?;
-                    recoveries += 1;
+                    let why = format!("{} ({})", state.name(), reason_name(seen.status.map_or(0, |s| s.reason)));
+                    eprintln!("\nrobot: rt-loop was in {why}; perception is localised again: resumed");
+                    resumes.push(why);
                     fault_since = None;
-                    eprintln!("\nrobot: rt-loop was in {}; perception is localised again: resumed", state.name());
                 }
             }
             _ => fault_since = None,
@@ -320,7 +429,8 @@ pub fn run(args: RunArgs) -> Result<Summary> {
     if tty {
         eprintln!();
     }
-    Ok(summarise(&paths.scenario, outcome, &seen, goal, started, restarts, recoveries, &log_dir))
+    let tolerance = (args.position_tolerance, args.heading_tolerance);
+    Ok(summarise(&paths, outcome, &seen, goal, tolerance, started, restarts, resumes, &log_dir))
 }
 
 fn progress(seen: &Seen, goal: Pose2, started: Instant, tty: bool) {
@@ -330,7 +440,11 @@ fn progress(seen: &Seen, goal: Pose2, started: Instant, tty: bool) {
         "t={:6.1}s state={state:<10} to-goal={dist:5.2} m v={v:5.3} m/s replans={}{}",
         started.elapsed().as_secs_f64(),
         seen.plan_ids.len().saturating_sub(1),
-        if seen.no_path_now { " NO PATH" } else { "" }
+        match (seen.no_path_now, &seen.no_path_why) {
+            (true, Some(why)) => format!(" NO PATH: {why}"),
+            (true, None) => " NO PATH".to_string(),
+            _ => String::new(),
+        }
     );
     let mut err = std::io::stderr();
     let _ = if tty { write!(err, "\r{line}\x1b[K") } else { writeln!(err, "{line}") };
@@ -338,20 +452,42 @@ fn progress(seen: &Seen, goal: Pose2, started: Instant, tty: bool) {
 }
 
 #[allow(clippy::too_many_arguments)]
-fn summarise(scenario: &Path, outcome: String, seen: &Seen, goal: Pose2, started: Instant, restarts: u32, recoveries: u32, log_dir: &Path) -> Summary {
+fn summarise(paths: &Paths, outcome: String, seen: &Seen, goal: Pose2, (tol_m, tol_deg): (f64, f64), started: Instant, restarts: u32, resumes: Vec<String>, log_dir: &Path) -> Summary {
     let truth = seen.truth.unwrap_or_default();
     let status = seen.status.unwrap_or_default();
     let final_position_error_m = truth.pose_in_map.distance_to(&goal);
     let final_heading_error_deg = wrap_angle(truth.pose_in_map.theta - goal.theta).abs().to_degrees();
+    // rt-loop's "done" is its model's opinion; the verdict is the simulator's true pose.
+    let failure = if outcome != "done" {
+        Some(format!("the run ended with `{outcome}`, not done"))
+    } else if seen.truth.is_none() {
+        Some("no sim/truth was seen, so the true pose is unknown".to_string())
+    } else if truth.collisions > 0 {
+        Some(format!("{} collision(s)", truth.collisions))
+    } else if !(final_position_error_m <= tol_m && final_heading_error_deg <= tol_deg) {
+        Some(format!(
+            "rt-loop reports done, but the true pose is {:.1} mm / {:.2}° from the goal (tolerance {:.1} mm / {:.2}°)",
+            final_position_error_m * 1e3,
+            final_heading_error_deg,
+            tol_m * 1e3,
+            tol_deg
+        ))
+    } else {
+        None
+    };
     Summary {
-        scenario: scenario.display().to_string(),
-        success: outcome == "done" && truth.collisions == 0,
+        scenario: paths.scenario.display().to_string(),
+        map: paths.map.display().to_string(),
+        success: failure.is_none(),
+        failure,
         outcome,
         time_s: started.elapsed().as_secs_f64(),
         planned_path_length_m: seen.first_plan_length_m,
         driven_distance_m: seen.driven_m,
         final_position_error_m,
         final_heading_error_deg,
+        position_tolerance_m: tol_m,
+        heading_tolerance_deg: tol_deg,
         min_clearance_m: truth.min_clearance_m,
         min_center_clearance_m: seen.min_center_clearance_m,
         collisions: truth.collisions,
@@ -361,6 +497,11 @@ fn summarise(scenario: &Path, outcome: String, seen: &Seen, goal: Pose2, started
         }),
         replans: seen.plan_ids.len().saturating_sub(1) as u64,
         stops: status.stops,
+        too_close_stops: seen.too_close_stops,
+        no_path_stops: seen.no_path_stops,
+        no_path_reason: seen.no_path_why.clone().filter(|_| seen.no_path_now),
+        faults: seen.faults.len() as u32,
+        fault_reasons: seen.faults.clone(),
         loop_overruns: status.overruns,
         loop_cycles: status.cycles,
         pose_fixes: status.pose_fixes_applied,
@@ -370,7 +511,8 @@ fn summarise(scenario: &Path, outcome: String, seen: &Seen, goal: Pose2, started
         pose_fix_to_applied_p50_ms: percentile(&seen.fix_to_applied_ms, 0.5),
         pose_fix_to_applied_p99_ms: percentile(&seen.fix_to_applied_ms, 0.99),
         perception_restarts: restarts,
-        resumes: recoveries,
+        resumes: resumes.len() as u32,
+        resume_reasons: resumes,
         log_dir: log_dir.display().to_string(),
     }
 }

@@ -7,10 +7,15 @@ use serde::Serialize;
 pub struct Summary {
     /// The scenario file.
     pub scenario: String,
+    /// The map perception localised and planned on (the scenario's).
+    pub map: String,
     /// `done`, `timeout`, `fault`, `interrupted`, `child died: …`.
     pub outcome: String,
-    /// Reached the goal, no collision.
+    /// rt-loop reported done, the true pose (sim/truth) is within the tolerances of the goal,
+    /// and there was no collision.
     pub success: bool,
+    /// Why `success` is false, in words (`null` on success).
+    pub failure: Option<String>,
     /// From start command to the end (s).
     pub time_s: f64,
     /// Length of the first plan (m).
@@ -21,6 +26,10 @@ pub struct Summary {
     pub final_position_error_m: f64,
     /// |true heading − θ_end| at the end (deg).
     pub final_heading_error_deg: f64,
+    /// The position tolerance `success` used (m).
+    pub position_tolerance_m: f64,
+    /// The heading tolerance `success` used (deg).
+    pub heading_tolerance_deg: f64,
     /// Smallest distance from the footprint to anything (m), from sim/truth.
     pub min_clearance_m: f64,
     /// Smallest distance from the robot's centre (`base`) to a wall of the map (m): what the
@@ -32,8 +41,18 @@ pub struct Summary {
     pub last_collision: Option<[f64; 3]>,
     /// New plans after the first.
     pub replans: u64,
-    /// Times the robot stopped for something too close.
+    /// Times rt-loop entered Blocked (its own counter: too close and no path together).
     pub stops: u32,
+    /// Of those, stops for something inside the stop zone.
+    pub too_close_stops: u32,
+    /// Of those, stops because perception had no path to the goal.
+    pub no_path_stops: u32,
+    /// Why there was no path at the end, if there was none.
+    pub no_path_reason: Option<String>,
+    /// Times rt-loop entered Fault.
+    pub faults: u32,
+    /// The reason of each fault, in order (`heartbeat_lost`, `pose_fix_lost`, …).
+    pub fault_reasons: Vec<String>,
     /// rt-loop cycles that overran.
     pub loop_overruns: u64,
     /// rt-loop cycles run.
@@ -54,6 +73,8 @@ pub struct Summary {
     pub perception_restarts: u32,
     /// Times the launcher resumed a stopped or faulted rt-loop once perception was healthy.
     pub resumes: u32,
+    /// The state and reason each resume ended, in order (`fault (heartbeat_lost)`, …).
+    pub resume_reasons: Vec<String>,
     /// Where the children's logs are.
     pub log_dir: String,
 }
@@ -63,13 +84,28 @@ impl Summary {
     pub fn print_text(&self) {
         let ms = |v: Option<f64>| v.map(|v| format!("{v:.2} ms")).unwrap_or_else(|| "n/a".into());
         println!("run {}: {}", self.scenario, if self.success { "SUCCESS" } else { "FAILED" });
+        if let Some(why) = &self.failure {
+            println!("  why                  {why}");
+        }
+        println!("  map                  {}", self.map);
         println!("  outcome              {}", self.outcome);
         println!("  time                 {:.1} s", self.time_s);
         println!("  path (planned/driven) {:.2} m / {:.2} m", self.planned_path_length_m, self.driven_distance_m);
-        println!("  final error          {:.1} mm, {:.2}°", self.final_position_error_m * 1000.0, self.final_heading_error_deg);
+        println!(
+            "  final error (true)   {:.1} mm, {:.2}° (tolerance {:.1} mm, {:.2}°)",
+            self.final_position_error_m * 1000.0,
+            self.final_heading_error_deg,
+            self.position_tolerance_m * 1000.0,
+            self.heading_tolerance_deg
+        );
         println!("  min clearance        {:.3} m footprint, {:.3} m centre to walls", self.min_clearance_m, self.min_center_clearance_m);
         println!("  collisions           {}", self.collisions);
-        println!("  replans / stops      {} / {}", self.replans, self.stops);
+        println!("  replans / stops      {} / {} ({} too close, {} no path)", self.replans, self.stops, self.too_close_stops, self.no_path_stops);
+        if let Some(why) = &self.no_path_reason {
+            println!("  no path at the end   {why}");
+        }
+        let list = |v: &[String]| if v.is_empty() { String::new() } else { format!(": {}", v.join(", ")) };
+        println!("  faults / resumes     {}{} / {}{}", self.faults, list(&self.fault_reasons), self.resumes, list(&self.resume_reasons));
         println!("  loop overruns        {} of {} cycles", self.loop_overruns, self.loop_cycles);
         println!("  scan → pose fix      p50 {}  p99 {}", ms(self.scan_to_pose_fix_p50_ms), ms(self.scan_to_pose_fix_p99_ms));
         println!("  pose fix → applied   p50 {}  p99 {}", ms(self.pose_fix_to_applied_p50_ms), ms(self.pose_fix_to_applied_p99_ms));

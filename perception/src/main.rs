@@ -52,3 +52,23 @@ fn main() -> std::process::ExitCode {
         }
     }
 }
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    fn parse(line: &[&str]) -> Args {
+        shared_types::cli::try_parse_from::<Args, _, _>(line.iter().copied()).unwrap()
+    }
+
+    #[test]
+    fn every_subcommand_takes_negative_numbers_and_lists() {
+        let Command::Bench(Bench::Localize(_)) = parse(&["p", "bench", "localize", "--log", "l.clf", "--laser", "-0.1,0,0", "--perturb", "-0.1,5"]).command else { panic!() };
+        let Command::Bench(Bench::Plan(_)) = parse(&["p", "bench", "plan", "--map", "m.yaml", "--start", "-14.5,-24.5", "--goal", "-1,-2", "--inflate", "-0.1"]).command else { panic!() };
+        let Command::LidarDump(a) = parse(&["p", "lidar-dump", "--device", "/dev/x", "--timeout-s", "-1"]).command else { panic!() };
+        assert_eq!(a.timeout_s, -1.0, "parsed, so that lidar-dump refuses it with its own message");
+        let Command::Run(a) = parse(&["p", "run", "--map", "m.yaml", "--config-dir", "c"]).command else { panic!() };
+        assert_eq!(a.map.as_deref(), Some(std::path::Path::new("m.yaml")));
+    }
+}

@@ -82,7 +82,9 @@ fn a_fix_one_ulp_off_is_a_mismatch() {
 #[test]
 fn the_command_reports_the_counts_and_fails_on_a_non_mcap_file() {
     let exe = env!("CARGO_BIN_EXE_perception");
-    let out = Command::new(exe).args(["replay", "--json"]).arg(data(TRACE)).output().unwrap();
+    // The recording was made with `--config-dir configs/fast`; its attached configs resolve there.
+    let fast = repo_configs_dir().join("fast");
+    let out = Command::new(exe).args(["replay", "--json"]).arg(data(TRACE)).arg("--config-dir").arg(&fast).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(json["fixes_reproduced"], json["fixes_recorded"]);
@@ -109,7 +111,7 @@ fn other_icp_settings_do_not_reproduce_the_fixes_and_the_command_fails() {
     let text = text.replace("max_iterations = 30", "max_iterations = 3").replace("yaml = \"../../maps/lab.yaml\"", &format!("yaml = {:?}", map.display().to_string()));
     let config = dir.path().join("perception.toml");
     std::fs::write(&config, text).unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_perception")).arg("replay").arg(data(TRACE)).arg("--config").arg(&config).output().unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_perception")).arg("replay").arg(data(TRACE)).arg("--config").arg(&config).arg("--config-dir").arg(&fast).output().unwrap();
     let (stdout, stderr) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
     assert!(!out.status.success(), "{stdout}");
     assert!(stderr.contains("differs from the recording's configs/perception.toml"), "{stderr}");

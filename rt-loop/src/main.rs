@@ -130,3 +130,18 @@ fn run(args: &Args) -> Result<()> {
     }
     Ok(())
 }
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_negative_duration_parses_and_is_refused_by_run() {
+        let args: Args = shared_types::cli::try_parse_from(["rt-loop", "--duration", "-1", "--motor", "null"]).unwrap();
+        assert_eq!(args.duration, Some(-1.0));
+        let args: Args = shared_types::cli::try_parse_from(["rt-loop", "--config-dir", "/nonexistent/cfg"]).unwrap();
+        let e = run(&args).unwrap_err().to_string();
+        assert!(e.contains("/nonexistent/cfg is not a directory"), "{e}");
+    }
+}

@@ -85,8 +85,8 @@ mod tests {
     fn negative_positionals_options_and_lists_parse() {
         let Sub::Goal { x, y, theta } = try_parse_from::<Top, _, _>(["t", "goal", "1", "-0.5", "-3"]).unwrap().command else { panic!() };
         assert_eq!((x, y, theta), (1.0, -0.5, -3.0));
-        let Sub::Bench { laser, scale, json } = try_parse_from::<Top, _, _>(["t", "bench", "--laser", "-0.1,0,0", "--scale", "-2e-3", "--json"]).unwrap().command else { panic!() };
-        assert_eq!((laser.as_deref(), scale, json), (Some("-0.1,0,0"), Some(-2e-3), true));
+        let Sub::Bench { laser, scale, json } = try_parse_from::<Top, _, _>(["t", "bench", "--laser", "-0.1,0,0", "--scale", "-0.002", "--json"]).unwrap().command else { panic!() };
+        assert_eq!((laser.as_deref(), scale, json), (Some("-0.1,0,0"), Some(-0.002), true));
         // Plain clap (without the convention) refuses the same line: the test would catch a
         // binary that forgot it.
         assert!(Top::try_parse_from(["t", "goal", "1", "-0.5", "-3"]).is_err());

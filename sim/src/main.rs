@@ -160,3 +160,19 @@ fn main() -> anyhow::Result<()> {
         }
     }
 }
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn drive_and_dataset_take_negative_numbers() {
+        let cli: Cli = shared_types::cli::try_parse_from(["sim", "drive", "--duty", "-0.1", "--encoder-distance", "-1"]).unwrap();
+        let Some(Command::Drive { duty, encoder_distance, .. }) = cli.command else { panic!("not drive") };
+        assert_eq!((duty, encoder_distance), (-0.1, -1.0));
+        let cli: Cli = shared_types::cli::try_parse_from(["sim", "dataset", "--scenario", "s.toml", "--poses", "3", "--range-noise", "-0.01", "-o", "x.clf"]).unwrap();
+        let Some(Command::Dataset { range_noise, .. }) = cli.command else { panic!("not dataset") };
+        assert_eq!(range_noise, Some(-0.01));
+    }
+}

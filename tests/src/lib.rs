@@ -1,5 +1,5 @@
-//! Helpers for the cross-process tests in `tests/tests/`: find (or build) the real binaries, run
-//! them with a hard timeout, and read what they print.
+//! Helpers for the cross-process tests in `tests/tests/`: build the real binaries of the current
+//! tree, run them with a hard timeout, and read what they print.
 //!
 //! Test-support code: a failed set-up step is a failed test, so panicking is the right answer.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
@@ -15,30 +15,38 @@ pub fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
-/// Path of a workspace binary in the target directory this test was built into; builds the
-/// package with the cargo running the tests when the binary is not there yet.
+/// Path of a workspace binary in the target directory this test was built into, after
+/// building every binary of the current tree with the same cargo, profile and target directory
+/// (once per test process, however many tests ask in parallel). A binary left in `target/` by an
+/// older tree is never run: cargo rebuilds it if any source changed.
 pub fn bin(name: &str) -> PathBuf {
-    let exe = std::env::current_exe().unwrap_or_default();
-    // target/<profile>/deps/<test> → target/<profile>/<name>
-    let dir = exe.parent().and_then(Path::parent).map(Path::to_path_buf).unwrap_or_default();
+    static BUILT: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+    let dir = BUILT.get_or_init(build_binaries);
     let path = dir.join(name);
-    if !path.is_file() {
-        let package = match name {
-            "robot" => "bringup",
-            other => other,
-        };
-        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let release = dir.file_name().is_some_and(|n| n == "release");
-        let mut build = Command::new(cargo);
-        build.current_dir(repo()).args(["build", "-p", package]);
-        if release {
-            build.arg("--release");
-        }
-        let status = build.status();
-        assert!(status.is_ok_and(|s| s.success()), "cannot build {package}");
-    }
-    assert!(path.is_file(), "{} missing", path.display());
+    assert!(path.is_file(), "{} missing after building the workspace's binaries", path.display());
     path
+}
+
+/// `cargo build --workspace --bins` with the test's own profile and target dir; returns
+/// `target/<profile>`.
+fn build_binaries() -> PathBuf {
+    let exe = std::env::current_exe().expect("the test's own path");
+    // target/<profile>/deps/<test> → target/<profile> and target
+    let profile_dir = exe.parent().and_then(Path::parent).expect("the test runs from target/<profile>/deps").to_path_buf();
+    let target_dir = profile_dir.parent().expect("target/<profile> has a parent").to_path_buf();
+    let profile = profile_dir.file_name().and_then(|n| n.to_str()).expect("a UTF-8 profile directory").to_string();
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let mut build = Command::new(cargo);
+    build.current_dir(repo()).args(["build", "--workspace", "--bins", "--target-dir"]).arg(&target_dir);
+    // The dev profile's directory is `debug`; every other profile's is its own name.
+    if profile != "debug" {
+        build.args(["--profile", &profile]);
+    }
+    let started = Instant::now();
+    let status = build.status().expect("cannot run cargo to build the binaries");
+    assert!(status.success(), "building the workspace's binaries failed ({status})");
+    eprintln!("system-tests: binaries of the current tree built in {:.1} s ({profile})", started.elapsed().as_secs_f64());
+    profile_dir
 }
 
 /// Runs `command` to completion or kills it after `timeout`; panics on timeout (a hang).

@@ -32,7 +32,10 @@ fn thesis_a_to_b_at_ten_times_the_speed() {
     eprintln!("{stderr}\n{s:#}");
     assert!(out.status.success(), "robot run failed: {stderr}");
     assert_eq!(s["outcome"], "done");
+    assert_eq!(s["success"], true);
     assert_eq!(s["collisions"], 0);
+    assert_eq!((&s["faults"], &s["resumes"]), (&serde_json::json!(0), &serde_json::json!(0)), "faults {} / resumes {}", s["fault_reasons"], s["resume_reasons"]);
+    assert_eq!(s["map"].as_str().map(|m| m.ends_with("maps/lab.yaml")), Some(true), "{}", s["map"]);
     assert!(f(&s, "final_position_error_m") <= 0.01, "final position error {} m", f(&s, "final_position_error_m"));
     assert!(f(&s, "final_heading_error_deg") <= 1.0, "final heading error {}°", f(&s, "final_heading_error_deg"));
     // The planner keeps the centre 0.43 m from walls; the real path may come 5 cm closer.
@@ -84,6 +87,7 @@ fn thesis_a_to_b_at_the_thesis_speed() {
     eprintln!("{stderr}\n{s:#}");
     assert!(out.status.success(), "robot run failed: {stderr}");
     assert_eq!(s["collisions"], 0);
+    assert_eq!((&s["faults"], &s["resumes"]), (&serde_json::json!(0), &serde_json::json!(0)), "faults {} / resumes {}", s["fault_reasons"], s["resume_reasons"]);
     assert!(f(&s, "final_position_error_m") <= 0.01);
     assert!(f(&s, "final_heading_error_deg") <= 1.0);
 }

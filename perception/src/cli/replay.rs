@@ -13,11 +13,16 @@ use shared_types::map::load_map;
 pub struct Args {
     /// The recording (`robot record` / `robot run --record`).
     pub file: PathBuf,
-    /// perception.toml the run used (default: the one attached to the recording, else
-    /// `configs/fast/perception.toml`, what `robot run` uses by default).
+    /// The config directory the run used (`robot run --config-dir`): attached configs are read
+    /// as if they lay there, so relative paths such as the map resolve as in the run (default:
+    /// `$ROBOT_CONFIG_DIR`, else `./configs`, else `/etc/robot`).
+    #[arg(long)]
+    pub config_dir: Option<PathBuf>,
+    /// perception.toml the run used (default: the one attached to the recording, else the
+    /// config directory's).
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// robot.toml the run used (default: attached, else `configs/fast/robot.toml`).
+    /// robot.toml the run used (default: attached, else the config directory's).
     #[arg(long)]
     pub robot: Option<PathBuf>,
     /// Print the report as JSON.
@@ -26,15 +31,14 @@ pub struct Args {
 }
 
 /// The config `file` from `--config`/`--robot` when given (with a note when the recording holds
-/// a different one), else the recording's attached copy read as if it lay in `configs/fast/`
-/// (where `robot run` takes it from, so relative paths like the map resolve the same), else
-/// `configs/fast/<file>`.
-fn pick<T>(recording: &Recording, given: Option<&Path>, file: &str) -> Result<(PathBuf, T)>
+/// a different one), else the recording's attached copy read as if it lay in the config
+/// directory (where `robot run` took it from, so relative paths like the map resolve the same),
+/// else `<config dir>/<file>`.
+fn pick<T>(recording: &Recording, given: Option<&Path>, dir: Option<&Path>, file: &str) -> Result<(PathBuf, T)>
 where
     T: serde::de::DeserializeOwned + config::Validate,
 {
     let attached_name = format!("configs/{file}");
-    let default = config::repo_configs_dir().join("fast").join(file);
     if let Some(path) = given {
         let text = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
         if recording.attachment(&attached_name).is_some_and(|a| a != text.as_slice()) {
@@ -42,6 +46,7 @@ where
         }
         return Ok((path.to_path_buf(), config::load(path)?));
     }
+    let default = config::config_dir(dir)?.join(file);
     match recording.attached_config(&attached_name, &default)? {
         Some(value) => Ok((default, value)),
         None => Ok((default.clone(), config::load(&default)?)),
@@ -54,8 +59,8 @@ pub fn run(args: Args) -> Result<()> {
     if let Some(warning) = &recording.warning {
         eprintln!("perception replay: warning: {warning}");
     }
-    let (config_path, config): (PathBuf, PerceptionConfig) = pick(&recording, args.config.as_deref(), "perception.toml")?;
-    let (_, robot): (PathBuf, RobotConfig) = pick(&recording, args.robot.as_deref(), "robot.toml")?;
+    let (config_path, config): (PathBuf, PerceptionConfig) = pick(&recording, args.config.as_deref(), args.config_dir.as_deref(), "perception.toml")?;
+    let (_, robot): (PathBuf, RobotConfig) = pick(&recording, args.robot.as_deref(), args.config_dir.as_deref(), "robot.toml")?;
     let base_dir = config_path.parent().unwrap_or(Path::new("."));
     let (_, grid) = load_map(&config.map_yaml(base_dir))?;
     let report = replay(&recording, &grid, &config, &robot)?;
