@@ -13,11 +13,13 @@ pub fn build_if_under_cargo() -> Result<()> {
     };
     let release = std::env::current_exe()?.parent().and_then(|d| d.file_name()).is_some_and(|n| n == "release");
     let mut command = std::process::Command::new(cargo);
-    command.current_dir(Path::new(&manifest_dir).join("..")).args(["build", "--quiet", "-p", "sim", "-p", "perception", "-p", "rt-loop"]);
+    // `--workspace --bins`, as the system tests build them: the same package set resolves the
+    // same features, so neither build undoes the other's artefacts.
+    command.current_dir(Path::new(&manifest_dir).join("..")).args(["build", "--quiet", "--workspace", "--bins"]);
     if release {
         command.arg("--release");
     }
-    eprintln!("robot: building sim, perception and rt-loop{} …", if release { " (release)" } else { "" });
+    eprintln!("robot: building the binaries (sim, perception, rt-loop …){} …", if release { " (release)" } else { "" });
     let status = command.status().context("cannot run cargo to build the process binaries")?;
     if !status.success() {
         bail!("building the process binaries failed ({status})");
