@@ -4,8 +4,10 @@
 mod binaries;
 mod children;
 mod link;
+mod monitor;
 mod record;
 mod run;
+mod setup;
 mod stats;
 mod summary;
 mod trace;

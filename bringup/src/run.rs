@@ -1,5 +1,6 @@
 //! `robot run <scenario>`: start sim, perception and rt-loop, drive the scenario's mission,
-//! supervise, and summarise. Exits 0 only when the goal was reached without a collision.
+//! supervise, and summarise. Exits 0 only when rt-loop reports done, the true pose (sim/truth)
+//! is within the tolerances of the goal, and nothing collided.
 
 use std::ffi::OsString;
 use std::io::{IsTerminal, Write};
@@ -7,18 +8,17 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
-use shared_types::channels::{safety::flags, status::reason, CommandKind, Status, Truth};
-use shared_types::config::{self, PerceptionConfig, RobotConfig, RtLoopConfig};
+use shared_types::channels::CommandKind;
 use shared_types::geometry::wrap_angle;
 use shared_types::{stop_signal, Pose2, RunState};
-use sim::scenario::Scenario;
-use sim::world::DistanceField;
 
 use crate::binaries;
 use crate::record;
 use crate::children::{describe, ChildProc};
-use crate::link::{drain, Link};
+use crate::link::Link;
+use crate::monitor::Seen;
 use crate::stats::percentile;
+use crate::setup::{fresh_log_dir, reason_name, resolve_paths, Paths};
 use crate::summary::Summary;
 
 /// Arguments of `robot run`.
@@ -55,218 +55,8 @@ pub struct RunArgs {
     pub record: Option<PathBuf>,
 }
 
-struct Paths {
-    scenario: PathBuf,
-    robot: PathBuf,
-    rt_loop: PathBuf,
-    perception: PathBuf,
-    /// The scenario's map: perception localises and plans on it (`perception run --map`).
-    map: PathBuf,
-}
-
-/// The scenario to run: the given one, else `scenarios/thesis_a_to_b.toml` in the config
-/// directory or beside it (a variant directory such as `configs/fast/` has none of its own).
-fn default_scenario(dir: &Path) -> Result<PathBuf> {
-    let name = Path::new("scenarios/thesis_a_to_b.toml");
-    let candidates = [dir.join(name), dir.join("..").join(name)];
-    match candidates.iter().find(|c| c.is_file()) {
-        Some(found) => Ok(found.clone()),
-        None => bail!("no scenario given and none at {} or {}", candidates[0].display(), candidates[1].display()),
-    }
-}
-
-fn resolve_paths(args: &RunArgs) -> Result<(Paths, Scenario)> {
-    if !(args.timeout.is_finite() && args.timeout > 0.0) {
-        bail!("--timeout must be > 0 s, got {}", args.timeout);
-    }
-    if !(args.position_tolerance.is_finite() && args.position_tolerance > 0.0) {
-        bail!("--position-tolerance must be > 0 m, got {}", args.position_tolerance);
-    }
-    if !(args.heading_tolerance.is_finite() && args.heading_tolerance > 0.0) {
-        bail!("--heading-tolerance must be > 0 degrees, got {}", args.heading_tolerance);
-    }
-    // Everything is checked before anything starts: a bad file moves nothing (issue: bring-up, test 7).
-    let scenario_path = match &args.scenario {
-        Some(path) => path.clone(),
-        None => default_scenario(&config::config_dir(args.config_dir.as_deref())?)?,
-    };
-    let scenario = Scenario::load(&scenario_path).map_err(anyhow::Error::new).context("bad scenario")?;
-    let dir = config::config_dir(args.config_dir.as_deref())?;
-    let map = config::resolve(scenario_path.parent().unwrap_or(Path::new(".")), &scenario.file.map);
-    let paths = Paths { scenario: scenario_path, robot: dir.join("robot.toml"), rt_loop: dir.join("rt-loop.toml"), perception: dir.join("perception.toml"), map };
-    let robot_cfg: RobotConfig = config::load(&paths.robot).context("bad robot config")?;
-    let rt_cfg: RtLoopConfig = config::load(&paths.rt_loop).context("bad rt-loop config")?;
-    rt_cfg.check_against_robot(&robot_cfg).map_err(|reason| anyhow::anyhow!("{}: {reason}", paths.rt_loop.display()))?;
-    let perception_cfg: PerceptionConfig = config::load(&paths.perception).context("bad perception config")?;
-    // The scenario's world is what the lidar sees: perception must match scans against that map,
-    // not whatever perception.toml names (a scenario on another map never localised).
-    let configured = perception_cfg.map_yaml(paths.perception.parent().unwrap_or(Path::new(".")));
-    if !same_file(&configured, &paths.map) {
-        tracing::info!("perception runs on the scenario's map {} instead of {}'s {}", paths.map.display(), paths.perception.display(), configured.display());
-    }
-    Ok((paths, scenario))
-}
-
-fn same_file(a: &Path, b: &Path) -> bool {
-    match (a.canonicalize(), b.canonicalize()) {
-        (Ok(a), Ok(b)) => a == b,
-        _ => a == b,
-    }
-}
-
-/// A fresh log directory for this run: `robot-<prefix>` in the temp dir, or `robot-<prefix>.N`
-/// when an earlier run left one (logs of two runs are never mixed).
-fn fresh_log_dir(prefix: &str) -> Result<PathBuf> {
-    let base = std::env::temp_dir();
-    for n in 0..10_000u32 {
-        let dir = if n == 0 { base.join(format!("robot-{prefix}")) } else { base.join(format!("robot-{prefix}.{n}")) };
-        match std::fs::create_dir(&dir) {
-            Ok(()) => return Ok(dir),
-            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
-            Err(e) => return Err(e).with_context(|| format!("cannot create {}", dir.display())),
-        }
-    }
-    bail!("no free log directory name robot-{prefix}.N in {}", base.display())
-}
-
-/// Status reason codes as words (summary and messages).
-pub fn reason_name(code: u32) -> &'static str {
-    match code {
-        reason::NONE => "none",
-        reason::HEARTBEAT_LOST => "heartbeat_lost",
-        reason::POSE_FIX_LOST => "pose_fix_lost",
-        reason::INVALID_INPUT => "invalid_input",
-        reason::OPERATOR_STOP => "operator_stop",
-        reason::TOO_CLOSE => "too_close",
-        reason::MOTOR_ERROR => "motor_error",
-        reason::NO_PATH => "no_path",
-        _ => "unknown",
-    }
-}
-
 fn os(args: &[&dyn AsRef<std::ffi::OsStr>]) -> Vec<OsString> {
     args.iter().map(|a| a.as_ref().to_os_string()).collect()
-}
-
-/// What the monitor has seen so far.
-struct Seen {
-    start_stamp: shared_types::Stamp,
-    walls: DistanceField,
-    grid_from_map: Pose2,
-    min_center_clearance_m: f64,
-    status: Option<Status>,
-    truth: Option<Truth>,
-    driven_m: f64,
-    plan_ids: Vec<u64>,
-    first_plan_length_m: f64,
-    no_path_scans: u64,
-    no_path_now: bool,
-    /// Why, as perception says (`robot/safety`).
-    no_path_why: Option<String>,
-    last_safety: Option<(Instant, u32)>,
-    /// The last (state, reason) rt-loop reported, to count transitions.
-    last_state: Option<(RunState, u32)>,
-    too_close_stops: u32,
-    no_path_stops: u32,
-    /// Reason of every entry into Fault.
-    faults: Vec<String>,
-    scan_to_fix_ms: Vec<f64>,
-    fix_to_applied_ms: Vec<f64>,
-}
-
-impl Seen {
-    fn new(scenario: &Scenario) -> Seen {
-        let grid = scenario.world.grid();
-        Seen {
-            start_stamp: shared_types::Stamp::now(),
-            walls: DistanceField::new(grid),
-            grid_from_map: grid.origin.inverse(),
-            min_center_clearance_m: f64::INFINITY,
-            status: None,
-            truth: None,
-            driven_m: 0.0,
-            plan_ids: Vec::new(),
-            first_plan_length_m: 0.0,
-            no_path_scans: 0,
-            no_path_now: false,
-            no_path_why: None,
-            last_safety: None,
-            last_state: None,
-            too_close_stops: 0,
-            no_path_stops: 0,
-            faults: Vec::new(),
-            scan_to_fix_ms: Vec::new(),
-            fix_to_applied_ms: Vec::new(),
-        }
-    }
-
-    fn poll(&mut self, link: &Link) -> Result<()> {
-        // Every status sample (not only the newest): stops and faults are counted per transition.
-        drain(&link.status, |s| {
-            self.status = Some(*s);
-            let Some(state) = RunState::from_u8(s.run_state) else { return };
-            let now = (state, s.reason);
-            if self.last_state != Some(now) {
-                match now {
-                    (RunState::Blocked, reason::TOO_CLOSE) => self.too_close_stops += 1,
-                    (RunState::Blocked, reason::NO_PATH) => self.no_path_stops += 1,
-                    (RunState::Fault, r) if self.last_state.is_none_or(|(st, _)| st != RunState::Fault) => {
-                        self.faults.push(reason_name(r).to_string());
-                    }
-                    _ => {}
-                }
-                self.last_state = Some(now);
-            }
-        })?;
-        drain(&link.truth, |t| {
-            if let Some(prev) = self.truth {
-                self.driven_m += prev.pose_in_map.distance_to(&t.pose_in_map);
-            }
-            self.truth = Some(*t);
-            let (gx, gy) = self.grid_from_map.transform_point(t.pose_in_map.x, t.pose_in_map.y);
-            if let Some(c) = self.walls.clearance_at(gx, gy) {
-                self.min_center_clearance_m = self.min_center_clearance_m.min(c);
-            }
-        })?;
-        drain(&link.path, |p| {
-            if !self.plan_ids.contains(&p.plan_id) {
-                if self.plan_ids.is_empty() {
-                    self.first_plan_length_m = p.valid_points().windows(2).map(|w| (w[1].x - w[0].x).hypot(w[1].y - w[0].y)).sum();
-                }
-                self.plan_ids.push(p.plan_id);
-            }
-        })?;
-        drain(&link.safety, |s| {
-            self.last_safety = Some((Instant::now(), s.flags));
-            self.no_path_now = s.flags & flags::NO_PATH != 0;
-            self.no_path_why = s.no_path_text();
-            self.no_path_scans += u64::from(self.no_path_now);
-        })?;
-        drain(&link.pose_fix, |f| {
-            if !f.scan_received_stamp.is_zero() {
-                self.scan_to_fix_ms.push(f.publish_stamp.secs_since(f.scan_received_stamp) * 1e3);
-            }
-        })?;
-        drain(&link.timing, |batch| {
-            for r in batch.valid_records() {
-                if r.applied_pose_fix_seq != 0 && !r.pose_fix_publish_stamp.is_zero() {
-                    self.fix_to_applied_ms.push(r.wake.secs_since(r.pose_fix_publish_stamp) * 1e3);
-                }
-            }
-        })?;
-        Ok(())
-    }
-
-    /// Perception's heartbeat is fresh and its last scan matched the map.
-    fn perception_healthy(&self) -> bool {
-        self.last_safety.is_some_and(|(at, f)| {
-            at.elapsed() < Duration::from_millis(300) && f & flags::LIDAR_OK != 0 && f & flags::LOCALIZED != 0
-        })
-    }
-
-    fn state(&self) -> Option<RunState> {
-        self.status.and_then(|s| RunState::from_u8(s.run_state))
-    }
 }
 
 fn wait_for_plan(link: &Link, seen: &mut Seen, timeout: Duration) -> Result<()> {

@@ -34,7 +34,11 @@ enum Bench {
 }
 
 fn main() -> std::process::ExitCode {
-    tracing_subscriber::fmt().with_env_filter(tracing_subscriber::EnvFilter::from_default_env()).with_writer(std::io::stderr).init();
+    // Default `info`, as rt-loop: the log says why there is no path and when the lidar streams.
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()))
+        .with_writer(std::io::stderr)
+        .init();
     let args: Args = shared_types::cli::parse();
     shared_types::channel::init_iceoryx_logging();
     let result = match args.command {
