@@ -170,8 +170,8 @@ mod tests {
     fn goal_and_pose_take_negative_numbers() {
         let Command::Goal { x, y, theta } = parse(&["robot", "goal", "1", "-0.5", "0"]).unwrap().command else { panic!("not goal") };
         assert_eq!((x, y, theta), (1.0, -0.5, 0.0));
-        let Command::Pose { x, y, theta } = parse(&["robot", "--prefix", "p", "pose", "-14.5", "-24.5", "-1.5708"]).unwrap().command else { panic!("not pose") };
-        assert_eq!((x, y, theta), (-14.5, -24.5, -1.5708));
+        let Command::Pose { x, y, theta } = parse(&["robot", "--prefix", "p", "pose", "-14.5", "-24.5", "-1.25"]).unwrap().command else { panic!("not pose") };
+        assert_eq!((x, y, theta), (-14.5, -24.5, -1.25));
         assert!(parse(&["robot", "goal", "1", "-x", "0"]).is_err(), "a flag is still not a number");
     }
 
