@@ -1,5 +1,6 @@
 //! `robot run <scenario>`: start sim, perception and rt-loop, drive the scenario's mission,
-//! supervise, and summarise. Exits 0 only when the goal was reached without a collision.
+//! supervise, and summarise. Exits 0 only when rt-loop reports done, the true pose (sim/truth)
+//! is within the tolerances of the goal, and nothing collided.
 
 use std::ffi::OsString;
 use std::io::{IsTerminal, Write};
@@ -7,18 +8,17 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
-use shared_types::channels::{safety::flags, CommandKind, Status, Truth};
-use shared_types::config::{self, PerceptionConfig, RobotConfig, RtLoopConfig};
+use shared_types::channels::CommandKind;
 use shared_types::geometry::wrap_angle;
 use shared_types::{stop_signal, Pose2, RunState};
-use sim::scenario::Scenario;
-use sim::world::DistanceField;
 
 use crate::binaries;
 use crate::record;
 use crate::children::{describe, ChildProc};
-use crate::link::{drain, latest, Link};
+use crate::link::Link;
+use crate::monitor::Seen;
 use shared_types::stats::percentile;
+use crate::setup::{fresh_log_dir, reason_name, resolve_paths, Paths};
 use crate::summary::Summary;
 
 /// Arguments of `robot run`.
@@ -27,10 +27,17 @@ pub struct RunArgs {
     /// Scenario file (default: the thesis run A → B).
     pub scenario: Option<PathBuf>,
     /// Directory with `robot.toml`, `rt-loop.toml`, `perception.toml`; its robot.toml is also
-    /// the simulated robot. Default `configs/fast` (the thesis limits ×10, a run of about 90 s);
-    /// `configs` has the thesis's own limits (a run of about 7½ minutes).
-    #[arg(long)]
+    /// the simulated robot. Default: `$ROBOT_CONFIG_DIR`, else `./configs` (the thesis's own
+    /// limits, a run of about 7½ minutes), else `/etc/robot`; `configs/fast` has the thesis
+    /// limits ×10 (about 90 s). Given twice, the last wins.
+    #[arg(long, overrides_with = "config_dir")]
     pub config_dir: Option<PathBuf>,
+    /// Success needs the true pose (sim/truth) this close to the goal (m; thesis: 2 cells).
+    #[arg(long, default_value_t = 0.02)]
+    pub position_tolerance: f64,
+    /// … and its heading this close to the goal's (degrees; thesis: 1°).
+    #[arg(long, default_value_t = 1.0)]
+    pub heading_tolerance: f64,
     /// Give up after this long (s).
     #[arg(long, default_value_t = 1800.0)]
     pub timeout: f64,
@@ -54,138 +61,29 @@ pub struct RunArgs {
     pub console: Option<std::net::SocketAddr>,
 }
 
-struct Paths {
-    scenario: PathBuf,
-    robot: PathBuf,
-    rt_loop: PathBuf,
-    perception: PathBuf,
-}
-
-fn resolve_paths(args: &RunArgs) -> Result<(Paths, Scenario)> {
-    let configs = binaries::configs_dir();
-    let scenario_path = args.scenario.clone().unwrap_or_else(|| configs.join("scenarios/thesis_a_to_b.toml"));
-    // Everything is checked before anything starts: a bad file moves nothing (issue: bring-up, test 7).
-    let scenario = Scenario::load(&scenario_path).map_err(anyhow::Error::new).context("bad scenario")?;
-    let dir = args.config_dir.clone().unwrap_or_else(|| configs.join("fast"));
-    let paths = Paths { scenario: scenario_path, robot: dir.join("robot.toml"), rt_loop: dir.join("rt-loop.toml"), perception: dir.join("perception.toml") };
-    let robot_cfg: RobotConfig = config::load(&paths.robot).context("bad robot config")?;
-    let rt_cfg: RtLoopConfig = config::load(&paths.rt_loop).context("bad rt-loop config")?;
-    rt_cfg.check_against_robot(&robot_cfg).map_err(|reason| anyhow::anyhow!("{}: {reason}", paths.rt_loop.display()))?;
-    let _: PerceptionConfig = config::load(&paths.perception).context("bad perception config")?;
-    Ok((paths, scenario))
-}
-
 fn os(args: &[&dyn AsRef<std::ffi::OsStr>]) -> Vec<OsString> {
     args.iter().map(|a| a.as_ref().to_os_string()).collect()
 }
 
-/// What the monitor has seen so far.
-struct Seen {
-    start_stamp: shared_types::Stamp,
-    walls: DistanceField,
-    grid_from_map: Pose2,
-    min_center_clearance_m: f64,
-    status: Option<Status>,
-    truth: Option<Truth>,
-    driven_m: f64,
-    plan_ids: Vec<u64>,
-    first_plan_length_m: f64,
-    no_path_scans: u64,
-    no_path_now: bool,
-    last_safety: Option<(Instant, u32)>,
-    scan_to_fix_ms: Vec<f64>,
-    fix_to_applied_ms: Vec<f64>,
-}
-
-impl Seen {
-    fn new(scenario: &Scenario) -> Seen {
-        let grid = scenario.world.grid();
-        Seen {
-            start_stamp: shared_types::Stamp::now(),
-            walls: DistanceField::new(grid),
-            grid_from_map: grid.origin.inverse(),
-            min_center_clearance_m: f64::INFINITY,
-            status: None,
-            truth: None,
-            driven_m: 0.0,
-            plan_ids: Vec::new(),
-            first_plan_length_m: 0.0,
-            no_path_scans: 0,
-            no_path_now: false,
-            last_safety: None,
-            scan_to_fix_ms: Vec::new(),
-            fix_to_applied_ms: Vec::new(),
-        }
-    }
-
-    fn poll(&mut self, link: &Link) -> Result<()> {
-        if let Some(s) = latest(&link.status)? {
-            self.status = Some(s);
-        }
-        drain(&link.truth, |t| {
-            if let Some(prev) = self.truth {
-                self.driven_m += prev.pose_in_map.distance_to(&t.pose_in_map);
-            }
-            self.truth = Some(*t);
-            let (gx, gy) = self.grid_from_map.transform_point(t.pose_in_map.x, t.pose_in_map.y);
-            if let Some(c) = self.walls.clearance_at(gx, gy) {
-                self.min_center_clearance_m = self.min_center_clearance_m.min(c);
-            }
-        })?;
-        drain(&link.path, |p| {
-            if !self.plan_ids.contains(&p.plan_id) {
-                if self.plan_ids.is_empty() {
-                    self.first_plan_length_m = p.valid_points().windows(2).map(|w| (w[1].x - w[0].x).hypot(w[1].y - w[0].y)).sum();
-                }
-                self.plan_ids.push(p.plan_id);
-            }
-        })?;
-        drain(&link.safety, |s| {
-            self.last_safety = Some((Instant::now(), s.flags));
-            self.no_path_now = s.flags & flags::NO_PATH != 0;
-            self.no_path_scans += u64::from(self.no_path_now);
-        })?;
-        drain(&link.pose_fix, |f| {
-            if !f.scan_received_stamp.is_zero() {
-                self.scan_to_fix_ms.push(f.publish_stamp.secs_since(f.scan_received_stamp) * 1e3);
-            }
-        })?;
-        drain(&link.timing, |batch| {
-            for r in batch.valid_records() {
-                if r.applied_pose_fix_seq != 0 && !r.pose_fix_publish_stamp.is_zero() {
-                    self.fix_to_applied_ms.push(r.wake.secs_since(r.pose_fix_publish_stamp) * 1e3);
-                }
-            }
-        })?;
-        Ok(())
-    }
-
-    /// Perception's heartbeat is fresh and its last scan matched the map.
-    fn perception_healthy(&self) -> bool {
-        self.last_safety.is_some_and(|(at, f)| {
-            at.elapsed() < Duration::from_millis(300) && f & flags::LIDAR_OK != 0 && f & flags::LOCALIZED != 0
-        })
-    }
-
-    fn state(&self) -> Option<RunState> {
-        self.status.and_then(|s| RunState::from_u8(s.run_state))
-    }
-}
-
 fn wait_for_plan(link: &Link, seen: &mut Seen, timeout: Duration) -> Result<()> {
     let deadline = Instant::now() + timeout;
-    let mut said = false;
+    let mut said: Option<Option<String>> = None;
     while seen.plan_ids.is_empty() {
         seen.poll(link)?;
         if stop_signal::requested() {
             bail!("interrupted while waiting for a path");
         }
-        if seen.no_path_now && !said {
-            eprintln!("robot: perception reports no path to the goal; waiting for the way to open");
-            said = true;
+        if seen.no_path_now && said.as_ref() != Some(&seen.no_path_why) {
+            eprintln!("robot: perception reports no path to the goal ({}); waiting for the way to open", seen.no_path_why.as_deref().unwrap_or("no reason given"));
+            said = Some(seen.no_path_why.clone());
         }
         if Instant::now() > deadline {
-            bail!("perception published no path within {:.0} s{}", timeout.as_secs_f64(), if seen.no_path_now { " (it reports no path to the goal)" } else { "" });
+            let why = match (seen.no_path_now, &seen.no_path_why) {
+                (true, Some(why)) => format!(" (it reports no path to the goal: {why})"),
+                (true, None) => " (it reports no path to the goal)".to_string(),
+                _ => String::new(),
+            };
+            bail!("perception published no path within {:.0} s{why}", timeout.as_secs_f64());
         }
         std::thread::sleep(Duration::from_millis(20));
     }
@@ -201,8 +99,7 @@ pub fn run(args: RunArgs) -> Result<Summary> {
     let (paths, scenario) = resolve_paths(&args)?;
     binaries::build_if_under_cargo()?;
     let prefix = args.prefix.clone().unwrap_or_else(|| format!("run-{}", std::process::id()));
-    let log_dir = std::env::temp_dir().join(format!("robot-{prefix}"));
-    std::fs::create_dir_all(&log_dir).with_context(|| format!("cannot create {}", log_dir.display()))?;
+    let log_dir = fresh_log_dir(&prefix)?;
     let goal = scenario.file.goal.pose();
     let start = scenario.start();
     // The recorder subscribes before anything publishes, so the recording starts with the run.
@@ -210,6 +107,7 @@ pub fn run(args: RunArgs) -> Result<Summary> {
         Some(file) => {
             let mut options = record::RecordOptions::from_config_files(&paths.robot, &paths.rt_loop, &paths.perception)?;
             options.attachments.push(("scenario.toml".into(), paths.scenario.clone()));
+            options.set_map(&paths.map);
             Some(record::start(&prefix, file, options)?)
         }
         None => None,
@@ -239,7 +137,7 @@ pub fn run(args: RunArgs) -> Result<Summary> {
     let mut perception = ChildProc::spawn(
         "perception",
         &binaries::sibling("perception")?,
-        os(&[&"run", &"--config", &paths.perception, &"--robot", &paths.robot, &"--prefix", &prefix, &"--device", &lidar]),
+        os(&[&"run", &"--config", &paths.perception, &"--robot", &paths.robot, &"--map", &paths.map, &"--prefix", &prefix, &"--device", &lidar]),
         &log_dir,
     )?;
     perception.wait_ready("perception: ready", Duration::from_secs(30))?;
@@ -270,7 +168,7 @@ pub fn run(args: RunArgs) -> Result<Summary> {
     let mut last_progress = Instant::now();
     let mut restarts = 0u32;
     let mut fault_since: Option<Instant> = None;
-    let mut recoveries = 0u32;
+    let mut resumes: Vec<String> = Vec::new();
     let outcome = loop {
         std::thread::sleep(Duration::from_millis(20));
         seen.poll(&link)?;
@@ -309,16 +207,17 @@ pub fn run(args: RunArgs) -> Result<Summary> {
                 // operator would once perception is back and localised again.
                 let since = *fault_since.get_or_insert_with(Instant::now);
                 if since.elapsed() > Duration::from_secs(60) {
-                    break format!("{} for 60 s (reason {})", state.name(), seen.status.map_or(0, |s| s.reason));
+                    break format!("{} for 60 s (reason {})", state.name(), reason_name(seen.status.map_or(0, |s| s.reason)));
                 }
                 if since.elapsed() > Duration::from_millis(500) && seen.perception_healthy() {
                     if state == RunState::Fault {
                         link.send(CommandKind::Reset, goal)?;
                     }
                     link.send(CommandKind::Start, goal)?;
-                    recoveries += 1;
+                    let why = format!("{} ({})", state.name(), reason_name(seen.status.map_or(0, |s| s.reason)));
+                    eprintln!("\nrobot: rt-loop was in {why}; perception is localised again: resumed");
+                    resumes.push(why);
                     fault_since = None;
-                    eprintln!("\nrobot: rt-loop was in {}; perception is localised again: resumed", state.name());
                 }
             }
             _ => fault_since = None,
@@ -344,7 +243,8 @@ pub fn run(args: RunArgs) -> Result<Summary> {
     if tty {
         eprintln!();
     }
-    Ok(summarise(&paths.scenario, outcome, &seen, goal, started, restarts, recoveries, &log_dir))
+    let tolerance = (args.position_tolerance, args.heading_tolerance);
+    Ok(summarise(&paths, outcome, &seen, goal, tolerance, started, restarts, resumes, &log_dir))
 }
 
 fn progress(seen: &Seen, goal: Pose2, started: Instant, tty: bool) {
@@ -354,7 +254,11 @@ fn progress(seen: &Seen, goal: Pose2, started: Instant, tty: bool) {
         "t={:6.1}s state={state:<10} to-goal={dist:5.2} m v={v:5.3} m/s replans={}{}",
         started.elapsed().as_secs_f64(),
         seen.plan_ids.len().saturating_sub(1),
-        if seen.no_path_now { " NO PATH" } else { "" }
+        match (seen.no_path_now, &seen.no_path_why) {
+            (true, Some(why)) => format!(" NO PATH: {why}"),
+            (true, None) => " NO PATH".to_string(),
+            _ => String::new(),
+        }
     );
     let mut err = std::io::stderr();
     let _ = if tty { write!(err, "\r{line}\x1b[K") } else { writeln!(err, "{line}") };
@@ -362,20 +266,42 @@ fn progress(seen: &Seen, goal: Pose2, started: Instant, tty: bool) {
 }
 
 #[allow(clippy::too_many_arguments)]
-fn summarise(scenario: &Path, outcome: String, seen: &Seen, goal: Pose2, started: Instant, restarts: u32, recoveries: u32, log_dir: &Path) -> Summary {
+fn summarise(paths: &Paths, outcome: String, seen: &Seen, goal: Pose2, (tol_m, tol_deg): (f64, f64), started: Instant, restarts: u32, resumes: Vec<String>, log_dir: &Path) -> Summary {
     let truth = seen.truth.unwrap_or_default();
     let status = seen.status.unwrap_or_default();
     let final_position_error_m = truth.pose_in_map.distance_to(&goal);
     let final_heading_error_deg = wrap_angle(truth.pose_in_map.theta - goal.theta).abs().to_degrees();
+    // rt-loop's "done" is its model's opinion; the verdict is the simulator's true pose.
+    let failure = if outcome != "done" {
+        Some(format!("the run ended with `{outcome}`, not done"))
+    } else if seen.truth.is_none() {
+        Some("no sim/truth was seen, so the true pose is unknown".to_string())
+    } else if truth.collisions > 0 {
+        Some(format!("{} collision(s)", truth.collisions))
+    } else if !(final_position_error_m <= tol_m && final_heading_error_deg <= tol_deg) {
+        Some(format!(
+            "rt-loop reports done, but the true pose is {:.1} mm / {:.2}° from the goal (tolerance {:.1} mm / {:.2}°)",
+            final_position_error_m * 1e3,
+            final_heading_error_deg,
+            tol_m * 1e3,
+            tol_deg
+        ))
+    } else {
+        None
+    };
     Summary {
-        scenario: scenario.display().to_string(),
-        success: outcome == "done" && truth.collisions == 0,
+        scenario: paths.scenario.display().to_string(),
+        map: paths.map.display().to_string(),
+        success: failure.is_none(),
+        failure,
         outcome,
         time_s: started.elapsed().as_secs_f64(),
         planned_path_length_m: seen.first_plan_length_m,
         driven_distance_m: seen.driven_m,
         final_position_error_m,
         final_heading_error_deg,
+        position_tolerance_m: tol_m,
+        heading_tolerance_deg: tol_deg,
         min_clearance_m: truth.min_clearance_m,
         min_center_clearance_m: seen.min_center_clearance_m,
         collisions: truth.collisions,
@@ -385,6 +311,11 @@ fn summarise(scenario: &Path, outcome: String, seen: &Seen, goal: Pose2, started
         }),
         replans: seen.plan_ids.len().saturating_sub(1) as u64,
         stops: status.stops,
+        too_close_stops: seen.too_close_stops,
+        no_path_stops: seen.no_path_stops,
+        no_path_reason: seen.no_path_why.clone().filter(|_| seen.no_path_now),
+        faults: seen.faults.len() as u32,
+        fault_reasons: seen.faults.clone(),
         loop_overruns: status.overruns,
         loop_cycles: status.cycles,
         pose_fixes: status.pose_fixes_applied,
@@ -394,7 +325,8 @@ fn summarise(scenario: &Path, outcome: String, seen: &Seen, goal: Pose2, started
         pose_fix_to_applied_p50_ms: percentile(&seen.fix_to_applied_ms, 0.5),
         pose_fix_to_applied_p99_ms: percentile(&seen.fix_to_applied_ms, 0.99),
         perception_restarts: restarts,
-        resumes: recoveries,
+        resumes: resumes.len() as u32,
+        resume_reasons: resumes,
         log_dir: log_dir.display().to_string(),
     }
 }

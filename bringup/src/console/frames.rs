@@ -8,7 +8,7 @@ use shared_types::config::RobotConfig;
 use shared_types::map::OccupancyGrid;
 use shared_types::{Pose2, RunState, Stamp};
 
-use crate::stats::percentile;
+use shared_types::stats::percentile;
 
 /// Points of a path sent to the page at most (a 5002-point path is decimated evenly).
 const PATH_POINTS_MAX: usize = 400;
