@@ -72,11 +72,14 @@ function resize() {
   const maxHeight = Math.max(240, window.innerHeight * 0.72);
   const height = Math.min(width * aspect, maxHeight);
   const ratio = window.devicePixelRatio || 1;
+  // The map keeps its aspect: on a wide screen it is as tall as allowed and centred.
+  const drawnWidth = Math.min(width, height / aspect);
   canvas.style.height = height + "px";
-  canvas.width = Math.round(width * ratio); canvas.height = Math.round(height * ratio);
-  view.cssWidth = width; view.cssHeight = height;
-  view.scale = Math.min(width / view.map.widthM, height / view.map.heightM);
-  view.offsetX = (width - view.map.widthM * view.scale) / 2;
+  canvas.style.width = drawnWidth + "px";
+  canvas.width = Math.round(drawnWidth * ratio); canvas.height = Math.round(height * ratio);
+  view.cssWidth = drawnWidth; view.cssHeight = height;
+  view.scale = Math.min(drawnWidth / view.map.widthM, height / view.map.heightM);
+  view.offsetX = (drawnWidth - view.map.widthM * view.scale) / 2;
   view.offsetY = (height - view.map.heightM * view.scale) / 2;
   ctx.setTransform(ratio, 0, 0, ratio, 0, 0);
   draw();

@@ -132,7 +132,8 @@ fn bad_commands_are_refused_with_their_reason_and_send_nothing() {
     let node = node();
     let sub = open::<ipc::Service, Command>(&node, &c.prefix).unwrap().subscriber_builder().create().unwrap();
 
-    let cases: &[(&str, &[(&str, &str)], u16, &str)] = &[
+    type Case<'a> = (&'a str, &'a [(&'a str, &'a str)], u16, &'a str);
+    let cases: &[Case] = &[
         ("not json", &[], 400, "bad command JSON"),
         (r#"{"kind":"goal","x":1.0,"y":1.0}"#, &[], 400, "needs `theta`"),
         (r#"{"kind":"goal","x":"1","y":1.0,"theta":0}"#, &[], 400, "bad command JSON"),

@@ -83,7 +83,7 @@ pub fn path(plan: &TimedPath) -> String {
     let stride = valid.len().div_ceil(PATH_POINTS_MAX).max(1);
     let mut points: Vec<f64> = valid.iter().step_by(stride).flat_map(|p| [mm(p.x), mm(p.y)]).collect();
     if let Some(last) = valid.last() {
-        if (valid.len() - 1) % stride != 0 {
+        if !(valid.len() - 1).is_multiple_of(stride) {
             points.extend([mm(last.x), mm(last.y)]);
         }
     }
@@ -201,4 +201,42 @@ pub fn summary(live: &Live, start: &RunStart, driven_m: f64, state: RunState, no
         "scan_to_fix_p99_ms": percentile(&live.scan_to_fix_ms, 0.99),
     })
     .to_string()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use shared_types::channels::PathPoint;
+
+    #[test]
+    fn path_is_decimated_with_both_ends_kept() {
+        let mut plan = Box::new(TimedPath::EMPTY);
+        plan.plan_id = 3;
+        plan.len = 1001;
+        for (i, p) in plan.points[..1001].iter_mut().enumerate() {
+            *p = PathPoint { x: i as f64 * 0.01, y: 1.0, t: i as f64 };
+        }
+        let v: Value = serde_json::from_str(&path(&plan)).unwrap();
+        let points = v["points"].as_array().unwrap();
+        assert!(points.len() / 2 <= PATH_POINTS_MAX + 1, "{} points", points.len() / 2);
+        assert_eq!((points[0].as_f64(), points[points.len() - 2].as_f64()), (Some(0.0), Some(10.0)));
+        assert_eq!(v["plan_id"], 3);
+    }
+
+    #[test]
+    fn scan_points_are_placed_in_the_map_and_error_codes_dropped() {
+        let mut record = Box::new(ScanRecord::EMPTY);
+        record.ranges_len = 3;
+        record.ranges_mm[..3].copy_from_slice(&[1000, 7, 2000]);
+        record.angle_min = 0.0;
+        record.angle_increment = std::f64::consts::FRAC_PI_2 / 2.0;
+        record.pose_in_map = Pose2::new(1.0, 2.0, std::f64::consts::FRAC_PI_2);
+        let v: Value = serde_json::from_str(&scan(&record, Pose2::new(0.1, 0.0, 0.0))).unwrap();
+        let p: Vec<f64> = v["points"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+        // Beam 0: 1 m straight ahead of a laser 0.1 m in front of a robot facing +y.
+        assert_eq!(p.len(), 4, "the error code is dropped: {p:?}");
+        assert!((p[0] - 1.0).abs() < 1e-9 && (p[1] - 3.1).abs() < 1e-9, "{p:?}");
+        // Beam 2 at +90° in the laser: towards −x.
+        assert!((p[2] + 1.0).abs() < 1e-9 && (p[3] - 2.1).abs() < 1e-9, "{p:?}");
+    }
 }

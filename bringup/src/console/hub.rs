@@ -221,7 +221,7 @@ fn run(ports: &Ports, base_from_laser: Pose2, shared: &Shared, commands: &Receiv
         }
         last_state = state;
         polls = polls.wrapping_add(1);
-        if polls % STATE_EVERY_POLLS == 0 {
+        if polls.is_multiple_of(STATE_EVERY_POLLS) {
             shared.publish(live.state(now), Some(&shared.last_state));
         }
         std::thread::sleep(Duration::from_millis(10));
