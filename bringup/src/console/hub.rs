@@ -202,7 +202,8 @@ fn run(ports: &Ports, base_from_laser: Pose2, shared: &Shared, commands: &Receiv
         drain(&ports.scan, |s| shared.publish(frames::scan(s, base_from_laser), None))?;
         *lock(&shared.robot_pose) = live.robot_pose();
 
-        // The run summary: from the first moving state to Done or Fault.
+        // The run summary: from the first moving state to Done. A fault is not the end of a run
+        // (the operator resets and starts again), so the distance and time go on across it.
         let now = Stamp::now();
         let state = live.run_state();
         if let (true, Some(before), Some(pose)) = (run_start.is_some(), previous_pose, live.truth.map(|t| t.pose_in_map).or(live.robot_pose())) {
@@ -214,7 +215,7 @@ fn run(ports: &Ports, base_from_laser: Pose2, shared: &Shared, commands: &Receiv
             driven_m = 0.0;
             *lock(&shared.last_summary) = None;
         }
-        if state != last_state && matches!(state, Some(RunState::Done | RunState::Fault)) {
+        if state != last_state && state == Some(RunState::Done) {
             if let (Some(run), Some(end)) = (run_start.take(), state) {
                 shared.publish(frames::summary(&live, &run, driven_m, end, now), Some(&shared.last_summary));
             }
