@@ -85,8 +85,8 @@ fn main() -> anyhow::Result<()> {
     peer.join().map_err(|_| anyhow::anyhow!("the peer thread panicked"))??;
     let s = rt.timing().summary();
     println!("cycles {} overruns {}  wake p50 {:.1} µs p99 {:.1} µs max {:.1} µs", s.cycles, s.overruns, s.wake_p50_us, s.wake_p99_us, s.wake_max_us);
-    println!("pose fix → applied (n {}): p50 {:.0} µs  p99 {:.0} µs  max {:.0} µs", s.pose_fixes, s.pose_fix_to_applied_p50_us, s.pose_fix_to_applied_p99_us, s.pose_fix_to_applied_max_us);
-    println!("safety → applied   (n {}): p50 {:.0} µs  p99 {:.0} µs  max {:.0} µs", s.safety_verdicts, s.safety_to_applied_p50_us, s.safety_to_applied_p99_us, s.safety_to_applied_max_us);
-    println!("stop → neutral     (n {}): p50 {:.0} µs  p99 {:.0} µs  max {:.0} µs", s.stops, s.stop_to_neutral_p50_us, s.stop_to_neutral_p99_us, s.stop_to_neutral_max_us);
+    println!("pose fix → applied (n {}): p50 {:.0} µs  p99 {:.0} µs  max {:.0} µs  not in the first cycle after publish: {}", s.pose_fixes, s.pose_fix_to_applied_p50_us, s.pose_fix_to_applied_p99_us, s.pose_fix_to_applied_max_us, s.pose_fixes_late);
+    println!("safety → applied   (n {}): p50 {:.0} µs  p99 {:.0} µs  max {:.0} µs  not in the first cycle after publish: {}", s.safety_verdicts, s.safety_to_applied_p50_us, s.safety_to_applied_p99_us, s.safety_to_applied_max_us, s.safety_verdicts_late);
+    println!("stop → neutral     (n {}): p50 {:.0} µs  p99 {:.0} µs  max {:.0} µs  not in the first cycle after publish: {}", s.stops, s.stop_to_neutral_p50_us, s.stop_to_neutral_p99_us, s.stop_to_neutral_max_us, s.stops_late);
     Ok(())
 }

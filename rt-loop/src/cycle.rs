@@ -126,13 +126,13 @@ impl RtLoop {
     /// ([`measured_step`]), so a late cycle advances by what really passed.
     pub fn cycle(&mut self, deadline: Stamp, wake: Stamp) {
         let (step_ns, flags) = measured_step(self.last_wake, wake, self.period_ns);
-        self.last_wake = wake;
+        let last_wake = core::mem::replace(&mut self.last_wake, wake);
         let seen = self.io.read(wake, &mut self.controller);
         let out = self.controller.step(wake, step_ns as f64 * 1e-9);
         if self.motor.write(wake, self.cycle, out.duty_left, out.duty_right).is_err() {
             self.controller.motor_failed();
         }
-        self.input_latencies(&seen, wake, out);
+        self.input_latencies(&seen, last_wake, wake, out);
         let pose = self.controller.model_pose();
         let state = self.controller.state() as u8;
         self.io.publish_odometry(Odometry { stamp: wake, pose_in_map: pose, v: out.v, omega: out.omega, seq: self.cycle, run_state: state, reserved: [0; 7] });
@@ -167,17 +167,19 @@ impl RtLoop {
         self.cycle += 1;
     }
 
-    /// Publish → use of this cycle's inputs, for `--timing-summary` (issue #17). The stop's ends
-    /// at the neutral duties' write, so it is timed after the write.
-    fn input_latencies(&mut self, seen: &Seen, wake: Stamp, out: Output) {
+    /// Publish → use of this cycle's inputs, for `--timing-summary` (issue #17). An input is
+    /// late when the previous cycle had already started after it was published (it should have
+    /// been used there). The stop's latency ends at the neutral duties' write.
+    fn input_latencies(&mut self, seen: &Seen, last_wake: Stamp, wake: Stamp, out: Output) {
+        let late = |published: Stamp| !last_wake.is_zero() && published < last_wake;
         if seen.applied_fix_seq != 0 && !seen.pose_fix.1.is_zero() {
-            self.timing.input(Input::PoseFix, wake.nanos_since(seen.pose_fix.1));
+            self.timing.input(Input::PoseFix, wake.nanos_since(seen.pose_fix.1), late(seen.pose_fix.1));
         }
         if !seen.safety_publish.is_zero() {
-            self.timing.input(Input::Safety, wake.nanos_since(seen.safety_publish));
+            self.timing.input(Input::Safety, wake.nanos_since(seen.safety_publish), late(seen.safety_publish));
         }
         if !seen.stop.is_zero() && (out.duty_left, out.duty_right) == (0.5, 0.5) {
-            self.timing.input(Input::Stop, Stamp::now().nanos_since(seen.stop));
+            self.timing.input(Input::Stop, Stamp::now().nanos_since(seen.stop), late(seen.stop));
         }
     }
 

@@ -89,6 +89,8 @@ impl NextDeadline {
 /// (p99 ~0.1 ms on this VM) and one pass over the subscribers, so what it takes reaches that
 /// cycle's read.
 pub const LEAD_NS: u64 = 200_000;
+/// Event wakes allowed between two ticks before the relay falls back to sleeping to the tick.
+const MAX_WAKES_PER_TICK: u32 = 16;
 /// The relay's period when the cycle has not said its deadline yet (ns).
 const PERIOD_NS: u64 = 1_000_000;
 
@@ -279,16 +281,21 @@ pub fn spawn(prefix: &str, with_motor: bool, priority: Option<i32>) -> Result<(C
             let guard = waitset.as_ref().ok().and_then(|w| w.attach_notification(&ports.wake).ok());
             let _ = ready_tx.send(Ok(()));
             let mut tick = next_tick(deadline.get(), Stamp::now(), PERIOD_NS);
+            // Wakes since the last tick: more than a handful per period means the listener stays
+            // readable (a broken peer); then sleep to the tick rather than spin under SCHED_FIFO.
+            let mut wakes = 0u32;
             while !thread_stop.load(Ordering::Acquire) {
                 let now = Stamp::now();
                 if now >= tick {
                     ports.receive(&mut relay);
                     ports.send(&mut relay);
                     tick = next_tick(deadline.get(), Stamp::now(), PERIOD_NS);
+                    wakes = 0;
                     continue;
                 }
+                wakes += 1;
                 let woken = match (&waitset, &guard) {
-                    (Ok(waitset), Some(guard)) => waitset
+                    (Ok(waitset), Some(guard)) if wakes <= MAX_WAKES_PER_TICK => waitset
                         .wait_and_process_once_with_timeout(
                             |id| {
                                 if id.has_event_from(guard) {
@@ -306,7 +313,7 @@ pub fn spawn(prefix: &str, with_motor: bool, priority: Option<i32>) -> Result<(C
                     // Woken by perception (or the timeout, then the tick follows at once).
                     ports.receive(&mut relay);
                 } else {
-                    // No WaitSet: the grid alone, sleeping to the tick (never spinning).
+                    // No WaitSet (or it keeps waking): the grid alone, sleeping to the tick.
                     let ts = tick.to_timespec();
                     // SAFETY: valid timespec, absolute sleep; EINTR only means an early wake.
                     unsafe { libc::clock_nanosleep(libc::CLOCK_MONOTONIC, libc::TIMER_ABSTIME, &ts, core::ptr::null_mut()) };
@@ -336,5 +343,26 @@ impl RelayThread {
 impl Drop for RelayThread {
     fn drop(&mut self) {
         self.finish();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ticks_lead_the_cycle_and_skip_after_a_stall() {
+        let ms = 1_000_000;
+        let d = Stamp::from_nanos(1_000 * ms);
+        let slot = Stamp::from_nanos(d.nanos - LEAD_NS);
+        // Ahead of the slot before the cycle's deadline: that slot.
+        assert_eq!(next_tick(d, Stamp::from_nanos(slot.nanos - 1), ms), slot);
+        assert_eq!(next_tick(d, Stamp::from_nanos(slot.nanos - 300_000), ms), slot);
+        // At or past it (the cycle has not moved its deadline yet): the next slot on the grid.
+        assert_eq!(next_tick(d, slot, ms), slot.add_nanos(ms));
+        // 50 ms behind after a stall: the next slot ahead, not fifty in a burst.
+        assert_eq!(next_tick(d, d.add_nanos(50 * ms + ms / 2), ms), slot.add_nanos(51 * ms));
+        // Before the cycle's first deadline: one period from now.
+        assert_eq!(next_tick(Stamp::ZERO, d, ms), d.add_nanos(ms));
     }
 }

@@ -14,6 +14,8 @@ pub struct TimingStats {
     safety_to_applied: Histogram<u64>,
     /// Stop command stamp → end of the cycle that wrote neutral duties to the backend.
     stop_to_neutral: Histogram<u64>,
+    /// Inputs (by [`Input`]) used later than by the first cycle that started after their publish.
+    late: [u64; 3],
     /// Cycles run.
     pub cycles: u64,
     /// Deadlines missed.
@@ -65,6 +67,13 @@ pub struct Summary {
     pub stop_to_neutral_p99_us: f64,
     /// Maximum.
     pub stop_to_neutral_max_us: f64,
+    /// Pose fixes used later than by the first cycle that started after their publish stamp
+    /// (issue #17's goal: zero; a stall or a late relay shows here).
+    pub pose_fixes_late: u64,
+    /// Safety verdicts used later than by the first cycle that started after their publish.
+    pub safety_verdicts_late: u64,
+    /// Stops applied later than by the first cycle that started after their stamp.
+    pub stops_late: u64,
 }
 
 /// Which input latency [`TimingStats::input`] records.
@@ -93,6 +102,7 @@ impl TimingStats {
             fix_to_applied: make()?,
             safety_to_applied: make()?,
             stop_to_neutral: make()?,
+            late: [0; 3],
             cycles: 0,
             overruns: 0,
         })
@@ -106,14 +116,16 @@ impl TimingStats {
         self.cycles += 1;
     }
 
-    /// Records one input's latency. Real-time safe.
-    pub fn input(&mut self, input: Input, latency_ns: u64) {
-        let h = match input {
-            Input::PoseFix => &mut self.fix_to_applied,
-            Input::Safety => &mut self.safety_to_applied,
-            Input::Stop => &mut self.stop_to_neutral,
+    /// Records one input's latency, and whether a cycle that started after its publish stamp
+    /// went by without it (`late`). Real-time safe.
+    pub fn input(&mut self, input: Input, latency_ns: u64, late: bool) {
+        let (h, i) = match input {
+            Input::PoseFix => (&mut self.fix_to_applied, 0),
+            Input::Safety => (&mut self.safety_to_applied, 1),
+            Input::Stop => (&mut self.stop_to_neutral, 2),
         };
         h.saturating_record(latency_ns.max(1));
+        self.late[i] += u64::from(late);
     }
 
     /// The summary so far.
@@ -142,6 +154,9 @@ impl TimingStats {
             stop_to_neutral_p50_us: q(&self.stop_to_neutral, 0.5),
             stop_to_neutral_p99_us: q(&self.stop_to_neutral, 0.99),
             stop_to_neutral_max_us: q(&self.stop_to_neutral, 1.0),
+            pose_fixes_late: self.late[0],
+            safety_verdicts_late: self.late[1],
+            stops_late: self.late[2],
         }
     }
 }
@@ -163,10 +178,11 @@ mod tests {
         assert!((s.wake_max_us - 1000.0).abs() < 1.0, "{s:?}");
         assert!((s.compute_p99_us - 5.0).abs() < 0.01, "{s:?}");
         assert_eq!((s.pose_fixes, s.stops, s.pose_fix_to_applied_p99_us), (0, 0, 0.0), "nothing recorded: zeros");
-        t.input(Input::Stop, 300_000);
-        t.input(Input::PoseFix, 800_000);
+        t.input(Input::Stop, 300_000, false);
+        t.input(Input::PoseFix, 800_000, true);
         let s = t.summary();
         assert_eq!((s.stops, s.pose_fixes, s.safety_verdicts), (1, 1, 0));
+        assert_eq!((s.stops_late, s.pose_fixes_late, s.safety_verdicts_late), (0, 1, 0));
         assert!((s.stop_to_neutral_max_us - 300.0).abs() < 0.5, "{s:?}");
         assert!((s.pose_fix_to_applied_p50_us - 800.0).abs() < 1.0, "{s:?}");
     }

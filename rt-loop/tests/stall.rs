@@ -104,7 +104,7 @@ fn a_50_ms_stall_mid_path_leaves_the_model_within_1_mm() {
         let (smooth, v) = run(configs, speed, dead, false);
         let (stalled, v_stalled) = run(configs, speed, dead, true);
         assert_eq!(v, v_stalled, "the runs are the same up to the stall");
-        assert!(stalled.len() as u64 == COMPARE_MS - STALL_MS + 1, "{}", stalled.len());
+        assert_eq!(stalled.len() as u64, COMPARE_MS - STALL_MS + 1);
         let (model, truth) = largest_differences(&smooth, &stalled);
         // What a fixed 1 ms step would have lost: the stall's travel less one cycle.
         let fixed_step_error = v * (STALL_MS - 1) as f64 * DT;
