@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Real time under load (issue #17): rt-loop's wake latency side by side with cyclictest's, on a
 # quiet machine and under `stress-ng --cpu 2 --io 1 --vm 1 --vm-bytes 256M`, then the thesis
-# run (`cargo robot run --json`, configs/fast) under the same load: within 1 cm / 1°, no
+# run (`robot run --json`, configs/fast, as `cargo robot run`) under the same load: within 1 cm / 1°, no
 # collision. Prints both p99s and their ratio per condition and the run's figures; exit 1 when
 # the run under load misses its tolerances.
 #
@@ -36,8 +36,9 @@ need cyclictest rt-tests
 need stress-ng stress-ng
 need jq jq
 
-echo "building rt-loop (release) ..." >&2
-cargo build --release --quiet -p rt-loop
+# The same package set `cargo robot run` builds, so features unify and nothing is rebuilt twice.
+echo "building (release) ..." >&2
+cargo build --release --quiet -p bringup -p sim -p perception -p rt-loop --bins --examples
 RT="$TARGET/release/rt-loop"
 
 # p99 (µs) of a cyclictest histogram file: "<µs> <count>" lines, overflows beyond the last bucket
@@ -48,7 +49,7 @@ hist_p99() {
         NF >= 2 { n++; us[n] = $1; c[n] = $2; total += $2 }
         END {
             total += over; want = 0.99 * total; seen = 0
-            for (i = 1; i <= n; i++) { seen += c[i]; if (seen >= want) { print us[i]; exit } }
+            for (i = 1; i <= n; i++) { seen += c[i]; if (seen >= want) { print us[i] + 0; exit } }
             print "overflow"
         }' "$1"
 }
@@ -59,7 +60,7 @@ measure() {
     load="$(cut -d' ' -f1-3 /proc/loadavg)"
     cyclictest -m -p 80 -i 1000 -l "$((SECS * 1000))" -q -h 10000 --histfile="$WORK/ct-$label.hist" >/dev/null &
     local ct=$!
-    "$RT" --motor null --duration "$SECS" --timing-summary "$WORK/rt-$label.json" --prefix "bench_rt_$$_$label" 2>"$WORK/rt-$label.log"
+    "$RT" --motor null --duration "$SECS" --timing-summary "$WORK/rt-$label.json" --prefix "bench_rt_$$_$label" >/dev/null 2>"$WORK/rt-$label.log"
     wait "$ct"
     local rt_p99 ct_p99 ratio
     rt_p99="$(jq -r '.wake_p99_us' "$WORK/rt-$label.json")"
@@ -78,7 +79,8 @@ measure load
 
 [ "${SKIP_RUN:-0}" = 1 ] && exit 0
 echo "thesis run (configs/fast) under the same load ..." >&2
-cargo robot run --json >"$WORK/run.json" 2>"$WORK/run.log" || true
+# `cargo robot run --json`, with the binaries just built (no second cargo under load).
+"$TARGET/release/robot" run --json >"$WORK/run.json" 2>"$WORK/run.log" || true
 if ! jq -e . "$WORK/run.json" >/dev/null 2>&1; then
     echo "error: robot run printed no JSON summary; its log: $WORK/run.log" >&2
     exit 1
