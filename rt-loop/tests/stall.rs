@@ -56,7 +56,7 @@ fn run(configs: &str, speed: f64, dead: (f64, f64), stall: bool) -> (Samples, f6
         let stalled = stall && stall_at.is_some_and(|s| k > s && k <= s + STALL_MS);
         // Inputs arrive on time; in a stall they wait in the relay's rings, as in rt-loop.
         if !stalled {
-            if k % 100 == 0 {
+            if k.is_multiple_of(100) {
                 c.safety(now, &heartbeat(now));
             }
             if now >= fix_due {
