@@ -56,7 +56,7 @@ fn run(configs: &str, speed: f64, dead: (f64, f64), stall: bool) -> (Samples, f6
         let stalled = stall && stall_at.is_some_and(|s| k > s && k <= s + STALL_MS);
         // Inputs arrive on time; in a stall they wait in the relay's rings, as in rt-loop.
         if !stalled {
-            if k % 100 == 0 {
+            if k.is_multiple_of(100) {
                 c.safety(now, &heartbeat(now));
             }
             if now >= fix_due {
@@ -104,7 +104,7 @@ fn a_50_ms_stall_mid_path_leaves_the_model_within_1_mm() {
         let (smooth, v) = run(configs, speed, dead, false);
         let (stalled, v_stalled) = run(configs, speed, dead, true);
         assert_eq!(v, v_stalled, "the runs are the same up to the stall");
-        assert!(stalled.len() as u64 == COMPARE_MS - STALL_MS + 1, "{}", stalled.len());
+        assert_eq!(stalled.len() as u64, COMPARE_MS - STALL_MS + 1);
         let (model, truth) = largest_differences(&smooth, &stalled);
         // What a fixed 1 ms step would have lost: the stall's travel less one cycle.
         let fixed_step_error = v * (STALL_MS - 1) as f64 * DT;
