@@ -40,7 +40,8 @@ pub struct Shared {
     pub error: Mutex<Option<String>>,
 }
 
-/// Output kept while the reader is slow (the tty's own ~64 KiB are full); beyond this, replies
+/// Output kept while the reader is slow (the tty's own buffer, ~18 KB on a Linux pty, is full;
+/// measured with a raw-mode pty: 4095 bytes in the line discipline plus the flip buffers); beyond this, replies
 /// are discarded (counted), as a sensor's buffer would overflow. Scans never pile up here: a new
 /// scan replaces the unsent older ones ([`push`]).
 const MAX_PENDING: usize = 256 * 1024;
