@@ -56,7 +56,8 @@ fn lab_never_claims_a_wrong_pose() {
                 assert!(d <= 0.05 && a <= 2f64.to_radians(), "scan {i}: claimed {:?}, truth {truth:?}", fix.pose);
             }
             Err(NotLocalized::Ambiguous { best, alternative }) => {
-                assert!(best.pose.distance_to(&alternative.pose) > 0.5 || wrap_angle(best.pose.theta - alternative.pose.theta).abs() > 0.3, "scan {i}: {best:?} and {alternative:?} are neighbours");
+                let (b, a) = (best.search.pose, alternative.search.pose);
+                assert!(b.distance_to(&a) > 0.5 || wrap_angle(b.theta - a.theta).abs() > 0.3, "scan {i}: {best:?} and {alternative:?} are neighbours");
             }
             Err(other) => panic!("scan {i}: {other}"),
         }

@@ -90,19 +90,27 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 success_before_refine += usize::from(sd <= SUCCESS_M && sa <= SUCCESS_RAD);
                 if d <= SUCCESS_M && a <= SUCCESS_RAD {
                     success += 1;
-                    "success".to_string()
+                    format!("success ({} candidates, beams {:.3})", fix.candidates, fix.beams.agreement())
                 } else {
                     wrong += 1;
-                    format!("WRONG by {d:.3} m {:.2}°", a.to_degrees())
+                    format!("WRONG by {d:.3} m {:.2}° ({} candidates, beams {:.3}, search off {sd:.3} m {:.2}°)", a.to_degrees(), fix.candidates, fix.beams.agreement(), sa.to_degrees())
                 }
             }
             Err(NotLocalized::Ambiguous { best, alternative }) => {
                 ambiguous += 1;
-                let (d, a) = error(&best.pose, truth);
-                let (d2, a2) = error(&alternative.pose, truth);
+                let (d, a) = error(&best.search.pose, truth);
+                let (d2, a2) = error(&alternative.search.pose, truth);
                 // Either candidate at the truth: the refusal was between the true place and a twin.
                 ambiguous_right += usize::from((d <= 0.15 && a <= 0.05) || (d2 <= 0.15 && a2 <= 0.05));
-                format!("ambiguous: best {:.3} off {d:.2} m {:.1}°, alternative {:.3} off {d2:.2} m {:.1}°", best.score, a.to_degrees(), alternative.score, a2.to_degrees())
+                format!(
+                    "ambiguous: best {:.3}/{:.3} off {d:.2} m {:.1}°, alternative {:.3}/{:.3} off {d2:.2} m {:.1}°",
+                    best.search.score,
+                    best.agreement(),
+                    a.to_degrees(),
+                    alternative.search.score,
+                    alternative.agreement(),
+                    a2.to_degrees()
+                )
             }
             Err(other) => {
                 rejected += 1;

@@ -23,7 +23,7 @@ mod search;
 
 pub use grid::{GridParams, MatchGrid};
 pub use pyramid::Pyramid;
-pub use search::{CorrelativeMatcher, Exclusion, Match, SearchStats, SearchWindow};
+pub use search::{CorrelativeMatcher, Distinct, Exclusion, Match, SearchStats, SearchWindow};
 
 /// Why a matcher cannot be built or asked.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

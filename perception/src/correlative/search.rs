@@ -190,8 +190,39 @@ impl CorrelativeMatcher {
         }
         let d = self.discretise(points_in_base, window)?;
         let top = self.pyramid.depth() - 1;
-        let step = 1i64 << top;
         let mut stats = SearchStats { headings: d.headings.len(), angle_step_rad: angle_step(&d.headings), scored: 0 };
+        let candidates = self.top_candidates(&d, top);
+        stats.scored += candidates.len() as u64;
+        let threshold = (min_score.max(0.0) * f64::from(MAX_VALUE) * d.points as f64).ceil() as u32;
+        let mut state = Bound { threshold, best: None, exclusion, top: None, stats: &mut stats };
+        self.descend(&d, window, top, candidates, &mut state);
+        let best = state.best.map(|c| self.to_match(&d, &c, window));
+        Ok((best, stats))
+    }
+
+    /// Up to `distinct.count` pairwise distinct poses (no two within `distinct.radius_m` and
+    /// `distinct.angle_rad`), best first, each scoring ≥ `min_score` and ≥ `distinct.within` ×
+    /// the best: one branch and bound whose bound is the worst kept candidate once the list is
+    /// full. What a caller verifies when the score alone cannot tell places apart.
+    pub fn distinct_best(&self, points_in_base: &[[f64; 2]], window: &SearchWindow, min_score: f64, distinct: &Distinct) -> Result<(Vec<Match>, SearchStats), CorrelativeError> {
+        if !min_score.is_finite() || !distinct.within.is_finite() {
+            return Err(CorrelativeError::NonFinite { what: "minimum score" });
+        }
+        let d = self.discretise(points_in_base, window)?;
+        let top_level = self.pyramid.depth() - 1;
+        let mut stats = SearchStats { headings: d.headings.len(), angle_step_rad: angle_step(&d.headings), scored: 0 };
+        let candidates = self.top_candidates(&d, top_level);
+        stats.scored += candidates.len() as u64;
+        let floor = (min_score.max(0.0) * f64::from(MAX_VALUE) * d.points as f64).ceil() as u32;
+        let top = TopK { distinct: *distinct, floor, entries: Vec::with_capacity(distinct.count + 1) };
+        let mut state = Bound { threshold: floor, best: None, exclusion: None, top: Some(top), stats: &mut stats };
+        self.descend(&d, window, top_level, candidates, &mut state);
+        let entries = state.top.map(|t| t.entries).unwrap_or_default();
+        Ok((entries.iter().map(|(c, _)| self.to_match(&d, c, window)).collect(), stats))
+    }
+
+    fn top_candidates(&self, d: &Discretised, top: usize) -> Vec<Candidate> {
+        let step = 1i64 << top;
         let mut candidates = Vec::new();
         for heading in 0..d.headings.len() as u32 {
             let mut ox = d.min.0;
@@ -207,12 +238,7 @@ impl CorrelativeMatcher {
                 ox += step;
             }
         }
-        stats.scored += candidates.len() as u64;
-        let threshold = (min_score.max(0.0) * f64::from(MAX_VALUE) * d.points as f64).ceil() as u32;
-        let mut state = Bound { threshold, best: None, exclusion, stats: &mut stats };
-        self.descend(&d, window, top, candidates, &mut state);
-        let best = state.best.map(|c| self.to_match(&d, &c, window));
-        Ok((best, stats))
+        candidates
     }
 
     fn descend(&self, d: &Discretised, window: &SearchWindow, level: usize, mut candidates: Vec<Candidate>, state: &mut Bound) {
@@ -222,11 +248,17 @@ impl CorrelativeMatcher {
                 break;
             }
             if level == 0 {
-                if state.exclusion.is_some_and(|e| e.contains(&self.pose_of(d, &c, window))) {
+                let pose = self.pose_of(d, &c, window);
+                if state.exclusion.is_some_and(|e| e.contains(&pose)) {
                     continue;
                 }
-                state.threshold = c.score + 1;
-                state.best = Some(c);
+                match &mut state.top {
+                    Some(top) => state.threshold = top.offer(c, pose),
+                    None => {
+                        state.threshold = c.score + 1;
+                        state.best = Some(c);
+                    }
+                }
                 continue;
             }
             let half = 1i64 << (level - 1);
@@ -319,10 +351,53 @@ impl CorrelativeMatcher {
     }
 }
 
+/// How [`CorrelativeMatcher::distinct_best`] keeps its candidates apart.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Distinct {
+    /// At most this many candidates.
+    pub count: usize,
+    /// Each scores at least this fraction of the best (0…1).
+    pub within: f64,
+    /// Two poses closer than this (m) …
+    pub radius_m: f64,
+    /// … and turned less than this (rad) are one candidate (the better is kept).
+    pub angle_rad: f64,
+}
+
+/// The distinct candidates so far, best first.
+struct TopK {
+    distinct: Distinct,
+    floor: u32,
+    entries: Vec<(Candidate, Pose2)>,
+}
+
+impl TopK {
+    /// Keeps `c` unless a better neighbour is kept; drops the worse neighbours it replaces.
+    /// Returns the score a leaf now needs.
+    fn offer(&mut self, c: Candidate, pose: Pose2) -> u32 {
+        let dist = self.distinct;
+        let near = |p: &Pose2| p.distance_to(&pose) <= dist.radius_m && wrap_angle(p.theta - pose.theta).abs() <= dist.angle_rad;
+        if !self.entries.iter().any(|(e, p)| e.score >= c.score && near(p)) {
+            self.entries.retain(|(_, p)| !near(p));
+            let at = self.entries.partition_point(|(e, _)| e.score >= c.score);
+            self.entries.insert(at, (c, pose));
+            self.entries.truncate(dist.count.max(1));
+        }
+        let best = self.entries.first().map_or(0, |(e, _)| e.score);
+        let relative = (dist.within.clamp(0.0, 1.0) * f64::from(best)).ceil() as u32;
+        let mut threshold = self.floor.max(relative);
+        if self.entries.len() >= dist.count.max(1) {
+            threshold = threshold.max(self.entries.last().map_or(0, |(e, _)| e.score + 1));
+        }
+        threshold
+    }
+}
+
 struct Bound<'a> {
     threshold: u32,
     best: Option<Candidate>,
     exclusion: Option<&'a Exclusion>,
+    top: Option<TopK>,
     stats: &'a mut SearchStats,
 }
 

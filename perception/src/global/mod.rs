@@ -1,10 +1,15 @@
 //! Global localisation from one scan (issue 13): no initial pose. The whole map is searched with
-//! the correlative matcher ([`crate::correlative`], Hess et al. 2016 §V.C), a pose is claimed
-//! only when the best distinct alternative — a different place or heading, not a neighbour of the
-//! best — scores clearly lower, and the claim is refined by the ICP of [`crate::localize`], whose
-//! quality gate must accept it and must land where the search said (a refinement that wanders off
-//! means the search's peak was not the scan's place). Everything else is "cannot localise", with
-//! the reason; a doubtful pose is never returned as a fix.
+//! the correlative matcher ([`crate::correlative`], Hess et al. 2016 §V.C) for the best few
+//! pairwise distinct poses (different places or headings, not neighbours); each is checked beam by
+//! beam against the map ([`beams`]), since in a warehouse of straight shelves many places put
+//! the points near walls. A pose is claimed only when the best candidate's beams agree and no
+//! distinct candidate's beams agree nearly as well; the claim is refined by the ICP of
+//! [`crate::localize`], whose quality gate must accept it and which must land where the search
+//! said (a refinement that wanders off means the search's peak was not the scan's place).
+//! Everything else is "cannot localise" or "ambiguous", with the reason; a doubtful pose is never
+//! returned as a fix.
+
+pub mod beams;
 
 use std::collections::HashSet;
 
@@ -12,7 +17,8 @@ use shared_types::geometry::wrap_angle;
 use shared_types::map::OccupancyGrid;
 use shared_types::Pose2;
 
-use crate::correlative::{CorrelativeError, CorrelativeMatcher, Exclusion, GridParams, Match, MatchGrid, SearchStats, SearchWindow};
+use crate::correlative::{CorrelativeError, CorrelativeMatcher, Distinct, GridParams, Match, MatchGrid, SearchStats, SearchWindow};
+pub use beams::{check_beams, BeamCheck};
 use crate::localize::{filtered_points, map_cloud, IcpResult, LocalizeError, LocalizeParams, Localizer, ScanGeometry};
 
 /// Tuning of the global search. Defaults are set from the lab and Nav2 depot maps (issue 13).
@@ -22,11 +28,19 @@ pub struct GlobalParams {
     pub grid: GridParams,
     /// Pyramid levels (7 at 5 cm: blocks up to 3.2 m, as Cartographer).
     pub depth: usize,
-    /// Lowest mean likelihood a claimed match may have.
+    /// Lowest mean likelihood a candidate may have.
     pub min_score: f64,
-    /// A distinct alternative scoring at least this fraction of the best makes the answer
-    /// ambiguous.
+    /// At most this many distinct candidates are checked beam by beam …
+    pub candidates: usize,
+    /// … each scoring at least this fraction of the best.
+    pub candidate_within: f64,
+    /// The claimed candidate's beams must agree at least this much (0…1).
+    pub min_agreement: f64,
+    /// A distinct candidate whose beam agreement reaches this fraction of the best's makes the
+    /// answer ambiguous.
     pub ambiguity_ratio: f64,
+    /// A beam agrees when within this of the map's first wall (m).
+    pub beam_tolerance_m: f64,
     /// Poses farther than this from the best are distinct places (m)…
     pub distinct_radius_m: f64,
     /// … and so are poses turned by more than this (rad).
@@ -45,7 +59,11 @@ impl Default for GlobalParams {
             grid: GridParams::default(),
             depth: 7,
             min_score: 0.5,
+            candidates: 8,
+            candidate_within: 0.8,
+            min_agreement: 0.8,
             ambiguity_ratio: 0.9,
+            beam_tolerance_m: 0.15,
             distinct_radius_m: 0.5,
             distinct_angle_rad: 20f64.to_radians(),
             min_points: 40,
@@ -72,13 +90,21 @@ pub enum NotLocalized {
         /// [`GlobalParams::min_score`].
         min_score: f64,
     },
+    /// The best candidate's beams disagree with the map.
+    #[error("cannot localise: the best candidate's beams agree {:.2} with the map, at least {min_agreement:.2} is needed ({best:?})", best.agreement())]
+    BeamsDisagree {
+        /// The best candidate by beam agreement.
+        best: Candidate,
+        /// [`GlobalParams::min_agreement`].
+        min_agreement: f64,
+    },
     /// A different place fits nearly as well.
-    #[error("ambiguous: {best:?} scores {:.3}, but the distinct {alternative:?} scores {:.3}", best.score, alternative.score)]
+    #[error("ambiguous: {:?} (beams agree {:.3}) and the distinct {:?} (beams agree {:.3})", best.search.pose, best.agreement(), alternative.search.pose, alternative.agreement())]
     Ambiguous {
-        /// The best match.
-        best: Match,
+        /// The best candidate.
+        best: Candidate,
         /// The best distinct alternative.
-        alternative: Match,
+        alternative: Candidate,
     },
     /// The refinement's quality gate rejected the best match.
     #[error("cannot localise: the best match {best:?} did not pass the refinement's quality gate ({refined:?})")]
@@ -100,6 +126,22 @@ pub enum NotLocalized {
     },
 }
 
+/// A pose of the search with its beam check.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Candidate {
+    /// The correlative match.
+    pub search: Match,
+    /// Its beams against the map.
+    pub beams: BeamCheck,
+}
+
+impl Candidate {
+    /// The beams' agreement, 0…1.
+    pub fn agreement(&self) -> f64 {
+        self.beams.agreement()
+    }
+}
+
 /// A claimed pose.
 #[derive(Debug, Clone, PartialEq)]
 pub struct GlobalFix {
@@ -107,8 +149,12 @@ pub struct GlobalFix {
     pub pose: Pose2,
     /// The search's match before refinement.
     pub search: Match,
+    /// Beams of the refined pose against the map.
+    pub beams: BeamCheck,
     /// The refinement.
     pub refined: IcpResult,
+    /// Distinct candidates checked.
+    pub candidates: usize,
 }
 
 /// What one scan gave, with the search's effort.
@@ -134,6 +180,7 @@ pub enum GlobalError {
 /// Global localisation on one map.
 #[derive(Debug)]
 pub struct GlobalLocalizer {
+    map: OccupancyGrid,
     matcher: CorrelativeMatcher,
     refiner: Localizer,
     params: LocalizeParams,
@@ -147,7 +194,7 @@ impl GlobalLocalizer {
         check_params(&global)?;
         let matcher = CorrelativeMatcher::new(MatchGrid::from_occupancy(map, &global.grid)?, global.depth);
         let refiner = Localizer::new(map_cloud(map)?, params.clone(), base_from_laser);
-        Ok(GlobalLocalizer { matcher, refiner, params, base_from_laser, global })
+        Ok(GlobalLocalizer { map: map.clone(), matcher, refiner, params, base_from_laser, global })
     }
 
     /// The matcher (map building and tests reuse it).
@@ -163,30 +210,44 @@ impl GlobalLocalizer {
 
     /// As [`GlobalLocalizer::localize`] within `window` (an operator's hint narrows the search).
     pub fn localize_in(&mut self, ranges: &[f64], geometry: &ScanGeometry, window: &SearchWindow) -> Result<GlobalOutcome, GlobalError> {
-        let points = filtered_points(ranges, geometry, &self.base_from_laser, &self.params.filters)?;
-        self.locate_points(points, window)
-    }
-
-    /// The search on already filtered points (in `base`, from [`filtered_points`]).
-    pub fn locate_points(&mut self, points_in_base: Vec<[f64; 2]>, window: &SearchWindow) -> Result<GlobalOutcome, GlobalError> {
         let g = self.global;
+        let points_in_base = filtered_points(ranges, geometry, &self.base_from_laser, &self.params.filters)?;
         if points_in_base.len() < g.min_points {
             return Ok(GlobalOutcome { result: Err(NotLocalized::TooFewPoints { points: points_in_base.len(), needed: g.min_points }), stats: None });
         }
         let sparse = one_per_cell(&points_in_base, self.matcher.grid().resolution());
-        let (best, stats) = self.matcher.best(&sparse, window, g.min_score)?;
-        let Some(best) = best else {
+        let distinct = Distinct { count: g.candidates, within: g.candidate_within, radius_m: g.distinct_radius_m, angle_rad: g.distinct_angle_rad };
+        let (matches, stats) = self.matcher.distinct_best(&sparse, window, g.min_score, &distinct)?;
+        if matches.is_empty() {
             return Ok(GlobalOutcome { result: Err(NotLocalized::NoMatch { min_score: g.min_score }), stats: Some(stats) });
-        };
-        let exclusion = Exclusion { centre: best.pose, radius_m: g.distinct_radius_m, angle_rad: g.distinct_angle_rad };
-        let (alternative, _) = self.matcher.best_excluding(&sparse, window, g.ambiguity_ratio * best.score, &exclusion)?;
-        if let Some(alternative) = alternative {
-            return Ok(GlobalOutcome { result: Err(NotLocalized::Ambiguous { best, alternative }), stats: Some(stats) });
         }
-        Ok(GlobalOutcome { result: self.refine(points_in_base, best)?, stats: Some(stats) })
+        let mut candidates: Vec<Candidate> = matches.iter().map(|m| Candidate { search: *m, beams: self.beams(m.pose, ranges, geometry) }).collect();
+        candidates.sort_by(|a, b| b.agreement().total_cmp(&a.agreement()));
+        let best = candidates[0];
+        if best.agreement() < g.min_agreement {
+            return Ok(GlobalOutcome { result: Err(NotLocalized::BeamsDisagree { best, min_agreement: g.min_agreement }), stats: Some(stats) });
+        }
+        if let Some(alternative) = candidates.get(1).filter(|c| c.agreement() >= g.ambiguity_ratio * best.agreement()) {
+            return Ok(GlobalOutcome { result: Err(NotLocalized::Ambiguous { best, alternative: *alternative }), stats: Some(stats) });
+        }
+        let result = self.refine(points_in_base, best.search, ranges, geometry, candidates.len())?;
+        Ok(GlobalOutcome { result, stats: Some(stats) })
     }
 
-    fn refine(&mut self, points_in_base: Vec<[f64; 2]>, best: Match) -> Result<Result<GlobalFix, NotLocalized>, GlobalError> {
+    fn max_range(&self, geometry: &ScanGeometry) -> f64 {
+        let configured = self.params.filters.max_range_m;
+        if geometry.max_range > 0.0 {
+            configured.min(geometry.max_range)
+        } else {
+            configured
+        }
+    }
+
+    fn beams(&self, pose: Pose2, ranges: &[f64], geometry: &ScanGeometry) -> BeamCheck {
+        check_beams(&self.map, pose.compose(&self.base_from_laser), ranges, geometry, self.max_range(geometry), self.global.beam_tolerance_m)
+    }
+
+    fn refine(&mut self, points_in_base: Vec<[f64; 2]>, best: Match, ranges: &[f64], geometry: &ScanGeometry, candidates: usize) -> Result<Result<GlobalFix, NotLocalized>, GlobalError> {
         // A global fix is a new start: the obstacle filter must not compare with an old scan.
         self.refiner.forget_previous();
         let outcome = self.refiner.locate(points_in_base, best.pose)?;
@@ -199,7 +260,8 @@ impl GlobalLocalizer {
         if moved_m > self.global.agreement_m || turned_rad > self.global.agreement_rad {
             return Ok(Err(NotLocalized::RefinementDisagrees { best, moved_m, turned_rad }));
         }
-        Ok(Ok(GlobalFix { pose: refined.pose, search: best, refined }))
+        let beams = self.beams(refined.pose, ranges, geometry);
+        Ok(Ok(GlobalFix { pose: refined.pose, search: best, beams, refined, candidates }))
     }
 }
 
@@ -214,7 +276,15 @@ fn check_params(g: &GlobalParams) -> Result<(), CorrelativeError> {
     if !(g.ambiguity_ratio.is_finite() && g.ambiguity_ratio > 0.0 && g.ambiguity_ratio <= 1.0) {
         return bad("ambiguity_ratio", format!("{} is not in (0, 1]", g.ambiguity_ratio));
     }
-    for (name, v) in [("distinct_radius_m", g.distinct_radius_m), ("distinct_angle_rad", g.distinct_angle_rad), ("agreement_m", g.agreement_m), ("agreement_rad", g.agreement_rad)] {
+    for (name, v) in [("candidate_within", g.candidate_within), ("min_agreement", g.min_agreement)] {
+        if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
+            return bad(name, format!("{v} is not in 0…1"));
+        }
+    }
+    if g.candidates == 0 {
+        return bad("candidates", "must be ≥ 1".into());
+    }
+    for (name, v) in [("beam_tolerance_m", g.beam_tolerance_m), ("distinct_radius_m", g.distinct_radius_m), ("distinct_angle_rad", g.distinct_angle_rad), ("agreement_m", g.agreement_m), ("agreement_rad", g.agreement_rad)] {
         if !(v.is_finite() && v >= 0.0) {
             return bad(name, format!("{v} is not a finite, non-negative number"));
         }
