@@ -87,9 +87,9 @@ fn bad_input_cannot_localise_with_a_reason() {
     assert_eq!(err, GlobalError::Map(CorrelativeError::NoWalls));
     assert!(err.to_string().contains("cannot localise on this map: the map has no walls"), "{err}");
 
-    let params = GlobalParams { ambiguity_ratio: 1.5, ..GlobalParams::default() };
+    let params = GlobalParams { min_agreement: 1.5, ..GlobalParams::default() };
     let err = GlobalLocalizer::new(&grid, LocalizeParams::from(&perception_config()), Pose2::default(), params).unwrap_err();
-    assert!(err.to_string().contains("ambiguity_ratio"), "{err}");
+    assert!(err.to_string().contains("min_agreement"), "{err}");
 }
 
 /// A scan of a room that is not on the map fits nowhere: no claim.

@@ -72,7 +72,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let (mut wall_ms, mut cpu_ms, mut scored) = (Vec::new(), Vec::new(), Vec::new());
     let (mut success, mut wrong, mut ambiguous, mut rejected, mut ambiguous_right) = (0usize, 0usize, 0usize, 0usize, 0usize);
-    let (mut success_before_refine, mut claim_trans, mut claim_rot) = (0usize, Vec::new(), Vec::new());
+    let (mut success_before_refine, mut success_sub_cell, mut claim_trans, mut claim_rot) = (0usize, 0usize, Vec::new(), Vec::new());
     for (i, (scan, truth)) in scans.iter().enumerate() {
         let Some(truth) = truth else { bail!("scan {i}: no TRUEPOS before it") };
         let geometry = ScanGeometry { start_angle: scan.start_angle, angle_increment: scan.angle_increment, max_range: scan.max_range };
@@ -88,12 +88,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 claim_rot.push(a);
                 let (sd, sa) = error(&fix.search.pose, truth);
                 success_before_refine += usize::from(sd <= SUCCESS_M && sa <= SUCCESS_RAD);
+                let (fd, fa) = error(&fix.sub_cell.pose, truth);
+                success_sub_cell += usize::from(fd <= SUCCESS_M && fa <= SUCCESS_RAD);
                 if d <= SUCCESS_M && a <= SUCCESS_RAD {
                     success += 1;
-                    format!("success ({} candidates, beams {:.3})", fix.candidates, fix.beams.agreement())
+                    format!("success ({} candidates, beams {:.3}, eigen {:.4}, icp degenerate {})", fix.candidates, fix.beams.agreement(), fix.sub_cell.eigen_ratio, fix.refined.degenerate)
                 } else {
                     wrong += 1;
-                    format!("WRONG by {d:.3} m {:.2}° ({} candidates, beams {:.3}, search off {sd:.3} m {:.2}°)", a.to_degrees(), fix.candidates, fix.beams.agreement(), sa.to_degrees())
+                    format!("WRONG by {d:.3} m {:.2}° ({} candidates, beams {:.3}, search off {sd:.3} m {:.2}°, sub-cell off {fd:.3} m {:.2}°, eigen {:.4}, icp degenerate {})", a.to_degrees(), fix.candidates, fix.beams.agreement(), sa.to_degrees(), fa.to_degrees(), fix.sub_cell.eigen_ratio, fix.refined.degenerate)
                 }
             }
             Err(NotLocalized::Ambiguous { best, alternative }) => {
@@ -134,6 +136,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         "rejected": rejected,
         "ambiguous_with_truth_a_candidate": ambiguous_right,
         "success_before_refinement": success_before_refine,
+        "success_after_sub_cell": success_sub_cell,
         "claim_trans_err_m_median": percentile(&mut claim_trans, 0.5),
         "claim_rot_err_deg_median": percentile(&mut claim_rot, 0.5).map(f64::to_degrees),
         "candidates_scored_median": percentile(&mut scored, 0.5),

@@ -15,14 +15,18 @@
 //!   pose outside a neighbourhood, which is how a caller asks "is there a different place that
 //!   fits nearly as well?".
 //!
+//! - [`DistanceField`]: the continuous refinement after the search (sub-cell pose).
+//!
 //! Plain data in, plain data out: no threads, clocks or I/O.
 
 mod grid;
 mod pyramid;
+mod refine;
 mod search;
 
 pub use grid::{GridParams, MatchGrid};
 pub use pyramid::Pyramid;
+pub use refine::{DistanceField, SubCell};
 pub use search::{CorrelativeMatcher, Distinct, Exclusion, Match, SearchStats, SearchWindow};
 
 /// Why a matcher cannot be built or asked.

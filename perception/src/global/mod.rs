@@ -17,9 +17,14 @@ use shared_types::geometry::wrap_angle;
 use shared_types::map::OccupancyGrid;
 use shared_types::Pose2;
 
-use crate::correlative::{CorrelativeError, CorrelativeMatcher, Distinct, GridParams, Match, MatchGrid, SearchStats, SearchWindow};
+use crate::correlative::{CorrelativeError, CorrelativeMatcher, DistanceField, Distinct, GridParams, Match, MatchGrid, SearchStats, SearchWindow, SubCell};
 pub use beams::{check_beams, BeamCheck};
 use crate::localize::{filtered_points, map_cloud, IcpResult, LocalizeError, LocalizeParams, Localizer, ScanGeometry};
+
+/// The distance field is exact up to this (m).
+const FIELD_CAP_M: f64 = 0.5;
+/// Points farther than this from a wall do not pull the sub-cell refinement (m).
+const FIELD_INLIER_M: f64 = 0.15;
 
 /// Tuning of the global search. Defaults are set from the lab and Nav2 depot maps (issue 13).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -36,9 +41,17 @@ pub struct GlobalParams {
     pub candidate_within: f64,
     /// The claimed candidate's beams must agree at least this much (0…1).
     pub min_agreement: f64,
-    /// A distinct candidate whose beam agreement reaches this fraction of the best's makes the
-    /// answer ambiguous.
-    pub ambiguity_ratio: f64,
+    /// A distinct candidate is an ambiguity unless its disagreeing beams outnumber the best's by
+    /// this many standard deviations: (n_alt − n_best) / √(n_alt + n_best + 1), the count
+    /// difference of two Poisson counts.
+    pub ambiguity_sigmas: f64,
+    /// Points fed to the search are thinned to one per square of this side (m).
+    pub search_spacing_m: f64,
+    /// The refinement is repeated from starts this far off the search's pose (m) …
+    pub refine_spread_m: f64,
+    /// … and all accepted results must lie within this of the first (m): a refinement that
+    /// depends on its start has found a local minimum, not the place.
+    pub refine_consistency_m: f64,
     /// A beam agrees when within this of the map's first wall (m).
     pub beam_tolerance_m: f64,
     /// Poses farther than this from the best are distinct places (m)…
@@ -62,7 +75,10 @@ impl Default for GlobalParams {
             candidates: 8,
             candidate_within: 0.8,
             min_agreement: 0.8,
-            ambiguity_ratio: 0.9,
+            ambiguity_sigmas: 3.0,
+            search_spacing_m: 0.1,
+            refine_spread_m: 0.02,
+            refine_consistency_m: 0.02,
             beam_tolerance_m: 0.15,
             distinct_radius_m: 0.5,
             distinct_angle_rad: 20f64.to_radians(),
@@ -114,6 +130,16 @@ pub enum NotLocalized {
         /// The refinement.
         refined: Option<IcpResult>,
     },
+    /// Refinements from nearby starts end at different poses.
+    #[error("cannot localise: refining {best:?} from nearby starts ends at {refined:?} and at {other:?}")]
+    RefinementInconsistent {
+        /// The search's match.
+        best: Match,
+        /// The refinement from the search's pose.
+        refined: Pose2,
+        /// A refinement from a nearby start.
+        other: Pose2,
+    },
     /// The refinement moved far from the search's pose.
     #[error("cannot localise: refining {best:?} moved it {moved_m:.3} m and {turned_rad:.3} rad")]
     RefinementDisagrees {
@@ -149,6 +175,8 @@ pub struct GlobalFix {
     pub pose: Pose2,
     /// The search's match before refinement.
     pub search: Match,
+    /// The sub-cell refinement, where the ICP started.
+    pub sub_cell: SubCell,
     /// Beams of the refined pose against the map.
     pub beams: BeamCheck,
     /// The refinement.
@@ -182,6 +210,7 @@ pub enum GlobalError {
 pub struct GlobalLocalizer {
     map: OccupancyGrid,
     matcher: CorrelativeMatcher,
+    field: DistanceField,
     refiner: Localizer,
     params: LocalizeParams,
     base_from_laser: Pose2,
@@ -194,7 +223,8 @@ impl GlobalLocalizer {
         check_params(&global)?;
         let matcher = CorrelativeMatcher::new(MatchGrid::from_occupancy(map, &global.grid)?, global.depth);
         let refiner = Localizer::new(map_cloud(map)?, params.clone(), base_from_laser);
-        Ok(GlobalLocalizer { map: map.clone(), matcher, refiner, params, base_from_laser, global })
+        let field = DistanceField::from_occupancy(map, FIELD_CAP_M);
+        Ok(GlobalLocalizer { map: map.clone(), matcher, field, refiner, params, base_from_laser, global })
     }
 
     /// The matcher (map building and tests reuse it).
@@ -215,7 +245,7 @@ impl GlobalLocalizer {
         if points_in_base.len() < g.min_points {
             return Ok(GlobalOutcome { result: Err(NotLocalized::TooFewPoints { points: points_in_base.len(), needed: g.min_points }), stats: None });
         }
-        let sparse = one_per_cell(&points_in_base, self.matcher.grid().resolution());
+        let sparse = one_per_cell(&points_in_base, g.search_spacing_m.max(self.matcher.grid().resolution()));
         let distinct = Distinct { count: g.candidates, within: g.candidate_within, radius_m: g.distinct_radius_m, angle_rad: g.distinct_angle_rad };
         let (matches, stats) = self.matcher.distinct_best(&sparse, window, g.min_score, &distinct)?;
         if matches.is_empty() {
@@ -227,7 +257,9 @@ impl GlobalLocalizer {
         if best.agreement() < g.min_agreement {
             return Ok(GlobalOutcome { result: Err(NotLocalized::BeamsDisagree { best, min_agreement: g.min_agreement }), stats: Some(stats) });
         }
-        if let Some(alternative) = candidates.get(1).filter(|c| c.agreement() >= g.ambiguity_ratio * best.agreement()) {
+        let disagreeing = |c: &Candidate| (c.beams.considered - c.beams.agreeing) as f64;
+        let separation = |c: &Candidate| (disagreeing(c) - disagreeing(&best)) / (disagreeing(c) + disagreeing(&best) + 1.0).sqrt();
+        if let Some(alternative) = candidates.iter().skip(1).find(|c| separation(c) < g.ambiguity_sigmas) {
             return Ok(GlobalOutcome { result: Err(NotLocalized::Ambiguous { best, alternative: *alternative }), stats: Some(stats) });
         }
         let result = self.refine(points_in_base, best.search, ranges, geometry, candidates.len())?;
@@ -250,7 +282,19 @@ impl GlobalLocalizer {
     fn refine(&mut self, points_in_base: Vec<[f64; 2]>, best: Match, ranges: &[f64], geometry: &ScanGeometry, candidates: usize) -> Result<Result<GlobalFix, NotLocalized>, GlobalError> {
         // A global fix is a new start: the obstacle filter must not compare with an old scan.
         self.refiner.forget_previous();
-        let outcome = self.refiner.locate(points_in_base, best.pose)?;
+        // Sub-cell first (Hess et al. §IV.B), so the ICP starts within its basin on coarse maps.
+        let sub_cell = self.field.refine(&points_in_base, best.pose, FIELD_INLIER_M, 30);
+        let start = sub_cell.pose;
+        // The sub-cell optimum must not depend on where in the search's cell it starts: a wall
+        // pinned only by its one-cell steps has a minimum per step (issue 13: "doubtful").
+        let cell = self.matcher.grid().resolution();
+        for (dx, dy) in [(cell, 0.0), (-cell, 0.0), (0.0, cell), (0.0, -cell)] {
+            let other = self.field.refine(&points_in_base, Pose2::new(best.pose.x + dx, best.pose.y + dy, best.pose.theta), FIELD_INLIER_M, 30);
+            if other.pose.distance_to(&start) > self.global.refine_consistency_m {
+                return Ok(Err(NotLocalized::RefinementInconsistent { best, refined: start, other: other.pose }));
+            }
+        }
+        let outcome = self.refiner.locate(points_in_base, start)?;
         self.refiner.forget_previous();
         let Some(refined) = outcome.icp.filter(|_| outcome.localized) else {
             return Ok(Err(NotLocalized::RefinementRejected { best, refined: outcome.icp }));
@@ -260,8 +304,20 @@ impl GlobalLocalizer {
         if moved_m > self.global.agreement_m || turned_rad > self.global.agreement_rad {
             return Ok(Err(NotLocalized::RefinementDisagrees { best, moved_m, turned_rad }));
         }
+        // Starts a little off on each side (thesis §6.6's ICP has local minima on coarse maps):
+        // every accepted result must come back to the same pose.
+        let spread = self.global.refine_spread_m;
+        for (dx, dy) in [(spread, 0.0), (-spread, 0.0), (0.0, spread), (0.0, -spread)] {
+            let start = Pose2::new(start.x + dx, start.y + dy, start.theta);
+            let again = self.refiner.locate(outcome.points_in_base.clone(), start)?;
+            self.refiner.forget_previous();
+            let apart = again.pose_in_map.distance_to(&refined.pose);
+            if again.localized && apart > self.global.refine_consistency_m {
+                return Ok(Err(NotLocalized::RefinementInconsistent { best, refined: refined.pose, other: again.pose_in_map }));
+            }
+        }
         let beams = self.beams(refined.pose, ranges, geometry);
-        Ok(Ok(GlobalFix { pose: refined.pose, search: best, beams, refined, candidates }))
+        Ok(Ok(GlobalFix { pose: refined.pose, search: best, sub_cell, beams, refined, candidates }))
     }
 }
 
@@ -273,9 +329,6 @@ fn check_params(g: &GlobalParams) -> Result<(), CorrelativeError> {
     if !(g.min_score.is_finite() && (0.0..=1.0).contains(&g.min_score)) {
         return bad("min_score", format!("{} is not in 0…1", g.min_score));
     }
-    if !(g.ambiguity_ratio.is_finite() && g.ambiguity_ratio > 0.0 && g.ambiguity_ratio <= 1.0) {
-        return bad("ambiguity_ratio", format!("{} is not in (0, 1]", g.ambiguity_ratio));
-    }
     for (name, v) in [("candidate_within", g.candidate_within), ("min_agreement", g.min_agreement)] {
         if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
             return bad(name, format!("{v} is not in 0…1"));
@@ -284,7 +337,12 @@ fn check_params(g: &GlobalParams) -> Result<(), CorrelativeError> {
     if g.candidates == 0 {
         return bad("candidates", "must be ≥ 1".into());
     }
-    for (name, v) in [("beam_tolerance_m", g.beam_tolerance_m), ("distinct_radius_m", g.distinct_radius_m), ("distinct_angle_rad", g.distinct_angle_rad), ("agreement_m", g.agreement_m), ("agreement_rad", g.agreement_rad)] {
+    for (name, v) in [
+        ("ambiguity_sigmas", g.ambiguity_sigmas),
+        ("search_spacing_m", g.search_spacing_m),
+        ("refine_spread_m", g.refine_spread_m),
+        ("refine_consistency_m", g.refine_consistency_m),
+        ("beam_tolerance_m", g.beam_tolerance_m), ("distinct_radius_m", g.distinct_radius_m), ("distinct_angle_rad", g.distinct_angle_rad), ("agreement_m", g.agreement_m), ("agreement_rad", g.agreement_rad)] {
         if !(v.is_finite() && v >= 0.0) {
             return bad(name, format!("{v} is not a finite, non-negative number"));
         }
