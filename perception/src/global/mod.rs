@@ -78,7 +78,7 @@ impl Default for GlobalParams {
             ambiguity_sigmas: 3.0,
             search_spacing_m: 0.1,
             refine_spread_m: 0.02,
-            refine_consistency_m: 0.02,
+            refine_consistency_m: 0.04,
             beam_tolerance_m: 0.15,
             distinct_radius_m: 0.5,
             distinct_angle_rad: 20f64.to_radians(),
