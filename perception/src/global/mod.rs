@@ -285,9 +285,9 @@ impl GlobalLocalizer {
         // Sub-cell first (Hess et al. §IV.B), so the ICP starts within its basin on coarse maps.
         let sub_cell = self.field.refine(&points_in_base, best.pose, FIELD_INLIER_M, 30);
         let start = sub_cell.pose;
-        // The sub-cell optimum must not depend on where in the search's cell it starts: a wall
-        // pinned only by its one-cell steps has a minimum per step (issue 13: "doubtful").
-        let cell = self.matcher.grid().resolution();
+        // The sub-cell optimum must not depend on a start one map cell off: a wall pinned only by
+        // its one-cell steps has a minimum per step (on the depot those ended 10 cm off).
+        let cell = self.map.resolution;
         for (dx, dy) in [(cell, 0.0), (-cell, 0.0), (0.0, cell), (0.0, -cell)] {
             let other = self.field.refine(&points_in_base, Pose2::new(best.pose.x + dx, best.pose.y + dy, best.pose.theta), FIELD_INLIER_M, 30);
             if other.pose.distance_to(&start) > self.global.refine_consistency_m {
