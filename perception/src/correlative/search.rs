@@ -242,7 +242,7 @@ impl CorrelativeMatcher {
     }
 
     fn descend(&self, d: &Discretised, window: &SearchWindow, level: usize, mut candidates: Vec<Candidate>, state: &mut Bound) {
-        candidates.sort_unstable_by(|a, b| b.score.cmp(&a.score));
+        candidates.sort_unstable_by_key(|c| std::cmp::Reverse(c.score));
         for c in candidates {
             if c.score < state.threshold {
                 break;
