@@ -72,7 +72,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let (mut wall_ms, mut cpu_ms, mut scored) = (Vec::new(), Vec::new(), Vec::new());
     let (mut success, mut wrong, mut ambiguous, mut rejected, mut ambiguous_right) = (0usize, 0usize, 0usize, 0usize, 0usize);
-    let (mut success_before_refine, mut claim_trans, mut claim_rot) = (0usize, Vec::new(), Vec::new());
+    let (mut success_before_refine, mut success_sub_cell, mut claim_trans, mut claim_rot) = (0usize, 0usize, Vec::new(), Vec::new());
     for (i, (scan, truth)) in scans.iter().enumerate() {
         let Some(truth) = truth else { bail!("scan {i}: no TRUEPOS before it") };
         let geometry = ScanGeometry { start_angle: scan.start_angle, angle_increment: scan.angle_increment, max_range: scan.max_range };
@@ -88,21 +88,31 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 claim_rot.push(a);
                 let (sd, sa) = error(&fix.search.pose, truth);
                 success_before_refine += usize::from(sd <= SUCCESS_M && sa <= SUCCESS_RAD);
+                let (fd, fa) = error(&fix.sub_cell.pose, truth);
+                success_sub_cell += usize::from(fd <= SUCCESS_M && fa <= SUCCESS_RAD);
                 if d <= SUCCESS_M && a <= SUCCESS_RAD {
                     success += 1;
-                    "success".to_string()
+                    format!("success ({} candidates, beams {:.3}, eigen {:.4}, icp degenerate {})", fix.candidates, fix.beams.agreement(), fix.sub_cell.eigen_ratio, fix.refined.degenerate)
                 } else {
                     wrong += 1;
-                    format!("WRONG by {d:.3} m {:.2}°", a.to_degrees())
+                    format!("WRONG by {d:.3} m {:.2}° ({} candidates, beams {:.3}, search off {sd:.3} m {:.2}°, sub-cell off {fd:.3} m {:.2}°, eigen {:.4}, icp degenerate {})", a.to_degrees(), fix.candidates, fix.beams.agreement(), sa.to_degrees(), fa.to_degrees(), fix.sub_cell.eigen_ratio, fix.refined.degenerate)
                 }
             }
             Err(NotLocalized::Ambiguous { best, alternative }) => {
                 ambiguous += 1;
-                let (d, a) = error(&best.pose, truth);
-                let (d2, a2) = error(&alternative.pose, truth);
+                let (d, a) = error(&best.search.pose, truth);
+                let (d2, a2) = error(&alternative.search.pose, truth);
                 // Either candidate at the truth: the refusal was between the true place and a twin.
                 ambiguous_right += usize::from((d <= 0.15 && a <= 0.05) || (d2 <= 0.15 && a2 <= 0.05));
-                format!("ambiguous: best {:.3} off {d:.2} m {:.1}°, alternative {:.3} off {d2:.2} m {:.1}°", best.score, a.to_degrees(), alternative.score, a2.to_degrees())
+                format!(
+                    "ambiguous: best {:.3}/{:.3} off {d:.2} m {:.1}°, alternative {:.3}/{:.3} off {d2:.2} m {:.1}°",
+                    best.search.score,
+                    best.agreement(),
+                    a.to_degrees(),
+                    alternative.search.score,
+                    alternative.agreement(),
+                    a2.to_degrees()
+                )
             }
             Err(other) => {
                 rejected += 1;
@@ -126,6 +136,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         "rejected": rejected,
         "ambiguous_with_truth_a_candidate": ambiguous_right,
         "success_before_refinement": success_before_refine,
+        "success_after_sub_cell": success_sub_cell,
         "claim_trans_err_m_median": percentile(&mut claim_trans, 0.5),
         "claim_rot_err_deg_median": percentile(&mut claim_rot, 0.5).map(f64::to_degrees),
         "candidates_scored_median": percentile(&mut scored, 0.5),

@@ -1,0 +1,359 @@
+//! Global localisation from one scan (issue 13): no initial pose. The whole map is searched with
+//! the correlative matcher ([`crate::correlative`], Hess et al. 2016 §V.C) for the best few
+//! pairwise distinct poses (different places or headings, not neighbours); each is checked beam by
+//! beam against the map ([`beams`]), since in a warehouse of straight shelves many places put
+//! the points near walls. A pose is claimed only when the best candidate's beams agree and no
+//! distinct candidate's beams agree nearly as well; the claim is refined by the ICP of
+//! [`crate::localize`], whose quality gate must accept it and which must land where the search
+//! said (a refinement that wanders off means the search's peak was not the scan's place).
+//! Everything else is "cannot localise" or "ambiguous", with the reason; a doubtful pose is never
+//! returned as a fix.
+
+pub mod beams;
+
+use std::collections::HashSet;
+
+use shared_types::geometry::wrap_angle;
+use shared_types::map::OccupancyGrid;
+use shared_types::Pose2;
+
+use crate::correlative::{CorrelativeError, CorrelativeMatcher, DistanceField, Distinct, GridParams, Match, MatchGrid, SearchStats, SearchWindow, SubCell};
+pub use beams::{check_beams, BeamCheck};
+use crate::localize::{filtered_points, map_cloud, IcpResult, LocalizeError, LocalizeParams, Localizer, ScanGeometry};
+
+/// The distance field is exact up to this (m).
+const FIELD_CAP_M: f64 = 0.5;
+/// Points farther than this from a wall do not pull the sub-cell refinement (m).
+const FIELD_INLIER_M: f64 = 0.15;
+
+/// Tuning of the global search. Defaults are set from the lab and Nav2 depot maps (issue 13).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GlobalParams {
+    /// The search grid.
+    pub grid: GridParams,
+    /// Pyramid levels (7 at 5 cm: blocks up to 3.2 m, as Cartographer).
+    pub depth: usize,
+    /// Lowest mean likelihood a candidate may have.
+    pub min_score: f64,
+    /// At most this many distinct candidates are checked beam by beam …
+    pub candidates: usize,
+    /// … each scoring at least this fraction of the best.
+    pub candidate_within: f64,
+    /// The claimed candidate's beams must agree at least this much (0…1).
+    pub min_agreement: f64,
+    /// A distinct candidate is an ambiguity unless its disagreeing beams outnumber the best's by
+    /// this many standard deviations: (n_alt − n_best) / √(n_alt + n_best + 1), the count
+    /// difference of two Poisson counts.
+    pub ambiguity_sigmas: f64,
+    /// Points fed to the search are thinned to one per square of this side (m).
+    pub search_spacing_m: f64,
+    /// The refinement is repeated from starts this far off the search's pose (m) …
+    pub refine_spread_m: f64,
+    /// … and all accepted results must lie within this of the first (m): a refinement that
+    /// depends on its start has found a local minimum, not the place.
+    pub refine_consistency_m: f64,
+    /// A beam agrees when within this of the map's first wall (m).
+    pub beam_tolerance_m: f64,
+    /// Poses farther than this from the best are distinct places (m)…
+    pub distinct_radius_m: f64,
+    /// … and so are poses turned by more than this (rad).
+    pub distinct_angle_rad: f64,
+    /// Fewer filtered points than this: cannot localise.
+    pub min_points: usize,
+    /// The refined pose must lie within this of the search's pose (m) …
+    pub agreement_m: f64,
+    /// … and turn less than this (rad).
+    pub agreement_rad: f64,
+}
+
+impl Default for GlobalParams {
+    fn default() -> GlobalParams {
+        GlobalParams {
+            grid: GridParams::default(),
+            depth: 7,
+            min_score: 0.5,
+            candidates: 8,
+            candidate_within: 0.8,
+            min_agreement: 0.8,
+            ambiguity_sigmas: 3.0,
+            search_spacing_m: 0.1,
+            refine_spread_m: 0.02,
+            refine_consistency_m: 0.04,
+            beam_tolerance_m: 0.15,
+            distinct_radius_m: 0.5,
+            distinct_angle_rad: 20f64.to_radians(),
+            min_points: 40,
+            agreement_m: 0.15,
+            agreement_rad: 3f64.to_radians(),
+        }
+    }
+}
+
+/// Why no pose was claimed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum NotLocalized {
+    /// The scan has too few usable beams.
+    #[error("cannot localise: the scan has {points} usable points, at least {needed} are needed")]
+    TooFewPoints {
+        /// Filtered points of the scan.
+        points: usize,
+        /// [`GlobalParams::min_points`].
+        needed: usize,
+    },
+    /// No pose of the map explains the scan well enough.
+    #[error("cannot localise: no pose of the map scores {min_score:.2} or more (the scan fits nowhere)")]
+    NoMatch {
+        /// [`GlobalParams::min_score`].
+        min_score: f64,
+    },
+    /// The best candidate's beams disagree with the map.
+    #[error("cannot localise: the best candidate's beams agree {:.2} with the map, at least {min_agreement:.2} is needed ({best:?})", best.agreement())]
+    BeamsDisagree {
+        /// The best candidate by beam agreement.
+        best: Candidate,
+        /// [`GlobalParams::min_agreement`].
+        min_agreement: f64,
+    },
+    /// A different place fits nearly as well.
+    #[error("ambiguous: {:?} (beams agree {:.3}) and the distinct {:?} (beams agree {:.3})", best.search.pose, best.agreement(), alternative.search.pose, alternative.agreement())]
+    Ambiguous {
+        /// The best candidate.
+        best: Candidate,
+        /// The best distinct alternative.
+        alternative: Candidate,
+    },
+    /// The refinement's quality gate rejected the best match.
+    #[error("cannot localise: the best match {best:?} did not pass the refinement's quality gate ({refined:?})")]
+    RefinementRejected {
+        /// The search's match.
+        best: Match,
+        /// The refinement.
+        refined: Option<IcpResult>,
+    },
+    /// Refinements from nearby starts end at different poses.
+    #[error("cannot localise: refining {best:?} from nearby starts ends at {refined:?} and at {other:?}")]
+    RefinementInconsistent {
+        /// The search's match.
+        best: Match,
+        /// The refinement from the search's pose.
+        refined: Pose2,
+        /// A refinement from a nearby start.
+        other: Pose2,
+    },
+    /// The refinement moved far from the search's pose.
+    #[error("cannot localise: refining {best:?} moved it {moved_m:.3} m and {turned_rad:.3} rad")]
+    RefinementDisagrees {
+        /// The search's match.
+        best: Match,
+        /// Distance moved (m).
+        moved_m: f64,
+        /// Heading change (rad).
+        turned_rad: f64,
+    },
+}
+
+/// A pose of the search with its beam check.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Candidate {
+    /// The correlative match.
+    pub search: Match,
+    /// Its beams against the map.
+    pub beams: BeamCheck,
+}
+
+impl Candidate {
+    /// The beams' agreement, 0…1.
+    pub fn agreement(&self) -> f64 {
+        self.beams.agreement()
+    }
+}
+
+/// A claimed pose.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GlobalFix {
+    /// `map_from_base`, refined.
+    pub pose: Pose2,
+    /// The search's match before refinement.
+    pub search: Match,
+    /// The sub-cell refinement, where the ICP started.
+    pub sub_cell: SubCell,
+    /// Beams of the refined pose against the map.
+    pub beams: BeamCheck,
+    /// The refinement.
+    pub refined: IcpResult,
+    /// Distinct candidates checked.
+    pub candidates: usize,
+}
+
+/// What one scan gave, with the search's effort.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GlobalOutcome {
+    /// The fix, or why there is none.
+    pub result: Result<GlobalFix, NotLocalized>,
+    /// The best search's statistics (`None` when no search ran).
+    pub stats: Option<SearchStats>,
+}
+
+/// Input global localisation cannot work with at all.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum GlobalError {
+    /// The map or a parameter is unusable for the search.
+    #[error("cannot localise on this map: {0}")]
+    Map(#[from] CorrelativeError),
+    /// The scan or the refinement's input is unusable.
+    #[error("cannot localise: {0}")]
+    Localize(#[from] LocalizeError),
+}
+
+/// Global localisation on one map.
+#[derive(Debug)]
+pub struct GlobalLocalizer {
+    map: OccupancyGrid,
+    matcher: CorrelativeMatcher,
+    field: DistanceField,
+    refiner: Localizer,
+    params: LocalizeParams,
+    base_from_laser: Pose2,
+    global: GlobalParams,
+}
+
+impl GlobalLocalizer {
+    /// Precomputes the search grid and the refinement's map cloud (once per map).
+    pub fn new(map: &OccupancyGrid, params: LocalizeParams, base_from_laser: Pose2, global: GlobalParams) -> Result<GlobalLocalizer, GlobalError> {
+        check_params(&global)?;
+        let matcher = CorrelativeMatcher::new(MatchGrid::from_occupancy(map, &global.grid)?, global.depth);
+        let refiner = Localizer::new(map_cloud(map)?, params.clone(), base_from_laser);
+        let field = DistanceField::from_occupancy(map, FIELD_CAP_M);
+        Ok(GlobalLocalizer { map: map.clone(), matcher, field, refiner, params, base_from_laser, global })
+    }
+
+    /// The matcher (map building and tests reuse it).
+    pub fn matcher(&self) -> &CorrelativeMatcher {
+        &self.matcher
+    }
+
+    /// Searches the whole map for the scan `ranges` (m, raw) with `geometry`.
+    pub fn localize(&mut self, ranges: &[f64], geometry: &ScanGeometry) -> Result<GlobalOutcome, GlobalError> {
+        let window = SearchWindow::whole_map(self.matcher.grid());
+        self.localize_in(ranges, geometry, &window)
+    }
+
+    /// As [`GlobalLocalizer::localize`] within `window` (an operator's hint narrows the search).
+    pub fn localize_in(&mut self, ranges: &[f64], geometry: &ScanGeometry, window: &SearchWindow) -> Result<GlobalOutcome, GlobalError> {
+        let g = self.global;
+        let points_in_base = filtered_points(ranges, geometry, &self.base_from_laser, &self.params.filters)?;
+        if points_in_base.len() < g.min_points {
+            return Ok(GlobalOutcome { result: Err(NotLocalized::TooFewPoints { points: points_in_base.len(), needed: g.min_points }), stats: None });
+        }
+        let sparse = one_per_cell(&points_in_base, g.search_spacing_m.max(self.matcher.grid().resolution()));
+        let distinct = Distinct { count: g.candidates, within: g.candidate_within, radius_m: g.distinct_radius_m, angle_rad: g.distinct_angle_rad };
+        let (matches, stats) = self.matcher.distinct_best(&sparse, window, g.min_score, &distinct)?;
+        if matches.is_empty() {
+            return Ok(GlobalOutcome { result: Err(NotLocalized::NoMatch { min_score: g.min_score }), stats: Some(stats) });
+        }
+        let mut candidates: Vec<Candidate> = matches.iter().map(|m| Candidate { search: *m, beams: self.beams(m.pose, ranges, geometry) }).collect();
+        candidates.sort_by(|a, b| b.agreement().total_cmp(&a.agreement()));
+        let best = candidates[0];
+        if best.agreement() < g.min_agreement {
+            return Ok(GlobalOutcome { result: Err(NotLocalized::BeamsDisagree { best, min_agreement: g.min_agreement }), stats: Some(stats) });
+        }
+        let disagreeing = |c: &Candidate| (c.beams.considered - c.beams.agreeing) as f64;
+        let separation = |c: &Candidate| (disagreeing(c) - disagreeing(&best)) / (disagreeing(c) + disagreeing(&best) + 1.0).sqrt();
+        if let Some(alternative) = candidates.iter().skip(1).find(|c| separation(c) < g.ambiguity_sigmas) {
+            return Ok(GlobalOutcome { result: Err(NotLocalized::Ambiguous { best, alternative: *alternative }), stats: Some(stats) });
+        }
+        let result = self.refine(points_in_base, best.search, ranges, geometry, candidates.len())?;
+        Ok(GlobalOutcome { result, stats: Some(stats) })
+    }
+
+    fn max_range(&self, geometry: &ScanGeometry) -> f64 {
+        let configured = self.params.filters.max_range_m;
+        if geometry.max_range > 0.0 {
+            configured.min(geometry.max_range)
+        } else {
+            configured
+        }
+    }
+
+    fn beams(&self, pose: Pose2, ranges: &[f64], geometry: &ScanGeometry) -> BeamCheck {
+        check_beams(&self.map, pose.compose(&self.base_from_laser), ranges, geometry, self.max_range(geometry), self.global.beam_tolerance_m)
+    }
+
+    fn refine(&mut self, points_in_base: Vec<[f64; 2]>, best: Match, ranges: &[f64], geometry: &ScanGeometry, candidates: usize) -> Result<Result<GlobalFix, NotLocalized>, GlobalError> {
+        // A global fix is a new start: the obstacle filter must not compare with an old scan.
+        self.refiner.forget_previous();
+        // Sub-cell first (Hess et al. §IV.B), so the ICP starts within its basin on coarse maps.
+        let sub_cell = self.field.refine(&points_in_base, best.pose, FIELD_INLIER_M, 30);
+        let start = sub_cell.pose;
+        // The sub-cell optimum must not depend on a start one map cell off: a wall pinned only by
+        // its one-cell steps has a minimum per step (on the depot those ended 10 cm off).
+        let cell = self.map.resolution;
+        for (dx, dy) in [(cell, 0.0), (-cell, 0.0), (0.0, cell), (0.0, -cell)] {
+            let other = self.field.refine(&points_in_base, Pose2::new(best.pose.x + dx, best.pose.y + dy, best.pose.theta), FIELD_INLIER_M, 30);
+            if other.pose.distance_to(&start) > self.global.refine_consistency_m {
+                return Ok(Err(NotLocalized::RefinementInconsistent { best, refined: start, other: other.pose }));
+            }
+        }
+        let outcome = self.refiner.locate(points_in_base, start)?;
+        self.refiner.forget_previous();
+        let Some(refined) = outcome.icp.filter(|_| outcome.localized) else {
+            return Ok(Err(NotLocalized::RefinementRejected { best, refined: outcome.icp }));
+        };
+        let moved_m = refined.pose.distance_to(&best.pose);
+        let turned_rad = wrap_angle(refined.pose.theta - best.pose.theta).abs();
+        if moved_m > self.global.agreement_m || turned_rad > self.global.agreement_rad {
+            return Ok(Err(NotLocalized::RefinementDisagrees { best, moved_m, turned_rad }));
+        }
+        // Starts a little off on each side (thesis §6.6's ICP has local minima on coarse maps):
+        // every accepted result must come back to the same pose.
+        let spread = self.global.refine_spread_m;
+        for (dx, dy) in [(spread, 0.0), (-spread, 0.0), (0.0, spread), (0.0, -spread)] {
+            let start = Pose2::new(start.x + dx, start.y + dy, start.theta);
+            let again = self.refiner.locate(outcome.points_in_base.clone(), start)?;
+            self.refiner.forget_previous();
+            let apart = again.pose_in_map.distance_to(&refined.pose);
+            if again.localized && apart > self.global.refine_consistency_m {
+                return Ok(Err(NotLocalized::RefinementInconsistent { best, refined: refined.pose, other: again.pose_in_map }));
+            }
+        }
+        let beams = self.beams(refined.pose, ranges, geometry);
+        Ok(Ok(GlobalFix { pose: refined.pose, search: best, sub_cell, beams, refined, candidates }))
+    }
+}
+
+fn check_params(g: &GlobalParams) -> Result<(), CorrelativeError> {
+    let bad = |name: &'static str, reason: String| Err(CorrelativeError::BadParameter { name, reason });
+    if !(1..=12).contains(&g.depth) {
+        return bad("depth", format!("{} is not in 1…12", g.depth));
+    }
+    if !(g.min_score.is_finite() && (0.0..=1.0).contains(&g.min_score)) {
+        return bad("min_score", format!("{} is not in 0…1", g.min_score));
+    }
+    for (name, v) in [("candidate_within", g.candidate_within), ("min_agreement", g.min_agreement)] {
+        if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
+            return bad(name, format!("{v} is not in 0…1"));
+        }
+    }
+    if g.candidates == 0 {
+        return bad("candidates", "must be ≥ 1".into());
+    }
+    for (name, v) in [
+        ("ambiguity_sigmas", g.ambiguity_sigmas),
+        ("search_spacing_m", g.search_spacing_m),
+        ("refine_spread_m", g.refine_spread_m),
+        ("refine_consistency_m", g.refine_consistency_m),
+        ("beam_tolerance_m", g.beam_tolerance_m), ("distinct_radius_m", g.distinct_radius_m), ("distinct_angle_rad", g.distinct_angle_rad), ("agreement_m", g.agreement_m), ("agreement_rad", g.agreement_rad)] {
+        if !(v.is_finite() && v >= 0.0) {
+            return bad(name, format!("{v} is not a finite, non-negative number"));
+        }
+    }
+    Ok(())
+}
+
+/// One point per search cell (in `base`): near walls the URG gives several beams per cell, far
+/// ones one per several cells; without this the near wall outvotes the room (Cartographer
+/// filters the same way before its search, its `adaptive_voxel_filter`).
+pub fn one_per_cell(points_in_base: &[[f64; 2]], cell_m: f64) -> Vec<[f64; 2]> {
+    let mut seen = HashSet::with_capacity(points_in_base.len());
+    points_in_base.iter().copied().filter(|p| seen.insert(((p[0] / cell_m).floor() as i64, (p[1] / cell_m).floor() as i64))).collect()
+}
