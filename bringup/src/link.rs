@@ -2,6 +2,7 @@
 //! the simulator — only the run prefix differs.
 
 use anyhow::{Context, Result};
+use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
@@ -28,6 +29,8 @@ pub struct Link {
     pub timing: Sub<TimingBatch>,
     /// `sim/truth` (only in simulation).
     pub truth: Sub<Truth>,
+    /// Wakes rt-loop's relay after a command, so a stop is taken by the next cycle (issue #17).
+    rt_wake: Notifier<ipc::Service>,
     _node: Node<ipc::Service>,
 }
 
@@ -39,8 +42,10 @@ impl Link {
             .create::<ipc::Service>()
             .context("cannot create the iceoryx2 node")?;
         let commands = open::<_, Command>(&node, prefix)?.publisher_builder().create().context("robot/command publisher")?;
+        let rt_wake = shared_types::channels::rt_wake::open(&node, prefix)?.notifier_builder().create().context("robot/rt_wake notifier")?;
         Ok(Link {
             commands,
+            rt_wake,
             seq: 0,
             status: open::<_, Status>(&node, prefix)?.subscriber_builder().create().context("robot/status")?,
             safety: open::<_, Safety>(&node, prefix)?.subscriber_builder().create().context("robot/safety")?,
@@ -57,6 +62,8 @@ impl Link {
         self.seq += 1;
         let command = Command::new(kind, pose_in_map, self.seq);
         self.commands.loan_uninit()?.write_payload(command).send().context("cannot send on robot/command")?;
+        // Unheard, the relay's own 1 ms tick still takes the command.
+        let _ = self.rt_wake.notify();
         Ok(())
     }
 }

@@ -91,6 +91,8 @@ type Sub<T> = Subscriber<ipc::Service, T, ()>;
 
 struct Ports {
     commands: Publisher<ipc::Service, Command, ()>,
+    /// Wakes rt-loop's relay after a command (issue #17).
+    rt_wake: iceoryx2::port::notifier::Notifier<ipc::Service>,
     odometry: Sub<Odometry>,
     status: Sub<Status>,
     safety: Sub<Safety>,
@@ -111,6 +113,7 @@ impl Ports {
             .context("cannot create the iceoryx2 node")?;
         Ok(Ports {
             commands: open::<_, Command>(&node, prefix)?.publisher_builder().create().context("robot/command publisher")?,
+            rt_wake: shared_types::channels::rt_wake::open(&node, prefix)?.notifier_builder().create().context("robot/rt_wake notifier")?,
             odometry: open::<_, Odometry>(&node, prefix)?.subscriber_builder().create().context("robot/odometry")?,
             status: open::<_, Status>(&node, prefix)?.subscriber_builder().create().context("robot/status")?,
             safety: open::<_, Safety>(&node, prefix)?.subscriber_builder().create().context("robot/safety")?,
@@ -166,6 +169,10 @@ fn run(ports: &Ports, base_from_laser: Pose2, shared: &Shared, commands: &Receiv
                         .loan_uninit()
                         .map_err(|e| format!("cannot loan a robot/command sample: {e:?}"))
                         .and_then(|s| s.write_payload(command).send().map_err(|e| format!("cannot send on robot/command: {e:?}")));
+                    if sent.is_ok() {
+                        // Unheard, the relay's own 1 ms tick still takes the command.
+                        let _ = ports.rt_wake.notify();
+                    }
                     let _ = out.reply.send(sent.map(|_| seq));
                 }
                 Err(TryRecvError::Empty) => break,
