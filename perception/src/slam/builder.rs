@@ -152,7 +152,7 @@ pub fn build(scans: &[ScanInput], config: &SlamConfig, source: &str, progress: &
             }
             node_scans.push(i);
             if points.len() >= MIN_POINTS {
-                let found = search_loops(&finished, &nodes, node, &frontend, &points, driven_since_closure, i, config, &mut stats);
+                let found = search_loops(&finished, &nodes, node, &points, driven_since_closure, i, config, &mut stats);
                 for (sub, measurement, score) in found {
                     let (st, sr) = config.loop_sigma;
                     edges.push(Edge {
@@ -204,7 +204,6 @@ fn search_loops(
     finished: &[Finished],
     nodes: &[Pose2],
     node: usize,
-    frontend: &[Pose2],
     points: &[[f64; 2]],
     driven: f64,
     scan: usize,
@@ -225,7 +224,6 @@ fn search_loops(
         .filter(|(d, _)| *d <= window.linear + 2.0)
         .collect();
     candidates.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let _ = frontend;
     let mut out = Vec::new();
     for &(_, k) in candidates.iter().take(config.loop_candidates) {
         let sub = &finished[k];

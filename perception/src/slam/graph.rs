@@ -26,6 +26,12 @@ pub struct Edge {
 
 type Block = [[f64; 3]; 3];
 
+/// Conjugate-gradient steps per linear solve: an inexact step is fine inside LM (truncated
+/// Newton), and the next iteration starts from the better estimate.
+const MAX_PCG_ITERATIONS: usize = 1500;
+/// Stop when the preconditioned residual has fallen by this factor (squared norm).
+const PCG_TOLERANCE: f64 = 1e-12;
+
 /// Residual and Jacobians of one edge (g2o `EdgeSE2`).
 fn linearise(xi: &Pose2, xj: &Pose2, z: &Pose2) -> ([f64; 3], Block, Block) {
     let (si, ci) = xi.theta.sin_cos();
@@ -122,7 +128,7 @@ pub fn optimise(poses: &mut [Pose2], edges: &[Edge], max_iterations: usize) -> S
                     d[k][k] += lambda * d[k][k].max(1e-9);
                 }
             }
-            let step = pcg(&damped, &off, &g, 4 * n + 100);
+            let step = pcg(&damped, &off, &g, (4 * n + 100).min(MAX_PCG_ITERATIONS));
             let trial: Vec<Pose2> = poses
                 .iter()
                 .zip(&step)
@@ -175,7 +181,7 @@ fn pcg(diag: &[Block], off: &[(usize, usize, Block)], g: &[[f64; 3]], max_iterat
     let mut z = precondition(&r);
     let mut p = z.clone();
     let mut rz = dot(&r, &z);
-    let stop = rz.abs() * 1e-14;
+    let stop = rz.abs() * PCG_TOLERANCE;
     let mut ap = vec![[0.0; 3]; n];
     for _ in 0..max_iterations {
         if rz.abs() <= stop || rz == 0.0 {
