@@ -75,7 +75,7 @@ fn build(args: &BuildArgs) -> Result<()> {
     let session = run_log(&args.log, &config, mount, &mut |done: usize, total: usize| {
         if let Some(bar) = &bar {
             bar.set_length(total as u64);
-            if done % 20 == 0 || done == total {
+            if done.is_multiple_of(20) || done == total {
                 bar.set_position(done as u64);
             }
         }

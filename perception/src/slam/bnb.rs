@@ -81,7 +81,7 @@ pub fn search(pyramid: &Pyramid, points: &[[f64; 2]], guess: Pose2, window: Wind
             ox += block;
         }
     }
-    roots.sort_unstable_by(|a, b| b.score.cmp(&a.score));
+    roots.sort_unstable_by_key(|c| std::cmp::Reverse(c.score));
     let mut best: Option<Candidate> = None;
     let mut best_score = min_total.saturating_sub(1);
     // Depth-first, best child first (Algorithm 3); a stack of (level, candidate).
@@ -108,7 +108,7 @@ pub fn search(pyramid: &Pyramid, points: &[[f64; 2]], guess: Pose2, window: Wind
                 children.push(child);
             }
         }
-        children.sort_unstable_by(|a, b| a.score.cmp(&b.score));
+        children.sort_unstable_by_key(|c| c.score);
         stack.extend(children.into_iter().map(|ch| (level - 1, ch)));
     }
     best.map(|c| Found {

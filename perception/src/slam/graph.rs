@@ -117,15 +117,15 @@ pub fn optimise(poses: &mut [Pose2], edges: &[Edge], max_iterations: usize) -> S
             off.push((ed.from, ed.to, ab));
         }
         // Gauge: node 0 fixed by a stiff prior.
-        for k in 0..3 {
-            diag[0][k][k] += 1e12;
+        for (k, row) in diag[0].iter_mut().enumerate() {
+            row[k] += 1e12;
         }
         let mut improved = false;
         for _ in 0..6 {
             let mut damped = diag.clone();
             for d in damped.iter_mut() {
-                for k in 0..3 {
-                    d[k][k] += lambda * d[k][k].max(1e-9);
+                for (k, row) in d.iter_mut().enumerate() {
+                    row[k] += lambda * row[k].max(1e-9);
                 }
             }
             let step = pcg(&damped, &off, &g, (4 * n + 100).min(MAX_PCG_ITERATIONS));
