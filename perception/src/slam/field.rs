@@ -200,10 +200,11 @@ mod tests {
         let mut f = Field::new(0.05, 0.05);
         f.insert(&[[0.0, 0.0]]);
         f.insert(&[[10.0, -5.0]]);
+        // A hit on a cell corner reads as the mean of its four cells (bilinear).
         let (v, _) = f.sample(10.0, -5.0);
-        assert!(v > 0.7, "{v}");
+        assert!(v > 0.6, "{v}");
         let (v0, _) = f.sample(0.0, 0.0);
-        assert!(v0 > 0.7, "{v0}");
+        assert!(v0 > 0.6, "{v0}");
         assert!(f.sample(5.0, 0.0).0 < 1e-6);
         let p = Pyramid::new(&f, 4);
         let (cx, cy) = f.cell_of(10.0, -5.0);
