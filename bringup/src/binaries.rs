@@ -38,12 +38,8 @@ pub fn sibling(name: &str) -> Result<PathBuf> {
     Ok(path)
 }
 
-/// The config directory by the one rule ([`shared_types::config::config_dir`]: `$ROBOT_CONFIG_DIR`,
-/// else `./configs`, else `/etc/robot`), for callers that name the file they fail to read; when
-/// none exists, `./configs` after logging every place looked at.
-pub fn configs_dir() -> PathBuf {
-    shared_types::config::config_dir(None).unwrap_or_else(|e| {
-        tracing::error!("{e}");
-        PathBuf::from("configs")
-    })
+/// The config directory by the one rule ([`shared_types::config::config_dir`]: the flag, else
+/// `$ROBOT_CONFIG_DIR`, else `./configs`, else `/etc/robot`); the error names every place looked at.
+pub fn configs_dir(flag: Option<&std::path::Path>) -> anyhow::Result<PathBuf> {
+    Ok(shared_types::config::config_dir(flag)?)
 }

@@ -27,7 +27,8 @@ fn a_bad_map_is_a_clear_error() {
     let dir = tempfile::tempdir().unwrap();
     let yaml = dir.path().join("broken.yaml");
     std::fs::write(&yaml, "image: nowhere.pgm\nresolution: 0.05\norigin: [0, 0, 0]\n").unwrap();
-    let out = common::run_robot(&["foxglove", "--listen", "127.0.0.1:0", "--map", yaml.to_str().unwrap()]);
+    let configs = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/fast");
+    let out = common::run_robot(&["foxglove", "--listen", "127.0.0.1:0", "--config-dir", configs.to_str().unwrap(), "--map", yaml.to_str().unwrap()]);
     assert!(!out.status.success());
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("broken.yaml") || stderr.contains("nowhere.pgm"), "{stderr}");

@@ -85,7 +85,7 @@ pub fn start(prefix: &str, args: &ConsoleArgs) -> Result<Console> {
     };
     let generated = token.is_some() && args.token_file.is_none();
     let access = auth::Access::new(args.listen, token.clone()).map_err(|e| anyhow!(e))?;
-    let dir = args.config_dir.clone().unwrap_or_else(binaries::configs_dir);
+    let dir = crate::binaries::configs_dir(args.config_dir.as_deref())?;
     let (robot, perception, map_yaml) = load_configs(&dir)?;
     let (_, grid) = load_map(&map_yaml).context("the console's map")?;
     let settings = PlanSettings::new(&perception.planner, robot.geometry.track_m).map_err(|e| anyhow!("{}: {e}", dir.join("perception.toml").display()))?;

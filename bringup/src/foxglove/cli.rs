@@ -46,7 +46,7 @@ impl FoxgloveArgs {
 /// Runs `robot foxglove` on the channels under `prefix`.
 pub fn foxglove_command(prefix: &str, args: &FoxgloveArgs) -> Result<()> {
     super::check_listen(args.listen)?;
-    let dir = args.config_dir.clone().unwrap_or_else(crate::binaries::configs_dir);
+    let dir = crate::binaries::configs_dir(args.config_dir.as_deref())?;
     let mut record = RecordOptions::from_config_dir(&dir).with_context(|| format!("config directory {}", dir.display()))?;
     if let Some(map) = &args.map {
         record.set_map(map);

@@ -37,7 +37,7 @@ pub fn record_command(prefix: &str, args: &RecordArgs) -> Result<()> {
     let mut options = if args.no_configs {
         RecordOptions::default()
     } else {
-        let dir = args.config_dir.clone().unwrap_or_else(crate::binaries::configs_dir);
+        let dir = crate::binaries::configs_dir(args.config_dir.as_deref())?;
         RecordOptions::from_config_dir(&dir).with_context(|| format!("config directory {}", dir.display()))?
     };
     if let Some(map) = &args.map {

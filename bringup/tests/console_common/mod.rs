@@ -43,8 +43,14 @@ pub fn console_with(listen: &str, config_dir: Option<&Path>, prefix: Option<&str
     let prefix = prefix.map(str::to_string).unwrap_or_else(|| unique_prefix("console"));
     let mut command = robot();
     command.args(["--prefix", &prefix, "console", "--listen", listen]).args(extra);
-    if let Some(dir) = config_dir {
-        command.arg("--config-dir").arg(dir);
+    match config_dir {
+        Some(dir) => {
+            command.arg("--config-dir").arg(dir);
+        }
+        // No flag: the config directory rule finds `./configs` of the repository.
+        None => {
+            command.current_dir(Path::new(env!("CARGO_MANIFEST_DIR")).join(".."));
+        }
     }
     let mut child = command.stdin(Stdio::null()).stdout(Stdio::piped()).stderr(Stdio::inherit()).spawn().unwrap();
     let (tx, rx) = mpsc::channel();
