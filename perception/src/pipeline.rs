@@ -52,8 +52,10 @@ pub struct ScanResult {
     pub no_path_reason: Option<NoPath>,
     /// An obstacle lies on the path ahead.
     pub obstacle_on_path: bool,
-    /// Filters + obstacle filter + ICP time (ns).
-    pub localize_ns: u64,
+    /// Scan filters (points, median, reduction) time (ns).
+    pub filter_ns: u64,
+    /// Obstacle filter + ICP time (ns), every candidate of the first-match search included.
+    pub icp_ns: u64,
     /// Replanning time (ns).
     pub plan_ns: u64,
     /// Why the scan could not be used, if it could not.
@@ -160,8 +162,7 @@ impl Pipeline {
         self.load_ranges(scan);
         out.too_close = self.zone.as_ref().map(|(_, _, zone)| zone.check(&self.ranges_m));
 
-        let started = Instant::now();
-        match self.localize(&scan.geometry, scan.guess) {
+        match self.localize(&scan.geometry, scan.guess, &mut out) {
             Ok(outcome) => {
                 out.icp = outcome.icp;
                 out.pose_in_map = outcome.pose_in_map;
@@ -171,7 +172,6 @@ impl Pipeline {
             }
             Err(e) => out.error = Some(e.to_string()),
         }
-        out.localize_ns = started.elapsed().as_nanos() as u64;
 
         let started = Instant::now();
         self.replan(scan, &mut out);
@@ -195,8 +195,23 @@ impl Pipeline {
         self.zone = Some((*geometry, beams, zone));
     }
 
-    fn localize(&mut self, geometry: &ScanGeometry, guess: Pose2) -> Result<crate::localize::ScanOutcome, LocalizeError> {
-        let first = self.localizer.process(&self.ranges_m, geometry, guess)?;
+    /// Filters once, then matches (timed apart into `out`); the same result as
+    /// `Localizer::process` per candidate, since the filters do not depend on the guess.
+    fn localize(&mut self, geometry: &ScanGeometry, guess: Pose2, out: &mut ScanResult) -> Result<crate::localize::ScanOutcome, LocalizeError> {
+        if !guess.is_finite() {
+            return Err(LocalizeError::BadScan(format!("non-finite initial guess {guess:?}")));
+        }
+        let started = Instant::now();
+        let points = crate::localize::filtered_points(&self.ranges_m, geometry, self.localizer.base_from_laser(), &self.localizer.params().filters);
+        out.filter_ns = started.elapsed().as_nanos() as u64;
+        let started = Instant::now();
+        let result = self.locate(points?, guess);
+        out.icp_ns = started.elapsed().as_nanos() as u64;
+        result
+    }
+
+    fn locate(&mut self, points: Vec<[f64; 2]>, guess: Pose2) -> Result<crate::localize::ScanOutcome, LocalizeError> {
+        let first = self.localizer.locate(points.clone(), guess)?;
         if first.localized || self.localized_once {
             self.localized_once |= first.localized;
             return Ok(first);
@@ -209,7 +224,7 @@ impl Pipeline {
                 for &turn in &SEARCH_TURNS_RAD {
                     let candidate = Pose2::new(guess.x + d * a.cos(), guess.y + d * a.sin(), guess.theta + turn);
                     self.localizer.forget_previous();
-                    let outcome = self.localizer.process(&self.ranges_m, geometry, candidate)?;
+                    let outcome = self.localizer.locate(points.clone(), candidate)?;
                     let better = match (&best, outcome.icp) {
                         (_, None) => false,
                         (None, Some(_)) => true,

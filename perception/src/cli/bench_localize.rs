@@ -49,9 +49,9 @@ pub struct Args {
     /// mines-exp1 laser sits 0.145 m ahead of the axle).
     #[arg(long, value_name = "X,Y,YAW")]
     laser: Option<String>,
-    /// ICP metric: `point-to-line` (default) or `point-to-point` (the thesis).
-    #[arg(long, default_value = "point-to-line")]
-    metric: String,
+    /// ICP metric: point-to-line (default) or point-to-point (the thesis).
+    #[arg(long, value_enum, default_value_t = MetricArg::PointToLine)]
+    metric: MetricArg,
     /// Print one line per scan to stderr (points, inliers, match, error).
     #[arg(long)]
     trace: bool,
@@ -59,6 +59,23 @@ pub struct Args {
     #[arg(long, default_value_t = 1)]
     seed: u64,
 }
+
+/// `--metric`: the closed set of ICP metrics.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum MetricArg {
+    /// Gauss–Newton on the map's normals.
+    PointToLine,
+    /// SVD on nearest points (thesis §6.2).
+    PointToPoint,
+}
+
+/// A scan counts as `converged` (right) within these of the truth; `within_2cm` and
+/// `accepted_wrong_5cm` are the issue-18 figures.
+const RIGHT_M: f64 = 0.01;
+const RIGHT_RAD: f64 = 0.5 * std::f64::consts::PI / 180.0;
+const WITHIN_2CM_M: f64 = 0.02;
+const WITHIN_2CM_RAD: f64 = std::f64::consts::PI / 180.0;
+const WRONG_M: f64 = 0.05;
 
 /// One scan of the log with the poses that preceded it.
 struct Sample {
@@ -89,10 +106,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let samples = samples(&args)?;
     let mut params = LocalizeParams::from(&perception);
-    params.metric = match args.metric.as_str() {
-        "point-to-line" => Metric::PointToLine,
-        "point-to-point" => Metric::PointToPoint,
-        other => bail!("--metric `{other}`: expected point-to-line or point-to-point"),
+    params.metric = match args.metric {
+        MetricArg::PointToLine => Metric::PointToLine,
+        MetricArg::PointToPoint => Metric::PointToPoint,
     };
     let report = if args.scan_to_scan {
         if perturb.is_some() {
@@ -146,10 +162,17 @@ fn against_map(samples: &[Sample], mut localizer: Localizer, perturb: Option<(f6
     let mut rng = StdRng::seed_from_u64(seed);
     let (mut times, mut iterations, mut trans, mut rot) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let mut cpu = Vec::new();
-    let (mut converged, mut rejected) = (0usize, 0usize);
+    // Errors are over accepted scans only; rejected scans are counted apart (issue 16).
+    let (mut icp_converged, mut rejected) = (0usize, 0usize);
+    let (mut right, mut within_2cm, mut accepted_wrong_5cm) = (0usize, 0usize, 0usize);
     let has_truth = samples.iter().all(|s| s.truth.is_some());
     for _ in 0..repeat {
         for (i, s) in samples.iter().enumerate() {
+            if perturb.is_some() {
+                // Perturbed guesses are unrelated poses: no scan's obstacle filter may use the
+                // previous one as if the robot had come from there.
+                localizer.forget_previous();
+            }
             let guess = match perturb {
                 Some((distance, angle)) => {
                     let Some(truth) = s.truth else { bail!("scan {i}: --perturb needs a TRUEPOS before every scan") };
@@ -165,7 +188,7 @@ fn against_map(samples: &[Sample], mut localizer: Localizer, perturb: Option<(f6
             cpu.push(thread_cpu_us() - cpu_start);
             if let Some(r) = outcome.icp {
                 iterations.push(f64::from(r.iterations));
-                converged += usize::from(r.converged);
+                icp_converged += usize::from(r.converged);
             }
             rejected += usize::from(!outcome.localized);
             if trace {
@@ -180,17 +203,38 @@ fn against_map(samples: &[Sample], mut localizer: Localizer, perturb: Option<(f6
                     times.last().copied().unwrap_or_default()
                 );
             }
-            if let (true, Some(truth)) = (has_truth, s.truth) {
-                trans.push(outcome.pose_in_map.distance_to(&truth));
-                rot.push(wrap_angle(outcome.pose_in_map.theta - truth.theta).abs());
+            if let (true, Some(truth), true) = (has_truth, s.truth, outcome.localized) {
+                let (d, a) = (outcome.pose_in_map.distance_to(&truth), wrap_angle(outcome.pose_in_map.theta - truth.theta).abs());
+                trans.push(d);
+                rot.push(a);
+                right += usize::from(d <= RIGHT_M && a <= RIGHT_RAD);
+                within_2cm += usize::from(d <= WITHIN_2CM_M && a <= WITHIN_2CM_RAD);
+                accepted_wrong_5cm += usize::from(d > WRONG_M);
             }
         }
     }
-    let mut report = timing(&mut times, &mut cpu, &mut iterations, converged, rejected);
-    report["trans_err_m_median"] = percentile(&mut trans, 0.5);
-    report["trans_err_m_p95"] = percentile(&mut trans, 0.95);
-    report["rot_err_rad_median"] = percentile(&mut rot, 0.5);
-    report["rot_err_rad_p95"] = percentile(&mut rot, 0.95);
+    let scans = times.len();
+    let accepted = scans - rejected;
+    let mut report = timing(&times, &cpu, &iterations, icp_converged, rejected);
+    report["icp_converged"] = json!(icp_converged);
+    report["accepted"] = json!(accepted);
+    report["accepted_fraction"] = fraction(accepted, scans);
+    if has_truth {
+        report["converged"] = json!(right);
+        report["within_2cm"] = json!(within_2cm);
+        report["within_2cm_fraction"] = fraction(within_2cm, accepted);
+        report["accepted_wrong_5cm"] = json!(accepted_wrong_5cm);
+        report["accepted_wrong_5cm_fraction"] = fraction(accepted_wrong_5cm, accepted);
+    } else {
+        // Without TRUEPOS nothing says whether a match is right.
+        for key in ["converged", "within_2cm", "within_2cm_fraction", "accepted_wrong_5cm", "accepted_wrong_5cm_fraction"] {
+            report[key] = Value::Null;
+        }
+    }
+    report["trans_err_m_median"] = percentile(&trans, 0.5);
+    report["trans_err_m_p95"] = percentile(&trans, 0.95);
+    report["rot_err_rad_median"] = percentile(&rot, 0.5);
+    report["rot_err_rad_p95"] = percentile(&rot, 0.95);
     Ok(report)
 }
 
@@ -234,13 +278,16 @@ fn scan_to_scan(samples: &[Sample], params: LocalizeParams, base_from_laser: Pos
             previous = Some(s);
         }
     }
-    let mut report = timing(&mut times, &mut cpu, &mut iterations, converged, rejected);
+    let mut report = timing(&times, &cpu, &iterations, converged, rejected);
     for key in ["trans_err_m_median", "trans_err_m_p95", "rot_err_rad_median", "rot_err_rad_p95"] {
         report[key] = Value::Null;
     }
+    // No truth scan to scan: ICP's own flag only.
+    report["icp_converged"] = report["converged"].clone();
+    report["converged"] = Value::Null;
     report["matches"] = json!(rms.len());
-    report["rms_m_median"] = percentile(&mut rms, 0.5);
-    report["rms_m_p95"] = percentile(&mut rms, 0.95);
+    report["rms_m_median"] = percentile(&rms, 0.5);
+    report["rms_m_p95"] = percentile(&rms, 0.95);
     report["path_m_icp"] = json!(icp_path);
     report["path_m_odom"] = json!(odom_path);
     report["final_pose_icp"] = json!([last.x, last.y, last.theta]);
@@ -250,8 +297,18 @@ fn scan_to_scan(samples: &[Sample], params: LocalizeParams, base_from_laser: Pos
     Ok(report)
 }
 
-/// The listed fields first; `cpu_*_us` (thread CPU time) are extra.
-fn timing(times: &mut [f64], cpu: &mut [f64], iterations: &mut [f64], converged: usize, rejected: usize) -> Value {
+/// `part / whole`, null for an empty whole.
+fn fraction(part: usize, whole: usize) -> Value {
+    if whole == 0 {
+        Value::Null
+    } else {
+        json!(part as f64 / whole as f64)
+    }
+}
+
+/// The listed fields first; `cpu_*_us` (thread CPU time) are extra. `converged` is ICP's own flag
+/// here; against a map with truth it is replaced by "within 1 cm and 0.5° of the truth".
+fn timing(times: &[f64], cpu: &[f64], iterations: &[f64], converged: usize, rejected: usize) -> Value {
     json!({
         "cpu_median_us": percentile(cpu, 0.5),
         "cpu_p99_us": percentile(cpu, 0.99),
@@ -277,12 +334,7 @@ fn thread_cpu_us() -> f64 {
     ts.tv_sec as f64 * 1e6 + ts.tv_nsec as f64 / 1e3
 }
 
-/// Nearest-rank percentile; null for no values.
-fn percentile(values: &mut [f64], q: f64) -> Value {
-    if values.is_empty() {
-        return Value::Null;
-    }
-    values.sort_unstable_by(f64::total_cmp);
-    let rank = ((q * values.len() as f64).ceil() as usize).clamp(1, values.len());
-    json!(values[rank - 1])
+/// Nearest-rank percentile (`shared_types::stats`); null for no values.
+fn percentile(values: &[f64], q: f64) -> Value {
+    shared_types::stats::percentile(values, q).map_or(Value::Null, |v| json!(v))
 }

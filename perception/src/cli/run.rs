@@ -332,8 +332,8 @@ fn fill_record(record: &mut ScanRecord, scan: &LidarScan, guess: Pose2, result: 
     record.angle_min = geometry.start_angle;
     record.angle_increment = geometry.angle_increment;
     record.decode_ns = picked.nanos_since(scan.received_stamp);
-    record.filter_ns = result.localize_ns;
-    record.icp_ns = 0;
+    record.filter_ns = result.filter_ns;
+    record.icp_ns = result.icp_ns;
     record.plan_ns = result.plan_ns;
     record.seq = scan.seq;
     record.sensor_ms = scan.sensor_ms;

@@ -105,6 +105,16 @@ impl Localizer {
         &self.map
     }
 
+    /// The laser's mount pose in `base`.
+    pub fn base_from_laser(&self) -> &Pose2 {
+        &self.base_from_laser
+    }
+
+    /// The parameters it localises with.
+    pub fn params(&self) -> &LocalizeParams {
+        &self.params
+    }
+
     /// Forgets the previous scan (after a relocalisation or a long pause: the next scan is
     /// filtered against the map alone).
     pub fn forget_previous(&mut self) {

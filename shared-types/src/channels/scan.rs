@@ -29,9 +29,9 @@ pub struct ScanRecord {
     pub angle_increment: f64,
     /// Serial read complete → pipeline start (decode and hand-off to the pipeline thread), ns.
     pub decode_ns: u64,
-    /// Localisation as one stage: filters (points, median, reduction), obstacle filter and ICP, ns.
+    /// Scan filters (points, median, reduction), ns.
     pub filter_ns: u64,
-    /// ICP alone, ns; 0 while the pipeline times localisation as one stage (`filter_ns`).
+    /// Obstacle filter + ICP (every candidate of the first-match search included), ns.
     pub icp_ns: u64,
     /// Replanning check (and replan when needed), ns.
     pub plan_ns: u64,
