@@ -72,6 +72,8 @@ fn sigint_with_pwm_sysfs_leaves_neutral_and_disabled() {
 fn bad_config_exits_1_naming_the_file() {
     let out = Process::new(env!("CARGO_BIN_EXE_rt-loop"))
         .args(["--config", "/nonexistent/rt-loop.toml", "--motor", "null"])
+        // The robot config comes from `./configs` of the repository by the config directory rule.
+        .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(1));

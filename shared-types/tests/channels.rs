@@ -71,8 +71,9 @@ fn payload_layouts_are_fixed() {
     assert_eq!(size_of::<Command>(), 48);
     assert_eq!(size_of::<MotorDuties>(), 32);
     assert_eq!(size_of::<EncoderCounts>(), 24);
-    assert_eq!(size_of::<CycleRecord>(), 64);
-    assert_eq!(size_of::<TimingBatch>(), 8 + 64 * TIMING_BATCH);
+    // 80: the measured step and its flags (issue #17).
+    assert_eq!(size_of::<CycleRecord>(), 80);
+    assert_eq!(size_of::<TimingBatch>(), 8 + 80 * TIMING_BATCH);
     for align in [align_of::<Odometry>(), align_of::<TimedPath>(), align_of::<ScanRecord>(), align_of::<Truth>()] {
         assert_eq!(align, 8);
     }

@@ -9,7 +9,7 @@ use std::process::Command;
 use sim::efficiency::TABLE_6_1;
 
 fn drive(duty: f64, encoder: f64) -> serde_json::Value {
-    let out = Command::new(env!("CARGO_BIN_EXE_sim"))
+    let out = Command::new(env!("CARGO_BIN_EXE_sim")).current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
         .args(["drive", "--duty", &duty.to_string(), "--encoder-distance", &encoder.to_string(), "--json"])
         .output()
         .unwrap();
@@ -38,7 +38,7 @@ fn all_eighteen_rows_within_three_centimetres() {
 
 #[test]
 fn bad_duty_is_refused_with_a_reason() {
-    let out = Command::new(env!("CARGO_BIN_EXE_sim")).args(["drive", "--duty", "0.6", "--encoder-distance", "1"]).output().unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_sim")).current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/..")).args(["drive", "--duty", "0.6", "--encoder-distance", "1"]).output().unwrap();
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("duty 0.6") && err.contains("forward"), "{err}");
