@@ -90,18 +90,8 @@ pub fn fresh_log_dir(prefix: &str) -> Result<PathBuf> {
     bail!("no free log directory name robot-{prefix}.N in {}", base.display())
 }
 
-/// Status reason codes as words (summary and messages).
+/// The status reason code as a word (`shared_types::channels::status::reason::name`).
 pub fn reason_name(code: u32) -> &'static str {
-    match code {
-        reason::NONE => "none",
-        reason::HEARTBEAT_LOST => "heartbeat_lost",
-        reason::POSE_FIX_LOST => "pose_fix_lost",
-        reason::INVALID_INPUT => "invalid_input",
-        reason::OPERATOR_STOP => "operator_stop",
-        reason::TOO_CLOSE => "too_close",
-        reason::MOTOR_ERROR => "motor_error",
-        reason::NO_PATH => "no_path",
-        _ => "unknown",
-    }
+    reason::name(code)
 }
 

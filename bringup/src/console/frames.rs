@@ -21,19 +21,9 @@ fn pose(p: Pose2) -> Value {
     json!([mm(p.x), mm(p.y), mm(p.theta)])
 }
 
-/// The name of a [`reason`] for the page.
+/// The status reason code as a word (`shared_types::channels::status::reason::name`).
 pub fn reason_name(code: u32) -> &'static str {
-    match code {
-        reason::NONE => "none",
-        reason::HEARTBEAT_LOST => "heartbeat_lost",
-        reason::POSE_FIX_LOST => "pose_fix_lost",
-        reason::INVALID_INPUT => "invalid_input",
-        reason::OPERATOR_STOP => "operator_stop",
-        reason::TOO_CLOSE => "too_close",
-        reason::MOTOR_ERROR => "motor_error",
-        reason::NO_PATH => "no_path",
-        _ => "unknown",
-    }
+    reason::name(code)
 }
 
 /// The `hello` frame: the map as one character per cell (`0` free, `1` occupied, `2` unknown,

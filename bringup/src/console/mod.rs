@@ -23,7 +23,6 @@ use shared_types::config::{self, PerceptionConfig, RobotConfig};
 use shared_types::map::load_map;
 use shared_types::stop_signal;
 
-use crate::binaries;
 
 /// Commands at once / per second, over all pages (`429` past that).
 const COMMAND_BURST: u32 = 10;

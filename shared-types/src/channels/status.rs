@@ -22,6 +22,22 @@ pub mod reason {
     pub const MOTOR_ERROR: u32 = 6;
     /// Perception has no path to the goal (room split, or the way ahead is blocked): waiting.
     pub const NO_PATH: u32 = 7;
+
+    /// The code as a word, for summaries, messages and the console ("unknown" for a code this
+    /// build does not know).
+    pub fn name(code: u32) -> &'static str {
+        match code {
+            NONE => "none",
+            HEARTBEAT_LOST => "heartbeat_lost",
+            POSE_FIX_LOST => "pose_fix_lost",
+            INVALID_INPUT => "invalid_input",
+            OPERATOR_STOP => "operator_stop",
+            TOO_CLOSE => "too_close",
+            MOTOR_ERROR => "motor_error",
+            NO_PATH => "no_path",
+            _ => "unknown",
+        }
+    }
 }
 
 /// rt-loop's state and counters.
