@@ -169,6 +169,8 @@ pub fn run(args: RunArgs) -> Result<Summary> {
     let mut restarts = 0u32;
     let mut fault_since: Option<Instant> = None;
     let mut resumes: Vec<String> = Vec::new();
+    // The launcher's own stop (perception died) is resumed like a fault; an operator's stands.
+    let mut our_stop = false;
     let outcome = loop {
         std::thread::sleep(Duration::from_millis(20));
         seen.poll(&link)?;
@@ -185,6 +187,7 @@ pub fn run(args: RunArgs) -> Result<Summary> {
             // Stop first: rt-loop goes neutral within a cycle, long before its own heartbeat
             // timeout would fault it.
             link.send(CommandKind::Stop, goal)?;
+            our_stop = true;
             eprintln!("\nrobot: perception died ({}){}", describe(status), if args.no_restart { "" } else { "; restarting it" });
             if args.no_restart {
                 break format!("child died: perception ({})", describe(status));
@@ -202,7 +205,9 @@ pub fn run(args: RunArgs) -> Result<Summary> {
         match seen.state() {
             Some(RunState::Done) => break "done".to_string(),
             // An operator's stop (from the console or `robot stop`) stands until the operator starts again.
-            Some(state @ (RunState::Fault | RunState::Waiting)) if seen.plan_ids.last().is_some() && seen.status.is_none_or(|s| s.reason != shared_types::channels::status::reason::OPERATOR_STOP) => {
+            Some(state @ (RunState::Fault | RunState::Waiting))
+                if seen.plan_ids.last().is_some() && (our_stop || seen.status.is_none_or(|s| s.reason != shared_types::channels::status::reason::OPERATOR_STOP)) =>
+            {
                 // rt-loop stopped (lost heartbeat or pose fixes, or our stop): resume as the
                 // operator would once perception is back and localised again.
                 let since = *fault_since.get_or_insert_with(Instant::now);
@@ -218,6 +223,7 @@ pub fn run(args: RunArgs) -> Result<Summary> {
                     eprintln!("\nrobot: rt-loop was in {why}; perception is localised again: resumed");
                     resumes.push(why);
                     fault_since = None;
+                    our_stop = false;
                 }
             }
             _ => fault_since = None,
