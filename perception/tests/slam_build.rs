@@ -41,7 +41,8 @@ fn fr079_excerpt_beats_odometry() {
 
 #[test]
 fn mines_closes_loops_and_writes_a_map_our_loader_reads() {
-    let log = data("mines-exp1.clf.gz");
+    // The same committed copy the driver and ICP tests read (tests/data/README.md).
+    let log = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/data/mines-exp1.clf.gz");
     let session = run_log(&log, &SlamConfig::default(), MINES_MOUNT, &mut |_, _| {}).unwrap();
     let stats = session.result.stats;
     assert_eq!(stats.scans, 756);
