@@ -211,11 +211,14 @@ impl Pipeline {
     }
 
     fn locate(&mut self, points: Vec<[f64; 2]>, guess: Pose2) -> Result<crate::localize::ScanOutcome, LocalizeError> {
-        let first = self.localizer.locate(points.clone(), guess)?;
+        // Only the search before the first match needs the points again: no copy per scan after it.
+        let for_search = (!self.localized_once).then(|| points.clone());
+        let first = self.localizer.locate(points, guess)?;
         if first.localized || self.localized_once {
             self.localized_once |= first.localized;
             return Ok(first);
         }
+        let points = for_search.unwrap_or_default();
         // Not localised yet: a bounded search around the operator's pose, best RMS wins.
         let mut best: Option<crate::localize::ScanOutcome> = None;
         for &d in &SEARCH_OFFSETS_M {
