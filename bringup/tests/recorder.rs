@@ -83,7 +83,7 @@ fn records_every_channel_with_schemas_and_contents() {
     }
     let fixes = publisher::<PoseFix>(&node, &prefix);
     for seq in 1..=4 {
-        send(&fixes, &PoseFix { scan_stamp: stamp(seq * 100), scan_received_stamp: stamp(seq * 100 + 80), publish_stamp: stamp(seq * 100 + 95), pose_in_map: Pose2::new(1.0, 2.0, 0.5), rms_m: 0.01, inlier_ratio: 0.9, seq, degenerate: false, reserved: [0; 7] });
+        send(&fixes, &PoseFix { scan_stamp: stamp(seq * 100), scan_received_stamp: stamp(seq * 100 + 80), publish_stamp: stamp(seq * 100 + 95), pose_in_map: Pose2::new(1.0, 2.0, 0.5), rms_m: 0.01, inlier_ratio: 0.9, seq, degenerate: false, reset: false, reserved: [0; 6] });
     }
     let paths = publisher::<TimedPath>(&node, &prefix);
     let mut path_msg = Box::new(TimedPath::EMPTY);
@@ -95,7 +95,7 @@ fn records_every_channel_with_schemas_and_contents() {
     let safety = publisher::<Safety>(&node, &prefix);
     send(&safety, &Safety { scan_stamp: stamp(1), publish_stamp: stamp(2), nearest_m: 0.4, beams_inside: 0, flags: 5, seq: 1, too_close: false, ..Default::default() });
     let commands = publisher::<Command>(&node, &prefix);
-    send(&commands, &Command { stamp: stamp(3), pose_in_map: Pose2::new(3.0, 4.0, 1.0), seq: 1, kind: CommandKind::SetGoal as u32, reserved: 0 });
+    send(&commands, &Command { stamp: stamp(3), pose_in_map: Pose2::new(3.0, 4.0, 1.0), seq: 1, kind: CommandKind::SetGoal as u32, ..Default::default() });
     let status = publisher::<Status>(&node, &prefix);
     for k in 0..10 {
         send(&status, &Status { stamp: stamp(k * 10), cycles: k * 10, overruns: 1, run_state: 2, ..Default::default() });

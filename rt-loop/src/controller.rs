@@ -185,6 +185,8 @@ impl Controller {
             CommandKind::Reset => {
                 self.machine.handle(Event::Reset);
             }
+            // Manual driving is not implemented yet (issue 12): refused and counted.
+            CommandKind::Teleop => self.counters.rejected_inputs += 1,
             CommandKind::SetGoal => self.goal = Some(cmd.pose_in_map),
             CommandKind::SetInitialPose => {
                 // Moving the model under a driving robot would be a jump; only at rest.
@@ -342,7 +344,7 @@ impl Controller {
                 }
                 (0.0, 0.0)
             }
-            RunState::Waiting | RunState::Blocked | RunState::Done | RunState::Fault => (0.0, 0.0),
+            RunState::Waiting | RunState::Blocked | RunState::Done | RunState::Fault | RunState::Manual => (0.0, 0.0),
         }
     }
 

@@ -202,7 +202,8 @@ impl RtLoop {
             path_index: index as u32,
             run_state: c.state() as u8,
             has_goal: c.goal().is_some(),
-            reserved: [0; 2],
+            flags: 0,
+            reserved: [0; 1],
             reason: c.reason(),
             stops: c.stops(),
         }

@@ -122,6 +122,7 @@ mod tests {
             S::FinalTurn => &[E::Start { has_path: true }, E::Aligned, E::GoalReached],
             S::Done => &[E::Start { has_path: true }, E::Aligned, E::GoalReached, E::FinalAligned],
             S::Fault => &[E::MotorError],
+            S::Manual => unreachable!("no event enters Manual yet (issue 12)"),
         };
         for e in path {
             assert!(m.handle(*e).is_some(), "setup {e:?}");

@@ -57,7 +57,7 @@ fn run(mode: ControlMode, seconds: f64, seed: u64) -> Run {
     let mut noise = Noise(seed);
     let mut now = Stamp::from_secs_f64(1000.0);
     // The operator's approximate start pose (thesis §8): 1 cm and 1° off.
-    c.command(now, &Command { stamp: now, pose_in_map: Pose2::new(0.51, 0.99, 0.3 + 0.017), seq: 1, kind: CommandKind::SetInitialPose as u32, reserved: 0 });
+    c.command(now, &Command { stamp: now, pose_in_map: Pose2::new(0.51, 0.99, 0.3 + 0.017), seq: 1, kind: CommandKind::SetInitialPose as u32, ..Default::default() });
     c.path(now, &path);
     let heartbeat = |now: Stamp| Safety { scan_stamp: now, publish_stamp: now, nearest_m: 1.0, seq: 0, ..Default::default() };
     c.safety(now, &heartbeat(now));

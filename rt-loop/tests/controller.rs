@@ -41,7 +41,7 @@ impl Rig {
         Rig { c: Controller::new(&cfg, &robot, Pose2::default()), now: Stamp::from_secs_f64(100.0) }
     }
     fn command(&mut self, kind: CommandKind, pose: Pose2) {
-        self.c.command(self.now, &Command { stamp: self.now, pose_in_map: pose, seq: 1, kind: kind as u32, reserved: 0 });
+        self.c.command(self.now, &Command { stamp: self.now, pose_in_map: pose, seq: 1, kind: kind as u32, ..Default::default() });
     }
     fn heartbeat(&mut self, too_close: bool) {
         let now = self.now;

@@ -39,7 +39,7 @@ fn run(configs: &str, speed: f64, dead: (f64, f64), stall: bool) -> (Samples, f6
     let mut plant = Plant { pose: start, left: 0.0, right: 0.0, drive: Drive::from_config(&robot) };
     let mut noise = Noise(7);
     let mut now = Stamp::from_secs_f64(1000.0);
-    c.command(now, &Command { stamp: now, pose_in_map: Pose2::new(0.51, 0.99, 0.3 + 0.017), seq: 1, kind: CommandKind::SetInitialPose as u32, reserved: 0 });
+    c.command(now, &Command { stamp: now, pose_in_map: Pose2::new(0.51, 0.99, 0.3 + 0.017), seq: 1, kind: CommandKind::SetInitialPose as u32, ..Default::default() });
     c.path(now, &path);
     let heartbeat = |now: Stamp| Safety { scan_stamp: now, publish_stamp: now, nearest_m: 1.0, seq: 0, ..Default::default() };
     c.safety(now, &heartbeat(now));

@@ -19,6 +19,8 @@ pub enum RunState {
     Done = 5,
     /// Stale or invalid inputs, perception lost: duties neutral until reset.
     Fault = 6,
+    /// Driven by hand with teleop commands (issue 12); deadman and too-close stops apply.
+    Manual = 7,
 }
 
 impl RunState {
@@ -32,6 +34,7 @@ impl RunState {
             4 => RunState::FinalTurn,
             5 => RunState::Done,
             6 => RunState::Fault,
+            7 => RunState::Manual,
             _ => return None,
         })
     }
@@ -46,6 +49,7 @@ impl RunState {
             RunState::FinalTurn => "final_turn",
             RunState::Done => "done",
             RunState::Fault => "fault",
+            RunState::Manual => "manual",
         }
     }
 
@@ -61,9 +65,9 @@ mod tests {
 
     #[test]
     fn u8_round_trip_and_rejects_unknown() {
-        for v in 0..=6u8 {
+        for v in 0..=7u8 {
             assert_eq!(RunState::from_u8(v).map(|s| s as u8), Some(v));
         }
-        assert_eq!(RunState::from_u8(7), None);
+        assert_eq!(RunState::from_u8(8), None);
     }
 }

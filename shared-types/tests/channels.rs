@@ -31,7 +31,7 @@ fn every_channel_round_trips_locally() {
     let pose = Pose2::new(1.5, -2.25, 0.75);
     let stamp = Stamp::from_nanos(123_456_789);
     round_trip_local(Odometry { stamp, pose_in_map: pose, v: 0.1, omega: -0.2, seq: 7, run_state: 2, reserved: [0; 7] });
-    round_trip_local(PoseFix { scan_stamp: stamp, scan_received_stamp: stamp, publish_stamp: stamp, pose_in_map: pose, rms_m: 0.01, inlier_ratio: 0.9, seq: 3, degenerate: true, reserved: [0; 7] });
+    round_trip_local(PoseFix { scan_stamp: stamp, scan_received_stamp: stamp, publish_stamp: stamp, pose_in_map: pose, rms_m: 0.01, inlier_ratio: 0.9, seq: 3, degenerate: true, reset: false, reserved: [0; 6] });
     let mut path = Box::new(TimedPath::EMPTY);
     path.plan_id = 9;
     path.len = PATH_CAPACITY as u32;
@@ -68,7 +68,7 @@ fn payload_layouts_are_fixed() {
     assert_eq!(size_of::<TimedPath>(), 64 + 24 * PATH_CAPACITY);
     // 56: the no-path reason and where unknown obstacles block the way (issue #16).
     assert_eq!(size_of::<Safety>(), 56);
-    assert_eq!(size_of::<Command>(), 48);
+    assert_eq!(size_of::<Command>(), 64);
     assert_eq!(size_of::<MotorDuties>(), 32);
     assert_eq!(size_of::<EncoderCounts>(), 24);
     // 80: the measured step and its flags (issue #17).

@@ -241,7 +241,8 @@ pub fn run(args: Args) -> Result<()> {
                         inlier_ratio: icp.inlier_ratio,
                         seq: out.fix_seq,
                         degenerate: icp.degenerate,
-                        reserved: [0; 7],
+                        reset: false,
+                        reserved: [0; 6],
                     };
                     out.pose_fix.loan_uninit()?.write_payload(fix).send()?;
                     let _ = out.rt_wake.notify();

@@ -18,6 +18,9 @@ pub enum CommandKind {
     SetInitialPose = 4,
     /// Leave the fault state (after the cause is gone).
     Reset = 5,
+    /// Drive by hand: `linear_mps`/`angular_radps` (issue 12). Enters `Manual` from Waiting,
+    /// Done or a stop; rt-loop's deadman neutralises when these stop coming.
+    Teleop = 6,
 }
 
 impl CommandKind {
@@ -29,6 +32,7 @@ impl CommandKind {
             3 => CommandKind::SetGoal,
             4 => CommandKind::SetInitialPose,
             5 => CommandKind::Reset,
+            6 => CommandKind::Teleop,
             _ => return None,
         })
     }
@@ -49,12 +53,28 @@ pub struct Command {
     pub kind: u32,
     /// Padding, zero.
     pub reserved: u32,
+    /// [`CommandKind::Teleop`]: forward speed of `base`, m/s (REP 103: +x forward); else 0.
+    pub linear_mps: f64,
+    /// [`CommandKind::Teleop`]: yaw rate, rad/s (counter-clockwise positive); else 0.
+    pub angular_radps: f64,
 }
 
 impl Command {
     /// A command of `kind` now.
     pub fn new(kind: CommandKind, pose_in_map: Pose2, seq: u64) -> Command {
-        Command { stamp: Stamp::now(), pose_in_map, seq, kind: kind as u32, reserved: 0 }
+        Command { stamp: Stamp::now(), pose_in_map, seq, kind: kind as u32, ..Default::default() }
+    }
+
+    /// A teleop command now: drive at `linear_mps` and `angular_radps` (issue 12).
+    pub fn teleop(linear_mps: f64, angular_radps: f64, seq: u64) -> Command {
+        Command {
+            stamp: Stamp::now(),
+            seq,
+            kind: CommandKind::Teleop as u32,
+            linear_mps,
+            angular_radps,
+            ..Default::default()
+        }
     }
 }
 

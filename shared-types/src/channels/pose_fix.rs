@@ -27,8 +27,11 @@ pub struct PoseFix {
     pub seq: u64,
     /// True when the match leaves one direction unconstrained (e.g. a featureless corridor).
     pub degenerate: bool,
+    /// The fix replaces rt-loop's model pose outright instead of the slow P correction: a
+    /// relocalisation after LOST or a global fix (issue 13).
+    pub reset: bool,
     /// Padding, zero.
-    pub reserved: [u8; 7],
+    pub reserved: [u8; 6],
 }
 
 impl Channel for PoseFix {

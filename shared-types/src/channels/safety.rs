@@ -14,6 +14,15 @@ pub mod flags {
     pub const LIDAR_OK: u32 = 1 << 2;
     /// An object lies on the path ahead and a replan is in progress or failed.
     pub const OBSTACLE_ON_PATH: u32 = 1 << 3;
+    /// Perception believes its pose is wrong (matches keep failing, or the scan fits much
+    /// better elsewhere) and is relocalising globally; rt-loop stands (issue 13).
+    pub const LOST: u32 = 1 << 4;
+    /// The global search found several distinct places that fit equally well and refuses to
+    /// guess; it waits for a hint or a different view (issue 13).
+    pub const AMBIGUOUS: u32 = 1 << 5;
+    /// Perception runs without a map (mapping mode, issue 12): scans, verdicts and heartbeat
+    /// only, poses from scan-to-scan matching.
+    pub const MAPPING: u32 = 1 << 6;
 }
 
 /// Why the planner has no path ([`Safety::no_path_reason`]; 0 when there is one).

@@ -22,6 +22,11 @@ pub mod reason {
     pub const MOTOR_ERROR: u32 = 6;
     /// Perception has no path to the goal (room split, or the way ahead is blocked): waiting.
     pub const NO_PATH: u32 = 7;
+    /// Perception says it is lost (`flags::LOST` on `robot/safety`): standing until it
+    /// relocalises (issue 13).
+    pub const LOST: u32 = 8;
+    /// No teleop command within the deadman time while in `Manual` (issue 12).
+    pub const DEADMAN: u32 = 9;
 
     /// The code as a word, for summaries, messages and the console ("unknown" for a code this
     /// build does not know).
@@ -35,9 +40,18 @@ pub mod reason {
             TOO_CLOSE => "too_close",
             MOTOR_ERROR => "motor_error",
             NO_PATH => "no_path",
+            LOST => "lost",
+            DEADMAN => "deadman",
             _ => "unknown",
         }
     }
+}
+
+/// rt-loop's condition bits in [`Status::flags`].
+pub mod status_flags {
+    /// Driving on dead reckoning: no pose fix accepted for a while, so the speed is reduced
+    /// and the distance driven since the last fix is bounded (issue 18).
+    pub const DEAD_RECKONING: u8 = 1 << 0;
 }
 
 /// rt-loop's state and counters.
@@ -71,8 +85,10 @@ pub struct Status {
     pub run_state: u8,
     /// A goal is known.
     pub has_goal: bool,
+    /// Bits from [`status_flags`].
+    pub flags: u8,
     /// Padding, zero.
-    pub reserved: [u8; 2],
+    pub reserved: [u8; 1],
     /// One of [`reason`].
     pub reason: u32,
     /// Times rt-loop entered Blocked (too close).
