@@ -47,6 +47,12 @@ impl Session {
                 serialport::ErrorKind::NoDevice => LidarError::Gone { path: path.to_path_buf(), source: std::io::Error::new(std::io::ErrorKind::NotFound, source.description.clone()) },
                 _ => LidarError::Open { path: path.to_path_buf(), source },
             })?;
+        // Bytes queued before we opened (a scan stream a crashed predecessor left running)
+        // belong to no request of ours; dropping them spares the parser a burst of garbage.
+        // The handshake's QT + drain still copes if this fails (scip2.md §4), so it is not fatal.
+        if let Err(e) = serialport::SerialPort::clear(&port, serialport::ClearBuffer::Input) {
+            tracing::debug!(path = %path.display(), error = %e, "could not flush the serial input queue");
+        }
         Ok(Session {
             path: path.to_path_buf(),
             port,
