@@ -11,6 +11,7 @@ use crate::control::{approach, turn_towards, PathPd};
 use shared_types::channels::safety::flags as safety_flags;
 use crate::kinematics::{Drive, WheelSpeeds};
 use crate::limits::Limiter;
+use crate::manual::Teleop;
 use crate::model::Model;
 use crate::state::{Event, Machine};
 use crate::trajectory::Trajectory;
@@ -85,6 +86,10 @@ pub struct Controller {
     driving_since: Stamp,
     goal: Option<Pose2>,
     encoder: Option<(EncoderCounts, WheelSpeeds)>,
+    /// The newest teleop request (Manual, issue 12).
+    teleop: Teleop,
+    /// Perception's newest too-close verdict (Manual refuses forward motion under it).
+    too_close: bool,
     counters: Counters,
     output: Output,
 }
@@ -123,6 +128,8 @@ impl Controller {
             driving_since: Stamp::ZERO,
             goal: None,
             encoder: None,
+            teleop: Teleop::new(cfg.manual.deadman_s),
+            too_close: false,
             counters: Counters::default(),
             output: Output { duty_left: 0.5, duty_right: 0.5, v: 0.0, omega: 0.0 },
         }
@@ -185,12 +192,11 @@ impl Controller {
             CommandKind::Reset => {
                 self.machine.handle(Event::Reset);
             }
-            // Manual driving is not implemented yet (issue 12): refused and counted.
-            CommandKind::Teleop => self.counters.rejected_inputs += 1,
+            CommandKind::Teleop => self.teleop_command(now, cmd),
             CommandKind::SetGoal => self.goal = Some(cmd.pose_in_map),
             CommandKind::SetInitialPose => {
                 // Moving the model under a driving robot would be a jump; only at rest.
-                if self.machine.state().is_moving() {
+                if self.drives() {
                     self.counters.rejected_inputs += 1;
                 } else {
                     self.model.set_pose(cmd.pose_in_map);
@@ -240,6 +246,7 @@ impl Controller {
             return self.reject();
         }
         self.heartbeat = self.heartbeat.max(msg.publish_stamp);
+        self.too_close = msg.too_close;
         let event = if msg.too_close {
             Event::TooClose
         } else if msg.flags & safety_flags::NO_PATH != 0 {
@@ -344,7 +351,8 @@ impl Controller {
                 }
                 (0.0, 0.0)
             }
-            RunState::Waiting | RunState::Blocked | RunState::Done | RunState::Fault | RunState::Manual => (0.0, 0.0),
+            RunState::Manual => self.teleop.request(self.too_close),
+            RunState::Waiting | RunState::Blocked | RunState::Done | RunState::Fault => (0.0, 0.0),
         }
     }
 
@@ -366,8 +374,9 @@ impl Controller {
         let (model_v, model_omega) = encoder_speeds.map_or((last.v, last.omega), |w| self.drive.body_from_wheels(w));
         self.model.integrate(now, model_v, model_omega, dt);
         self.check_timeouts(now);
+        self.check_deadman(now);
         let (v_req, omega_req) = self.phase(now, dt);
-        let (v, omega) = if self.machine.state().is_moving() {
+        let (v, omega) = if self.drives() {
             self.limiter.apply(v_req, omega_req, self.period_s)
         } else {
             // Thesis §2: on stop, fault or end the duty is exactly 0.5, at once.
@@ -375,7 +384,7 @@ impl Controller {
             (0.0, 0.0)
         };
         let wheels = self.drive.wheels_from_body(v, omega);
-        self.output = if self.machine.state().is_moving() {
+        self.output = if self.drives() {
             Output {
                 duty_left: self.drive.duty_from_wheel_speed(wheels.left),
                 duty_right: self.drive.duty_from_wheel_speed(wheels.right),
@@ -386,6 +395,39 @@ impl Controller {
             Output { duty_left: 0.5, duty_right: 0.5, v: 0.0, omega: 0.0 }
         };
         self.output
+    }
+
+    /// A teleop command (issue 12): enters Manual from rest, refreshes the deadman in Manual.
+    /// Refused (counted) in any other state: a run or a fault is left by Stop or Reset first.
+    fn teleop_command(&mut self, now: Stamp, cmd: &Command) {
+        if !Teleop::valid(cmd.linear_mps, cmd.angular_radps) || !valid_stamp(cmd.stamp, now) {
+            return self.reject();
+        }
+        let state = self.machine.state();
+        if state == RunState::Manual || self.machine.handle(Event::Teleop).is_some() {
+            if state != RunState::Manual {
+                // Entering Manual: the limiter ramps from rest (thesis §8 a_max, α_max).
+                self.limiter.reset();
+            }
+            self.teleop.set(now, cmd.linear_mps, cmd.angular_radps);
+        } else {
+            self.counters.rejected_inputs += 1;
+        }
+    }
+
+    /// The deadman (issue 12): no teleop command for `[manual] deadman_s` ends Manual.
+    fn check_deadman(&mut self, now: Stamp) {
+        if self.machine.state() == RunState::Manual && self.teleop.expired(now) {
+            self.machine.handle(Event::Deadman);
+        }
+        if self.machine.state() != RunState::Manual {
+            self.teleop.clear();
+        }
+    }
+
+    /// Whether this state drives the wheels: a run's phases, and Manual.
+    fn drives(&self) -> bool {
+        self.machine.state().is_moving() || self.machine.state() == RunState::Manual
     }
 
     /// The state now.

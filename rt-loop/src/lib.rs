@@ -1,7 +1,7 @@
 //! rt-loop: the 1 kHz hard real-time process that owns the motors (thesis §8–§9).
 //!
 //! Algorithms are plain structs over plain data ([`kinematics`], [`limits`], [`model`],
-//! [`trajectory`], [`control`], [`state`], composed in [`controller`]); I/O sits at the edges
+//! [`trajectory`], [`control`], [`state`], [`manual`], composed in [`controller`]); I/O sits at the edges
 //! ([`io`], [`motor`]); [`cycle`] is the one short file with the loop.
 
 pub mod control;
@@ -10,6 +10,7 @@ pub mod cycle;
 pub mod io;
 pub mod kinematics;
 pub mod limits;
+pub mod manual;
 pub mod model;
 pub mod motor;
 pub mod relay;

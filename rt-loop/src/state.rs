@@ -40,6 +40,10 @@ pub enum Event {
     InvalidInput,
     /// The motor backend failed to write.
     MotorError,
+    /// A valid teleop command arrived (issue 12: drive by hand).
+    Teleop,
+    /// No teleop command for `[manual] deadman_s` while in Manual.
+    Deadman,
 }
 
 /// The machine: state, the state to resume after Blocked, and why it last stopped.
@@ -79,7 +83,12 @@ impl Machine {
         use RunState as S;
         let driving = matches!(self.state, S::Aligning | S::Following | S::FinalTurn);
         let (next, why) = match (self.state, event) {
-            (S::Waiting | S::Done, E::Start { has_path: true }) => (S::Aligning, reason::NONE),
+            (S::Waiting | S::Done | S::Manual, E::Start { has_path: true }) => (S::Aligning, reason::NONE),
+            // Driving by hand: from rest (Waiting covers an operator stop and a deadman stop).
+            (S::Waiting | S::Done, E::Teleop) => (S::Manual, reason::NONE),
+            // The deadman ends Manual: Waiting has exactly neutral duties and no path to resume,
+            // so the next teleop command re-enters Manual from a defined rest.
+            (S::Manual, E::Deadman) => (S::Waiting, reason::DEADMAN),
             (S::Aligning, E::Aligned) => (S::Following, reason::NONE),
             (S::Following, E::GoalReached) => (S::FinalTurn, reason::NONE),
             (S::FinalTurn, E::FinalAligned) => (S::Done, reason::NONE),
@@ -91,10 +100,15 @@ impl Machine {
                 (S::Blocked, if event == E::NoPath { reason::NO_PATH } else { reason::TOO_CLOSE })
             }
             (S::Blocked, E::Clear) => (self.resume, reason::NONE),
-            (S::Aligning | S::Following | S::FinalTurn | S::Blocked, E::Stop) => (S::Waiting, reason::OPERATOR_STOP),
-            (S::Aligning | S::Following | S::FinalTurn | S::Blocked, E::HeartbeatLost) => (S::Fault, reason::HEARTBEAT_LOST),
+            (S::Aligning | S::Following | S::FinalTurn | S::Blocked | S::Manual, E::Stop) => (S::Waiting, reason::OPERATOR_STOP),
+            // Manual needs perception's too-close verdicts like any motion.
+            (S::Aligning | S::Following | S::FinalTurn | S::Blocked | S::Manual, E::HeartbeatLost) => {
+                (S::Fault, reason::HEARTBEAT_LOST)
+            }
             (_, E::PoseFixLost) if driving => (S::Fault, reason::POSE_FIX_LOST),
-            (S::Aligning | S::Following | S::FinalTurn | S::Blocked, E::InvalidInput) => (S::Fault, reason::INVALID_INPUT),
+            (S::Aligning | S::Following | S::FinalTurn | S::Blocked | S::Manual, E::InvalidInput) => {
+                (S::Fault, reason::INVALID_INPUT)
+            }
             (s, E::MotorError) if s != S::Fault => (S::Fault, reason::MOTOR_ERROR),
             (S::Fault, E::Reset) => (S::Waiting, reason::NONE),
             _ => return None,
@@ -122,7 +136,7 @@ mod tests {
             S::FinalTurn => &[E::Start { has_path: true }, E::Aligned, E::GoalReached],
             S::Done => &[E::Start { has_path: true }, E::Aligned, E::GoalReached, E::FinalAligned],
             S::Fault => &[E::MotorError],
-            S::Manual => unreachable!("no event enters Manual yet (issue 12)"),
+            S::Manual => &[E::Teleop],
         };
         for e in path {
             assert!(m.handle(*e).is_some(), "setup {e:?}");
@@ -168,6 +182,14 @@ mod tests {
         (S::FinalTurn, E::MotorError, S::Fault, reason::MOTOR_ERROR),
         (S::Done, E::MotorError, S::Fault, reason::MOTOR_ERROR),
         (S::Fault, E::Reset, S::Waiting, reason::NONE),
+        (S::Waiting, E::Teleop, S::Manual, reason::NONE),
+        (S::Done, E::Teleop, S::Manual, reason::NONE),
+        (S::Manual, E::Deadman, S::Waiting, reason::DEADMAN),
+        (S::Manual, E::Stop, S::Waiting, reason::OPERATOR_STOP),
+        (S::Manual, E::Start { has_path: true }, S::Aligning, reason::NONE),
+        (S::Manual, E::HeartbeatLost, S::Fault, reason::HEARTBEAT_LOST),
+        (S::Manual, E::InvalidInput, S::Fault, reason::INVALID_INPUT),
+        (S::Manual, E::MotorError, S::Fault, reason::MOTOR_ERROR),
     ];
 
     #[test]
@@ -195,11 +217,11 @@ mod tests {
 
     #[test]
     fn every_other_pair_is_ignored() {
-        let all_states = [S::Waiting, S::Aligning, S::Following, S::Blocked, S::FinalTurn, S::Done, S::Fault];
+        let all_states = [S::Waiting, S::Aligning, S::Following, S::Blocked, S::FinalTurn, S::Done, S::Fault, S::Manual];
         let all_events = [
             E::Start { has_path: true }, E::Start { has_path: false }, E::Stop, E::Reset, E::NewPlan, E::Aligned,
             E::GoalReached, E::FinalAligned, E::TooClose, E::NoPath, E::Clear, E::HeartbeatLost, E::PoseFixLost,
-            E::InvalidInput, E::MotorError,
+            E::InvalidInput, E::MotorError, E::Teleop, E::Deadman,
         ];
         for from in all_states {
             for event in all_events {

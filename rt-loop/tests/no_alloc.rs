@@ -101,24 +101,30 @@ fn traffic(prefix: String, ready: Arc<Barrier>, stop: Arc<AtomicBool>) {
             4000 => path.send_copy(*straight_path(2, 0.0)).unwrap(),
             6000 => command.send_copy(cmd(CommandKind::Stop, 3)).unwrap(),
             7000 => command.send_copy(cmd(CommandKind::Start, 4)).unwrap(),
+            // Driving by hand between the stop and the restart (Manual, then its deadman at
+            // ~6800, then Start from Waiting again).
+            6100..=6500 if k.is_multiple_of(50) => command.send_copy(Command::teleop(0.01, 0.05, k)).unwrap(),
             _ => 0,
         };
     }
 }
 
 /// Recorder and sim stand-in: drains every output channel, counting samples.
-fn drain(prefix: String, ready: Arc<Barrier>, stop: Arc<AtomicBool>) -> [u64; 4] {
+fn drain(prefix: String, ready: Arc<Barrier>, stop: Arc<AtomicBool>) -> [u64; 5] {
     let node = NodeBuilder::new().create::<ipc::Service>().unwrap();
     let odometry = open::<ipc::Service, Odometry>(&node, &prefix).unwrap().subscriber_builder().create().unwrap();
     let status = open::<ipc::Service, Status>(&node, &prefix).unwrap().subscriber_builder().create().unwrap();
     let timing = open::<ipc::Service, TimingBatch>(&node, &prefix).unwrap().subscriber_builder().create().unwrap();
     let motor = open::<ipc::Service, MotorDuties>(&node, &prefix).unwrap().subscriber_builder().create().unwrap();
     ready.wait();
-    let mut counts = [0u64; 4];
+    let mut counts = [0u64; 5];
     while !stop.load(Ordering::Relaxed) {
         std::thread::sleep(Duration::from_millis(5));
         while odometry.receive().unwrap().is_some() { counts[0] += 1 }
-        while status.receive().unwrap().is_some() { counts[1] += 1 }
+        while let Some(s) = status.receive().unwrap() {
+            counts[1] += 1;
+            counts[4] += u64::from(s.payload().run_state == shared_types::RunState::Manual as u8);
+        }
         while timing.receive().unwrap().is_some() { counts[2] += 1 }
         while motor.receive().unwrap().is_some() { counts[3] += 1 }
     }
@@ -150,7 +156,7 @@ fn ten_thousand_cycles_with_live_channels_allocate_nothing() {
 
     stop.store(true, Ordering::Relaxed);
     t.join().unwrap();
-    let [odometry, status, timing, motor] = d.join().unwrap();
+    let [odometry, status, timing, motor, manual] = d.join().unwrap();
     let summary = rt.timing().summary();
     let c = rt.controller();
     println!("cycles {} allocations {allocations} odometry {odometry} status {status} timing {timing} motor {motor} counters {:?} plan {:?} state {:?}", summary.cycles, c.counters(), c.plan(), c.state());
@@ -159,6 +165,7 @@ fn ten_thousand_cycles_with_live_channels_allocate_nothing() {
     assert!(c.counters().pose_fixes_applied >= 20, "{:?}", c.counters());
     assert_eq!(c.plan().0, 2, "the second plan was taken");
     assert!(c.goal().is_some(), "SetGoal was seen");
+    assert!(manual >= 10, "the teleop commands drove the cycle in Manual ({manual} status samples)");
     assert!(odometry >= 9_000 && status >= 900 && timing >= 90 && motor >= 9_000, "{odometry} {status} {timing} {motor}");
     assert_eq!(allocations, 0, "the cycle allocated");
 }

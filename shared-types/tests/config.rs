@@ -200,3 +200,14 @@ fn fast_configs_differ_from_the_thesis_ones_only_in_speed() {
     p_fast.map = p.map.clone();
     assert_eq!(p_fast, p, "configs/fast/perception.toml differs from configs/perception.toml in more than speed");
 }
+
+#[test]
+fn deadman_out_of_range_is_named_with_its_line() {
+    let (_, text) = shipped("rt-loop.toml");
+    let bad = replace(&text, "deadman_s = 0.3", "deadman_s = 5.0");
+    let e = parse_as::<RtLoopConfig>("rt-loop.toml", &bad);
+    assert_eq!(e.key.as_deref(), Some("manual.deadman_s"), "{e}");
+    assert_eq!(e.line, Some(line_of(&bad, "deadman_s")));
+    let rt: RtLoopConfig = config::load(&repo_configs_dir().join("fast/rt-loop.toml")).unwrap();
+    assert_eq!(rt.manual.deadman_s, 0.3);
+}

@@ -20,6 +20,8 @@ pub struct RtLoopConfig {
     pub run: Run,
     /// Safety stops.
     pub safety: Safety,
+    /// Driving by hand (teleop, issue 12).
+    pub manual: Manual,
     /// Real-time setup.
     pub realtime: Realtime,
     /// Where duties go.
@@ -118,6 +120,15 @@ pub struct Safety {
     pub pose_fix_timeout_s: f64,
     /// Pose fixes farther than this from the model are rejected as outliers (m).
     pub max_fix_jump_m: f64,
+}
+
+/// `[manual]`: driving by hand with teleop commands (issue 12).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Manual {
+    /// Deadman: without a teleop command for this long, Manual ends (neutral, back to
+    /// Waiting with reason DEADMAN) (s).
+    pub deadman_s: f64,
 }
 
 /// `[realtime]`: design.md "Real-time rules".
@@ -219,6 +230,8 @@ impl Validate for RtLoopConfig {
         p.positive("safety.heartbeat_timeout_s", s.heartbeat_timeout_s);
         p.positive("safety.pose_fix_timeout_s", s.pose_fix_timeout_s);
         p.positive("safety.max_fix_jump_m", s.max_fix_jump_m);
+        // Longer than a second of driving blind is not a deadman any more.
+        p.in_range("manual.deadman_s", self.manual.deadman_s, 0.01, 1.0);
         if !(1..=99).contains(&self.realtime.priority) {
             p.push("realtime.priority", format!("must be in 1…99 (SCHED_FIFO), got {}", self.realtime.priority));
         }

@@ -1,0 +1,103 @@
+//! Driving by hand (issue 12): the latest teleop command, its deadman and the too-close rule.
+//! Plain data; the controller passes the cycle's `now`. Real-time safe: `Copy` state and
+//! arithmetic only.
+//!
+//! The request it gives goes through the same [`crate::limits::Limiter`] as a run's, so the
+//! configured speed and acceleration limits apply to teleop exactly as to path following.
+
+use shared_types::Stamp;
+
+/// Teleop speeds larger than this are not a typing slip but a broken sender (m/s, rad/s): no
+/// robot of this kind goes 10 m/s or turns 10 rad/s. Smaller requests are clamped by the limits.
+const MAX_REQUEST: f64 = 10.0;
+
+/// The newest teleop request and when it arrived.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Teleop {
+    deadman_ns: u64,
+    linear_mps: f64,
+    angular_radps: f64,
+    /// When the newest teleop command reached the controller (zero: none yet).
+    received: Stamp,
+}
+
+impl Teleop {
+    /// No request yet; `deadman_s` is `[manual] deadman_s`.
+    pub fn new(deadman_s: f64) -> Teleop {
+        Teleop { deadman_ns: Stamp::from_secs_f64(deadman_s).nanos, linear_mps: 0.0, angular_radps: 0.0, received: Stamp::ZERO }
+    }
+
+    /// Whether a request is usable: finite and not absurd. A rejected one is counted by the
+    /// controller and never drives.
+    pub fn valid(linear_mps: f64, angular_radps: f64) -> bool {
+        linear_mps.is_finite() && angular_radps.is_finite() && linear_mps.abs() <= MAX_REQUEST && angular_radps.abs() <= MAX_REQUEST
+    }
+
+    /// Takes a request received at `now` (call only with [`Teleop::valid`] values).
+    pub fn set(&mut self, now: Stamp, linear_mps: f64, angular_radps: f64) {
+        self.linear_mps = linear_mps;
+        self.angular_radps = angular_radps;
+        self.received = now;
+    }
+
+    /// Forgets the request: leaving Manual must never leave a speed behind for the next entry.
+    pub fn clear(&mut self) {
+        self.linear_mps = 0.0;
+        self.angular_radps = 0.0;
+        self.received = Stamp::ZERO;
+    }
+
+    /// The deadman: true when no request arrived for longer than `deadman_s` (whole
+    /// nanoseconds, so "no command for 0.3 s" means exactly that).
+    pub fn expired(&self, now: Stamp) -> bool {
+        self.received.is_zero() || now.nanos_since(self.received) > self.deadman_ns
+    }
+
+    /// The (v, ω) to hand to the limiter. With `too_close` (perception's verdict: something is
+    /// inside the footprint + margin) forward motion is refused: the URG sees ±120° around the
+    /// heading, so whatever it flags lies ahead or beside, and driving forward could only close
+    /// in on it. Backing away and turning on the spot stay allowed so the operator can get the
+    /// robot out; a turn on the spot keeps `base` where it is (thesis §2: driven wheels on
+    /// one axle).
+    pub fn request(&self, too_close: bool) -> (f64, f64) {
+        let v = if too_close { self.linear_mps.min(0.0) } else { self.linear_mps };
+        (v, self.angular_radps)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn deadman_counts_from_the_newest_request() {
+        let mut t = Teleop::new(0.3);
+        assert!(t.expired(Stamp::from_secs_f64(1.0)), "no request yet");
+        t.set(Stamp::from_secs_f64(1.0), 0.1, 0.2);
+        assert!(!t.expired(Stamp::from_secs_f64(1.3)));
+        assert!(t.expired(Stamp::from_secs_f64(1.300_000_001)));
+        t.set(Stamp::from_secs_f64(1.2), 0.1, 0.2);
+        assert!(!t.expired(Stamp::from_secs_f64(1.45)));
+        t.clear();
+        assert!(t.expired(Stamp::from_secs_f64(1.45)));
+        assert_eq!(t.request(false), (0.0, 0.0));
+    }
+
+    #[test]
+    fn too_close_refuses_forward_motion_only() {
+        let mut t = Teleop::new(0.3);
+        t.set(Stamp::from_secs_f64(1.0), 0.1, 0.5);
+        assert_eq!(t.request(false), (0.1, 0.5));
+        assert_eq!(t.request(true), (0.0, 0.5));
+        t.set(Stamp::from_secs_f64(1.0), -0.1, 0.0);
+        assert_eq!(t.request(true), (-0.1, 0.0));
+    }
+
+    #[test]
+    fn absurd_or_non_finite_requests_are_invalid() {
+        assert!(Teleop::valid(0.2, -1.0));
+        assert!(!Teleop::valid(f64::NAN, 0.0));
+        assert!(!Teleop::valid(0.0, f64::INFINITY));
+        assert!(!Teleop::valid(11.0, 0.0));
+    }
+}
