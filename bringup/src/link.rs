@@ -60,7 +60,16 @@ impl Link {
     /// Sends one command.
     pub fn send(&mut self, kind: CommandKind, pose_in_map: Pose2) -> Result<()> {
         self.seq += 1;
-        let command = Command::new(kind, pose_in_map, self.seq);
+        self.send_command(Command::new(kind, pose_in_map, self.seq))
+    }
+
+    /// Sends one teleop command: drive at `linear_mps`, `angular_radps` (issue 12).
+    pub fn send_teleop(&mut self, linear_mps: f64, angular_radps: f64) -> Result<()> {
+        self.seq += 1;
+        self.send_command(Command::teleop(linear_mps, angular_radps, self.seq))
+    }
+
+    fn send_command(&mut self, command: Command) -> Result<()> {
         self.commands.loan_uninit()?.write_payload(command).send().context("cannot send on robot/command")?;
         // Unheard, the relay's own 1 ms tick still takes the command.
         let _ = self.rt_wake.notify();

@@ -12,6 +12,7 @@ mod record;
 mod run;
 mod setup;
 mod summary;
+mod teleop;
 mod trace;
 
 use std::process::ExitCode;
@@ -47,6 +48,8 @@ enum Command {
     Goal { x: f64, y: f64, theta: f64 },
     /// Send the approximate initial pose (m, m, rad).
     Pose { x: f64, y: f64, theta: f64 },
+    /// Drive by hand: keyboard in a terminal, or `--script FILE` (lines `t v w`).
+    Teleop(teleop::TeleopArgs),
     /// Print the running system's state.
     Status {
         /// As JSON.
@@ -157,6 +160,7 @@ fn main() -> ExitCode {
         Command::Goal { x, y, theta } => send(&args.prefix, CommandKind::SetGoal, Pose2::new(x, y, theta)),
         Command::Pose { x, y, theta } => send(&args.prefix, CommandKind::SetInitialPose, Pose2::new(x, y, theta)),
         Command::Status { json } => status(&args.prefix, json),
+        Command::Teleop(teleop_args) => teleop::teleop_command(&args.prefix, &teleop_args),
         Command::Record(record_args) => record::record_command(&args.prefix, &record_args),
         Command::Foxglove(fox_args) => foxglove::foxglove_command(&args.prefix, &fox_args),
         Command::Trace { command } => trace::trace_command(&command),
