@@ -5,6 +5,7 @@ pub mod correlative;
 pub mod global;
 pub mod lidar;
 pub mod localize;
+pub mod mapping;
 pub mod odom_history;
 pub mod pipeline;
 pub mod plan;

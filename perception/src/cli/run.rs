@@ -49,7 +49,14 @@ pub struct Args {
     /// Serial device; overrides `[lidar] device`.
     #[arg(long)]
     pub device: Option<PathBuf>,
+    /// Mapping mode (issue 12): no map, no planning; scans, too-close verdicts and the heartbeat
+    /// (flag `MAPPING`) and pose fixes from local scan matching (`perception::mapping`).
+    #[arg(long, conflicts_with = "map")]
+    pub mapping: bool,
 }
+
+#[path = "run_mapping.rs"]
+mod mapping;
 
 /// Model poses older than this are forgotten; rt-loop's own ring is ≥ 2 s (design.md).
 const HISTORY_S: f64 = 5.0;
@@ -105,6 +112,19 @@ struct Outputs {
 }
 
 impl Outputs {
+    fn open(node: &Node<ipc::Service>, p: &str) -> Result<Outputs> {
+        Ok(Outputs {
+            pose_fix: open::<_, PoseFix>(node, p)?.publisher_builder().create()?,
+            safety: open::<_, Safety>(node, p)?.publisher_builder().create()?,
+            path: open::<_, TimedPath>(node, p)?.publisher_builder().create()?,
+            scan: open::<_, ScanRecord>(node, p)?.publisher_builder().create()?,
+            rt_wake: shared_types::channels::rt_wake::open(node, p)?.notifier_builder().create()?,
+            fix_seq: 0,
+            safety_seq: 0,
+            last_safety: Safety::default(),
+        })
+    }
+
     fn safety(&mut self, mut safety: Safety) -> Result<()> {
         self.safety_seq += 1;
         safety.seq = self.safety_seq;
@@ -133,6 +153,9 @@ pub fn run(args: Args) -> Result<()> {
     let robot_path = config::config_file(args.robot.as_deref(), args.config_dir.as_deref(), "robot.toml")?;
     let config: PerceptionConfig = config::load(&config_path)?;
     let robot: RobotConfig = config::load(&robot_path)?;
+    if args.mapping {
+        return mapping::run(&args, &config, &robot);
+    }
     let base_dir = config_path.parent().unwrap_or(std::path::Path::new("."));
     let map_yaml = args.map.clone().unwrap_or_else(|| config.map_yaml(base_dir));
     let (_, grid) = load_map(&map_yaml)?;
@@ -145,16 +168,7 @@ pub fn run(args: Args) -> Result<()> {
     stop_signal::install().context("cannot install SIGINT/SIGTERM handlers")?;
     let node = NodeBuilder::new().signal_handling_mode(SignalHandlingMode::Disabled).create::<ipc::Service>()?;
     let p = &args.prefix;
-    let mut out = Outputs {
-        pose_fix: open::<_, PoseFix>(&node, p)?.publisher_builder().create()?,
-        safety: open::<_, Safety>(&node, p)?.publisher_builder().create()?,
-        path: open::<_, TimedPath>(&node, p)?.publisher_builder().create()?,
-        scan: open::<_, ScanRecord>(&node, p)?.publisher_builder().create()?,
-        rt_wake: shared_types::channels::rt_wake::open(&node, p)?.notifier_builder().create()?,
-        fix_seq: 0,
-        safety_seq: 0,
-        last_safety: Safety::default(),
-    };
+    let mut out = Outputs::open(&node, p)?;
     let odometry = open::<_, Odometry>(&node, p)?.subscriber_builder().create()?;
     let commands = open::<_, Command>(&node, p)?.subscriber_builder().create()?;
     let status = open::<_, Status>(&node, p)?.subscriber_builder().create()?;
