@@ -7,6 +7,7 @@ mod foxglove;
 mod console;
 mod link;
 mod map_build;
+mod map_record;
 mod monitor;
 mod record;
 mod run;
@@ -63,7 +64,7 @@ enum Command {
     Foxglove(foxglove::FoxgloveArgs),
     /// Serve the operator console (a web page to watch and command the robot).
     Console(console::ConsoleArgs),
-    /// Maps: build one from a drive's log.
+    /// Maps: record a drive in mapping mode, build a map from a drive's log.
     Map {
         #[command(subcommand)]
         command: map_build::MapCommand,
@@ -165,7 +166,7 @@ fn main() -> ExitCode {
         Command::Foxglove(fox_args) => foxglove::foxglove_command(&args.prefix, &fox_args),
         Command::Trace { command } => trace::trace_command(&command),
         Command::Console(console_args) => console::console_command(&args.prefix, &console_args),
-        Command::Map { command } => map_build::map_command(&command),
+        Command::Map { command } => map_build::map_command(&args.prefix, &command),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

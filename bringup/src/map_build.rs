@@ -17,6 +17,8 @@ use perception::slam::SlamConfig;
 pub enum MapCommand {
     /// Build a map from a CARMEN log (.clf/.log, plain or gzipped).
     Build(BuildArgs),
+    /// Launch the system in mapping mode and record a drive (drive it with `robot teleop`).
+    Record(crate::map_record::RecordArgs),
 }
 
 /// Arguments of `robot map build`.
@@ -47,9 +49,10 @@ fn parse_mount(text: &str) -> Result<Pose2> {
 }
 
 /// Runs a map subcommand.
-pub fn map_command(command: &MapCommand) -> Result<()> {
+pub fn map_command(prefix: &str, command: &MapCommand) -> Result<()> {
     match command {
         MapCommand::Build(args) => build(args),
+        MapCommand::Record(args) => crate::map_record::record_command(prefix, args),
     }
 }
 
