@@ -16,7 +16,8 @@ const FLASER_NO_RETURN_M: f64 = 80.0;
 pub struct InputStats {
     /// Laser lines in the log.
     pub laser_lines: usize,
-    /// Scans dropped: no odometry before them (RAWLASER without ODOM yet).
+    /// Scans dropped: no odometry before them (RAWLASER without ODOM yet; in one of our
+    /// recordings, scans before the initial pose).
     pub without_odometry: usize,
     /// Beams dropped (error codes, no return, beyond range).
     pub invalid_beams: usize,

@@ -14,6 +14,7 @@ mod builder;
 pub mod field;
 pub mod graph;
 pub mod input;
+pub mod mcap_input;
 pub mod metric;
 pub mod occupancy;
 pub mod output;

@@ -18,6 +18,9 @@ pub enum SessionError {
     /// The log cannot be read.
     #[error(transparent)]
     Log(#[from] shared_types::carmen_log::LogError),
+    /// The MCAP recording cannot be read or has no `robot/scan`.
+    #[error(transparent)]
+    Recording(#[from] crate::replay::ReplayError),
     /// The log has no usable laser lines.
     #[error("{file}: no laser scans (RAWLASER1/FLASER/ROBOTLASER1 with odometry); {laser_lines} laser lines, {bad_lines} bad lines{first_bad}")]
     NoScans {
@@ -96,26 +99,34 @@ impl Session {
     }
 }
 
-/// Reads a CARMEN log and builds the map. `default_mount`: laser pose in `base` for scans that
-/// carry none (RAWLASER).
+/// Reads a log and builds the map: one of our MCAP recordings (by its magic bytes; scans and
+/// the model pose at each scan's stamp, see [`super::mcap_input`]) or a CARMEN log.
+/// `default_mount`: laser pose in `base` for scans that carry none (RAWLASER, a recording
+/// without its robot.toml).
 pub fn run_log(log: &Path, config: &SlamConfig, default_mount: Pose2, progress: &mut dyn Progress) -> Result<Session, SessionError> {
     let start = Instant::now();
     let file = log.display().to_string();
-    let parsed = read_log_lenient(log)?;
-    for bad in parsed.bad_lines.iter().take(20) {
-        tracing::warn!("{file}:{}: skipped: {}", bad.line, bad.reason);
-    }
-    let (scans, input) = scans_from_entries(&parsed.entries, default_mount);
+    let (scans, input, bad_lines) = if super::mcap_input::is_mcap(log) {
+        let (scans, input) = super::mcap_input::scans_from_recording(log, default_mount)?;
+        (scans, input, Vec::new())
+    } else {
+        let parsed = read_log_lenient(log)?;
+        for bad in parsed.bad_lines.iter().take(20) {
+            tracing::warn!("{file}:{}: skipped: {}", bad.line, bad.reason);
+        }
+        let (scans, input) = scans_from_entries(&parsed.entries, default_mount);
+        (scans, input, parsed.bad_lines)
+    };
     if scans.is_empty() {
-        let first_bad = parsed.bad_lines.first().map(|b| format!(" (first: line {}: {})", b.line, b.reason)).unwrap_or_default();
-        return Err(SessionError::NoScans { file, laser_lines: input.laser_lines, bad_lines: parsed.bad_lines.len(), first_bad });
+        let first_bad = bad_lines.first().map(|b| format!(" (first: line {}: {})", b.line, b.reason)).unwrap_or_default();
+        return Err(SessionError::NoScans { file, laser_lines: input.laser_lines, bad_lines: bad_lines.len(), first_bad });
     }
     let result = build(&scans, config, &file, progress)?;
     let grid = occupancy::grid(&scans, &result.poses, config.resolution, config.match_range)
         .ok_or(SessionError::GridTooLarge { file, max: occupancy::MAX_CELLS, resolution: config.resolution })?;
     let stamps: Vec<f64> = scans.iter().map(|s| s.stamp).collect();
     let log_duration_s = stamps.last().copied().unwrap_or(0.0) - stamps.first().copied().unwrap_or(0.0);
-    Ok(Session { stamps, result, grid, bad_lines: parsed.bad_lines, input, wall_s: start.elapsed().as_secs_f64(), log_duration_s })
+    Ok(Session { stamps, result, grid, bad_lines, input, wall_s: start.elapsed().as_secs_f64(), log_duration_s })
 }
 
 /// Peak resident set of this process (MB), from `/proc/self/status` `VmHWM`; 0 when unknown.

@@ -1,0 +1,68 @@
+//! Our MCAP recordings → [`ScanInput`]s (issue 12: `robot map build drive.mcap`). Each
+//! `robot/scan` message carries the raw ranges (mm, URG error codes kept), its exact beam
+//! angles and `guess_in_map`, rt-loop's model pose at the scan's stamp: that is the odometry
+//! (the model integrates the commanded v, ω, thesis §8). The laser mount comes from the
+//! recording's attached `configs/robot.toml`, else `default_mount`. Read through the
+//! `recording` crate (via [`crate::replay::load`]), like `perception replay`.
+
+use std::path::Path;
+
+use shared_types::channels::CommandKind;
+use shared_types::config::RobotConfig;
+use shared_types::Pose2;
+
+use super::input::InputStats;
+use super::ScanInput;
+use crate::replay::{self, ReplayError};
+
+/// Ranges below this are URG error codes (thesis §4: codes 0…19), not distances (mm).
+const MIN_RANGE_MM: u16 = 20;
+
+/// The MCAP file magic (`\x89MCAP0\r\n`).
+pub const MCAP_MAGIC: &[u8] = b"\x89MCAP0\r\n";
+
+/// Whether the file at `path` starts with the MCAP magic.
+pub fn is_mcap(path: &Path) -> bool {
+    use std::io::Read as _;
+    let mut head = [0u8; 8];
+    std::fs::File::open(path).and_then(|mut f| f.read_exact(&mut head)).is_ok() && head == MCAP_MAGIC
+}
+
+/// The recording's scans in stamp order with their stamps (s), and the counters. A recording
+/// without `robot/scan` is an error naming the file.
+pub fn scans_from_recording(path: &Path, default_mount: Pose2) -> Result<(Vec<ScanInput>, InputStats), ReplayError> {
+    let rec = replay::load(path)?;
+    if let Some(warning) = &rec.warning {
+        tracing::warn!("{}: {warning}", path.display());
+    }
+    let mount = match rec.attached_config::<RobotConfig>("configs/robot.toml", &path.with_file_name("robot.toml"))? {
+        Some(robot) => robot.laser.base_from_laser(),
+        None => {
+            tracing::warn!("{}: no attached robot.toml; laser mount {default_mount:?} from --laser", path.display());
+            default_mount
+        }
+    };
+    // The map frame starts at the operator's (last) initial pose: scans before it carry no model
+    // pose yet (`robot map record` sends it once rt-loop is up).
+    let initial_pose_stamp = rec.commands.iter().filter(|c| c.kind == CommandKind::SetInitialPose as u32).map(|c| c.stamp).max().unwrap_or(0);
+    let mut stats = InputStats { laser_lines: rec.scans.len(), ..InputStats::default() };
+    let mut scans = Vec::with_capacity(rec.scans.len());
+    for s in &rec.scans {
+        if !s.guess_in_map.is_finite() || s.scan_stamp <= initial_pose_stamp {
+            stats.without_odometry += 1;
+            continue;
+        }
+        let mut points = Vec::with_capacity(s.ranges_mm.len());
+        for (k, &mm) in s.ranges_mm.iter().enumerate() {
+            if mm < MIN_RANGE_MM {
+                stats.invalid_beams += 1;
+                continue;
+            }
+            let (r, a) = (f64::from(mm) * 1e-3, s.angle_min + k as f64 * s.angle_increment);
+            let (x, y) = mount.transform_point(r * a.cos(), r * a.sin());
+            points.push([x, y]);
+        }
+        scans.push(ScanInput { stamp: s.scan_stamp as f64 * 1e-9, odom: s.guess_in_map, points, base_from_laser: mount });
+    }
+    Ok((scans, stats))
+}
