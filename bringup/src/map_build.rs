@@ -15,7 +15,7 @@ use perception::slam::SlamConfig;
 /// Map subcommands.
 #[derive(Debug, clap::Subcommand)]
 pub enum MapCommand {
-    /// Build a map from a CARMEN log (.clf/.log, plain or gzipped).
+    /// Build a map from one of our MCAP recordings or a CARMEN log (.clf/.log, plain or gzipped).
     Build(BuildArgs),
     /// Launch the system in mapping mode and record a drive (drive it with `robot teleop`).
     Record(crate::map_record::RecordArgs),
@@ -24,7 +24,8 @@ pub enum MapCommand {
 /// Arguments of `robot map build`.
 #[derive(Debug, clap::Args)]
 pub struct BuildArgs {
-    /// The log: CARMEN (`RAWLASER1`, `FLASER`, `ROBOTLASER1` with `ODOM`), plain or gzipped.
+    /// The log: an MCAP recording (`robot map record`, `robot record`) or CARMEN (`RAWLASER1`,
+    /// `FLASER`, `ROBOTLASER1` with `ODOM`), plain or gzipped.
     log: PathBuf,
     /// Output folder (created; map.yaml, map.pgm, trajectory.txt, map.png, report.json).
     #[arg(short = 'o', long = "output")]
@@ -85,6 +86,13 @@ fn build(args: &BuildArgs) -> Result<()> {
     })?;
     if let Some(bar) = bar {
         bar.finish_and_clear();
+    }
+    // The operator sees what was skipped without RUST_LOG (the report lists every line).
+    for bad in session.bad_lines.iter().take(10) {
+        eprintln!("robot: warning: {}:{}: skipped: {}", args.log.display(), bad.line, bad.reason);
+    }
+    if session.bad_lines.len() > 10 {
+        eprintln!("robot: warning: {} more bad lines skipped (report.json lists them)", session.bad_lines.len() - 10);
     }
     let report = session.report(&args.log, &config);
     write_outputs(
