@@ -7,11 +7,13 @@ mod foxglove;
 mod console;
 mod link;
 mod map_build;
+mod map_record;
 mod monitor;
 mod record;
 mod run;
 mod setup;
 mod summary;
+mod teleop;
 mod trace;
 
 use std::process::ExitCode;
@@ -47,6 +49,8 @@ enum Command {
     Goal { x: f64, y: f64, theta: f64 },
     /// Send the approximate initial pose (m, m, rad).
     Pose { x: f64, y: f64, theta: f64 },
+    /// Drive by hand: keyboard in a terminal, or `--script FILE` (lines `t v w`).
+    Teleop(teleop::TeleopArgs),
     /// Print the running system's state.
     Status {
         /// As JSON.
@@ -60,7 +64,7 @@ enum Command {
     Foxglove(foxglove::FoxgloveArgs),
     /// Serve the operator console (a web page to watch and command the robot).
     Console(console::ConsoleArgs),
-    /// Maps: build one from a drive's log.
+    /// Maps: record a drive in mapping mode, build a map from a drive's log.
     Map {
         #[command(subcommand)]
         command: map_build::MapCommand,
@@ -157,11 +161,12 @@ fn main() -> ExitCode {
         Command::Goal { x, y, theta } => send(&args.prefix, CommandKind::SetGoal, Pose2::new(x, y, theta)),
         Command::Pose { x, y, theta } => send(&args.prefix, CommandKind::SetInitialPose, Pose2::new(x, y, theta)),
         Command::Status { json } => status(&args.prefix, json),
+        Command::Teleop(teleop_args) => teleop::teleop_command(&args.prefix, &teleop_args),
         Command::Record(record_args) => record::record_command(&args.prefix, &record_args),
         Command::Foxglove(fox_args) => foxglove::foxglove_command(&args.prefix, &fox_args),
         Command::Trace { command } => trace::trace_command(&command),
         Command::Console(console_args) => console::console_command(&args.prefix, &console_args),
-        Command::Map { command } => map_build::map_command(&command),
+        Command::Map { command } => map_build::map_command(&args.prefix, &command),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
