@@ -77,6 +77,10 @@ const WITHIN_2CM_M: f64 = 0.02;
 const WITHIN_2CM_RAD: f64 = std::f64::consts::PI / 180.0;
 const WRONG_M: f64 = 0.05;
 
+/// Bins of the final match error (m) for the `error_table` (the table of issue 18): per bin, the
+/// scans whose match (accepted or not) ended there and how many of them were accepted.
+const ERROR_BINS_M: [(f64, &str); 4] = [(0.01, "<=1cm"), (0.05, "1-5cm"), (0.25, "5-25cm"), (f64::INFINITY, ">25cm")];
+
 /// One scan of the log with the poses that preceded it.
 struct Sample {
     scan: LaserScan,
@@ -165,6 +169,7 @@ fn against_map(samples: &[Sample], mut localizer: Localizer, perturb: Option<(f6
     // Errors are over accepted scans only; rejected scans are counted apart (issue 16).
     let (mut icp_converged, mut rejected) = (0usize, 0usize);
     let (mut right, mut within_2cm, mut accepted_wrong_5cm) = (0usize, 0usize, 0usize);
+    let mut bins = [(0usize, 0usize); ERROR_BINS_M.len()];
     let has_truth = samples.iter().all(|s| s.truth.is_some());
     for _ in 0..repeat {
         for (i, s) in samples.iter().enumerate() {
@@ -191,15 +196,35 @@ fn against_map(samples: &[Sample], mut localizer: Localizer, perturb: Option<(f6
                 icp_converged += usize::from(r.converged);
             }
             rejected += usize::from(!outcome.localized);
+            // The match's own pose (the guess when no match was tried), judged against the truth.
+            let matched = outcome.icp.map_or(guess, |r| r.pose);
+            let error = s.truth.map(|t| (matched.distance_to(&t), wrap_angle(matched.theta - t.theta).abs()));
+            if let (true, Some((d, _))) = (has_truth, error) {
+                if let Some(bin) = ERROR_BINS_M.iter().position(|&(limit, _)| d <= limit) {
+                    bins[bin].0 += 1;
+                    bins[bin].1 += usize::from(outcome.localized);
+                }
+            }
             if trace {
-                let error = s.truth.map(|t| (outcome.pose_in_map.distance_to(&t), wrap_angle(outcome.pose_in_map.theta - t.theta)));
                 eprintln!(
-                    "scan {i}: points {} matched {} obstacles {} localized {} icp {:?} error {error:?} {:.0} us",
+                    "scan {i}: points {} matched {} obstacles {} localized {} {} icp {:?} error {error:?} {:.0} us",
                     outcome.points_in_base.len(),
                     outcome.matched_in_base.len(),
                     outcome.obstacles_in_map.len(),
                     outcome.localized,
-                    outcome.icp,
+                    outcome.refined.map_or_else(
+                        || "no match".to_string(),
+                        |m| format!(
+                            "[{}; sd {:.1} mm {:.2}°, ratio {:.3}, cost {:.2e} guess {:.2e}]",
+                            m.rejection.map_or_else(|| "accepted".to_string(), |r| r.to_string()),
+                            m.sd_m * 1e3,
+                            m.sd_rad.to_degrees(),
+                            m.eigen_ratio,
+                            m.cost,
+                            m.guess_cost
+                        )
+                    ),
+                    outcome.icp.map(|r| (r.pose, r.rms_m, r.inliers, r.iterations, r.converged)),
                     times.last().copied().unwrap_or_default()
                 );
             }
@@ -225,6 +250,9 @@ fn against_map(samples: &[Sample], mut localizer: Localizer, perturb: Option<(f6
         report["within_2cm_fraction"] = fraction(within_2cm, accepted);
         report["accepted_wrong_5cm"] = json!(accepted_wrong_5cm);
         report["accepted_wrong_5cm_fraction"] = fraction(accepted_wrong_5cm, accepted);
+        let table: serde_json::Map<String, Value> =
+            ERROR_BINS_M.iter().zip(bins).map(|(&(_, name), (n, a))| (name.to_string(), json!({ "scans": n, "accepted": a }))).collect();
+        report["error_table"] = Value::Object(table);
     } else {
         // Without TRUEPOS nothing says whether a match is right.
         for key in ["converged", "within_2cm", "within_2cm_fraction", "accepted_wrong_5cm", "accepted_wrong_5cm_fraction"] {

@@ -1,5 +1,12 @@
 //! A point cloud with its k-d tree and surface normals: the target of every nearest-neighbour
 //! query in localisation (the map cloud, thesis §5, and the previous scan, thesis §6.5).
+//!
+//! A map cloud may also carry wall segments: each point is then the middle of one cell edge
+//! between an occupied and a free cell, and [`Cloud::closest`] measures to the edge itself, not
+//! to its midpoint. On a 5 cm grid the midpoints are 5 cm apart, so a point-to-midpoint distance
+//! is off by up to 2.5 cm along the wall; the edge is the wall the laser hits (issue 18).
+
+use std::num::NonZeroUsize;
 
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 
@@ -13,7 +20,25 @@ const NORMAL_RADIUS_M: f64 = 0.05;
 pub struct Cloud {
     points: Vec<[f64; 2]>,
     normals: Vec<[f64; 2]>,
+    /// Half of each point's wall segment (m, along the wall); empty for a plain point cloud.
+    half_segments: Vec<[f64; 2]>,
     tree: ImmutableKdTree<f64, 2>,
+}
+
+/// Edges whose midpoints are searched per query: the nearest edge's midpoint is within half a
+/// cell of the nearest midpoint, and at a corner up to three edges compete.
+const SEGMENT_CANDIDATES: usize = 4;
+
+/// The closest point of a cloud to a query.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Closest {
+    /// The closest point: on a wall segment, or the nearest cloud point.
+    pub point: [f64; 2],
+    /// Unit normal to use for a point-to-line residual (the wall's normal, or the direction to
+    /// a segment's end; (0, 0) when unknown).
+    pub normal: [f64; 2],
+    /// Squared distance (m²).
+    pub d2: f64,
 }
 
 impl std::fmt::Debug for Cloud {
@@ -26,7 +51,7 @@ impl Cloud {
     /// Builds the tree and the normals. `what` names the cloud in errors ("map", "previous scan").
     pub fn new(points: Vec<[f64; 2]>, what: &'static str) -> Result<Cloud, LocalizeError> {
         let tree = Self::tree(&points, what)?;
-        let mut cloud = Cloud { normals: Vec::with_capacity(points.len()), points, tree };
+        let mut cloud = Cloud { normals: Vec::with_capacity(points.len()), half_segments: Vec::new(), points, tree };
         cloud.normals = (0..cloud.points.len()).map(|i| cloud.normal_at(i)).collect();
         Ok(cloud)
     }
@@ -35,7 +60,50 @@ impl Cloud {
     /// reads as "constrains nothing". Saves the neighbourhood search per point.
     pub fn without_normals(points: Vec<[f64; 2]>, what: &'static str) -> Result<Cloud, LocalizeError> {
         let tree = Self::tree(&points, what)?;
-        Ok(Cloud { normals: vec![[0.0, 0.0]; points.len()], points, tree })
+        Ok(Cloud { normals: vec![[0.0, 0.0]; points.len()], half_segments: Vec::new(), points, tree })
+    }
+
+    /// A cloud of wall segments: midpoint `points[i]`, unit `normals[i]`, and `half_segments[i]`
+    /// from the midpoint to one end. The three vectors must have the same length.
+    pub fn with_segments(points: Vec<[f64; 2]>, normals: Vec<[f64; 2]>, half_segments: Vec<[f64; 2]>, what: &'static str) -> Result<Cloud, LocalizeError> {
+        if normals.len() != points.len() || half_segments.len() != points.len() {
+            return Err(LocalizeError::BadParameter { name: "cloud segments", reason: format!("{} points, {} normals, {} segments", points.len(), normals.len(), half_segments.len()) });
+        }
+        let tree = Self::tree(&points, what)?;
+        Ok(Cloud { points, normals, half_segments, tree })
+    }
+
+    /// True when the points are wall-segment midpoints.
+    pub fn has_segments(&self) -> bool {
+        !self.half_segments.is_empty()
+    }
+
+    /// The closest point of the cloud to `query`: on the nearest wall segment for a segment
+    /// cloud, otherwise the nearest point with its normal.
+    pub fn closest(&self, query: [f64; 2]) -> Closest {
+        if !self.has_segments() {
+            let (i, d2) = self.nearest(query);
+            return Closest { point: self.points[i], normal: self.normals[i], d2 };
+        }
+        let mut best = Closest { point: query, normal: [0.0, 0.0], d2: f64::INFINITY };
+        let n = NonZeroUsize::new(SEGMENT_CANDIDATES).unwrap_or(NonZeroUsize::MIN);
+        for nb in self.tree.query(&query).nearest_n::<SquaredEuclidean<f64>>(n).execute() {
+            let i = nb.item as usize;
+            let c = closest_on_segment(query, self.points[i], self.half_segments[i], self.normals[i]);
+            if c.d2 < best.d2 {
+                best = c;
+            }
+        }
+        best
+    }
+
+    /// Squared distance (m²) to the cloud: to the nearest segment for a segment cloud.
+    pub fn distance2(&self, query: [f64; 2]) -> f64 {
+        if self.has_segments() {
+            self.closest(query).d2
+        } else {
+            self.nearest(query).1
+        }
     }
 
     fn tree(points: &[[f64; 2]], what: &'static str) -> Result<ImmutableKdTree<f64, 2>, LocalizeError> {
@@ -64,9 +132,9 @@ impl Cloud {
         (nn.item as usize, nn.distance)
     }
 
-    /// Distance (m) to the nearest point.
+    /// Distance (m) to the nearest point (segment, for a segment cloud).
     pub fn distance(&self, query: [f64; 2]) -> f64 {
-        self.nearest(query).1.sqrt()
+        self.distance2(query).sqrt()
     }
 
     /// Principal-component normal over the neighbours within [`NORMAL_RADIUS_M`]; an isolated
@@ -98,4 +166,22 @@ impl Cloud {
         let angle = 0.5 * (2.0 * sxy).atan2(sxx - syy);
         [-angle.sin(), angle.cos()]
     }
+}
+
+/// The point of segment `mid ± half` closest to `q`. Inside the segment the residual is along the
+/// wall normal; beyond an end it points from the end (a corner of the staircase) to `q`.
+fn closest_on_segment(q: [f64; 2], mid: [f64; 2], half: [f64; 2], normal: [f64; 2]) -> Closest {
+    let (dx, dy) = (q[0] - mid[0], q[1] - mid[1]);
+    let h2 = half[0] * half[0] + half[1] * half[1];
+    let t = if h2 > 0.0 { ((dx * half[0] + dy * half[1]) / h2).clamp(-1.0, 1.0) } else { 0.0 };
+    let point = [mid[0] + t * half[0], mid[1] + t * half[1]];
+    let (rx, ry) = (q[0] - point[0], q[1] - point[1]);
+    let d2 = rx * rx + ry * ry;
+    let normal = if t.abs() < 1.0 || d2 < 1e-12 {
+        normal
+    } else {
+        let d = d2.sqrt();
+        [rx / d, ry / d]
+    };
+    Closest { point, normal, d2 }
 }

@@ -2,6 +2,7 @@
 //! the match tightens (leftovers of unknown objects stop pulling), convergence on the update
 //! size, a full SE(2) result and a degeneracy flag.
 
+use nalgebra::Matrix3;
 use shared_types::config::perception::Icp;
 use shared_types::geometry::wrap_angle;
 use shared_types::Pose2;
@@ -46,8 +47,16 @@ pub struct IcpResult {
     pub converged: bool,
     /// One direction of SE(2) is unconstrained (see [`super::degeneracy`]).
     pub degenerate: bool,
-    /// Converged, RMS ≤ `reject_rms_m` and inlier ratio ≥ `min_inlier_ratio`: a pose to use.
+    /// Converged, RMS ≤ `reject_rms_m` and inlier ratio ≥ `min_inlier_ratio`: ICP's own test;
+    /// [`super::refine`] adds the quality gate on top.
     pub accepted: bool,
+    /// Source points with a correspondence in the last iteration.
+    pub inliers: usize,
+    /// Point-to-line information matrix `Σ J Jᵀ` of the last correspondences, `J = (n_x, n_y,
+    /// (p − c) × n)` in m and rad about the points' centroid `c` (see [`super::degeneracy`]).
+    pub information: Matrix3<f64>,
+    /// RMS distance of those points from `c` (m): the lever arm that makes radians comparable.
+    pub information_length_m: f64,
 }
 
 /// One iteration's correspondences, summed.
@@ -107,12 +116,10 @@ pub fn icp(source: &[[f64; 2]], target: &Cloud, guess: Pose2, params: &Icp, metr
         _ => f64::NAN,
     };
     let inlier_ratio = if source.is_empty() { 0.0 } else { count as f64 / source.len() as f64 };
-    let degenerate = matches.as_ref().is_none_or(|m| {
-        let (h, length) = m.line.information();
-        is_degenerate(&h, length)
-    });
+    let (information, information_length_m) = matches.as_ref().map_or((Matrix3::zeros(), 0.0), |m| m.line.information());
+    let degenerate = matches.is_none() || is_degenerate(&information, information_length_m);
     let accepted = converged && rms_m <= params.reject_rms_m && inlier_ratio >= params.min_inlier_ratio;
-    IcpResult { pose, rms_m, inlier_ratio, iterations, converged, degenerate, accepted }
+    IcpResult { pose, rms_m, inlier_ratio, iterations, converged, degenerate, accepted, inliers: count, information, information_length_m }
 }
 
 /// Centroid of the source placed by `pose` (reference point of the first point-to-line step).
@@ -129,15 +136,14 @@ fn correspondences(source: &[[f64; 2]], target: &Cloud, pose: &Pose2, limit: f64
     let mut m = Matches { line: LineSums::new(center), point: PairSums::default(), sum_d2: 0.0 };
     distances.clear();
     let limit2 = limit * limit;
-    let (targets, normals) = (target.points(), target.normals());
     for p in source {
         let (x, y) = pose.transform_point(p[0], p[1]);
-        let (index, d2) = target.nearest([x, y]);
-        if d2 <= limit2 {
-            m.line.add([x, y], targets[index], normals[index]);
-            m.point.add([x, y], targets[index]);
-            m.sum_d2 += d2;
-            distances.push(d2.sqrt());
+        let c = target.closest([x, y]);
+        if c.d2 <= limit2 {
+            m.line.add([x, y], c.point, c.normal);
+            m.point.add([x, y], c.point);
+            m.sum_d2 += c.d2;
+            distances.push(c.d2.sqrt());
         }
     }
     m

@@ -6,7 +6,8 @@ use shared_types::config::PerceptionConfig;
 use shared_types::Pose2;
 
 use super::points::is_valid_range;
-use super::{extract_obstacles, icp, median_filter, reduction_filter, scan_to_points, unknown_object_filter};
+use super::refine::{refine, Gate, MatchOutcome};
+use super::{extract_obstacles, median_filter, reduction_filter, scan_to_points, unknown_object_filter};
 use super::{Cloud, IcpResult, LocalizeError, Metric, ScanGeometry};
 
 /// Below this fraction of points kept by the unknown-object filter the guess is distrusted.
@@ -24,7 +25,8 @@ const RETRY_TURN_RAD: f64 = 0.13;
 
 /// One registration and what it leaves unexplained.
 struct Candidate {
-    icp: IcpResult,
+    /// The refinement and the gate's verdict.
+    refined: MatchOutcome,
     /// Points (in `map`) farther than the extraction distance from the map at `icp.pose`.
     obstacles: Vec<[f64; 2]>,
     /// 1 − obstacles / points of the whole scan.
@@ -36,7 +38,16 @@ struct Candidate {
 impl Candidate {
     /// Accepted beats rejected, then more of the scan explained, then lower RMS.
     fn beats(&self, other: &Candidate) -> bool {
-        (self.icp.accepted, self.explained, -self.icp.rms_m) > (other.icp.accepted, other.explained, -other.icp.rms_m)
+        (self.accepted(), self.explained, -self.refined.icp.rms_m) > (other.accepted(), other.explained, -other.refined.icp.rms_m)
+    }
+
+    fn accepted(&self) -> bool {
+        self.refined.accepted()
+    }
+
+    /// Accepted and nothing left to retry for.
+    fn good(&self) -> bool {
+        self.accepted() && self.refined.icp.inlier_ratio >= RETRY_BELOW_INLIER_RATIO && self.explained >= RETRY_BELOW_EXPLAINED
     }
 }
 
@@ -52,11 +63,13 @@ pub struct LocalizeParams {
     /// ICP correspondence metric (not in the config file: [`Metric::PointToLine`] unless a
     /// benchmark compares).
     pub metric: Metric,
+    /// The quality gate every match passes before it is used ([`super::refine`]).
+    pub gate: Gate,
 }
 
 impl From<&PerceptionConfig> for LocalizeParams {
     fn from(config: &PerceptionConfig) -> LocalizeParams {
-        LocalizeParams { filters: config.filters.clone(), obstacles: config.obstacles.clone(), icp: config.icp.clone(), metric: Metric::default() }
+        LocalizeParams { filters: config.filters.clone(), obstacles: config.obstacles.clone(), icp: config.icp.clone(), metric: Metric::default(), gate: Gate::from_icp(&config.icp) }
     }
 }
 
@@ -69,6 +82,8 @@ pub struct ScanOutcome {
     pub matched_in_base: Vec<[f64; 2]>,
     /// The match; `None` when fewer than 3 points were left to match.
     pub icp: Option<IcpResult>,
+    /// The gate's verdict on the match (with the reason when rejected); `None` as for `icp`.
+    pub refined: Option<MatchOutcome>,
     /// `map_from_base`: the match when accepted, otherwise the guess.
     pub pose_in_map: Pose2,
     /// The match was accepted (a pose fix may be sent).
@@ -123,10 +138,10 @@ impl Localizer {
 
     fn candidate(&self, source: &[[f64; 2]], all: &[[f64; 2]], guess: Pose2, turn: f64) -> Candidate {
         let start = Pose2::new(guess.x, guess.y, guess.theta + turn);
-        let icp = icp(source, &self.map, start, &self.params.icp, self.params.metric);
-        let obstacles = extract_obstacles(all, &icp.pose, &self.map, self.params.obstacles.extraction_distance_m);
+        let refined = refine(&self.map, source, start, &self.params.icp, self.params.metric, &self.params.gate);
+        let obstacles = extract_obstacles(all, &refined.pose, &self.map, self.params.obstacles.extraction_distance_m);
         let explained = 1.0 - obstacles.len() as f64 / all.len().max(1) as f64;
-        Candidate { icp, obstacles, explained, source_is_all: source.len() == all.len() }
+        Candidate { refined, obstacles, explained, source_is_all: source.len() == all.len() }
     }
 
     /// ICP from the guess on the filtered points; when that match is doubtful, again on all
@@ -136,7 +151,7 @@ impl Localizer {
     /// out of the first correspondence limit; a start nearer the true heading sees the room.
     fn best_match(&self, filtered: &[[f64; 2]], all: &[[f64; 2]], guess: Pose2) -> Candidate {
         let mut best = self.candidate(filtered, all, guess, 0.0);
-        if best.icp.accepted && best.icp.inlier_ratio >= RETRY_BELOW_INLIER_RATIO && best.explained >= RETRY_BELOW_EXPLAINED {
+        if best.good() {
             return best;
         }
         let turns: &[f64] = if best.source_is_all { &[RETRY_TURN_RAD, -RETRY_TURN_RAD] } else { &[0.0, RETRY_TURN_RAD, -RETRY_TURN_RAD] };
@@ -146,7 +161,7 @@ impl Localizer {
                 best = c;
             }
             // Good enough: the turned starts are for heading errors the unturned one missed.
-            if best.icp.accepted && best.icp.inlier_ratio >= RETRY_BELOW_INLIER_RATIO && best.explained >= RETRY_BELOW_EXPLAINED {
+            if best.good() {
                 break;
             }
         }
@@ -179,21 +194,21 @@ impl Localizer {
         }
         if matched_in_base.len() < 3 {
             let obstacles_in_map = extract_obstacles(&points_in_base, &guess, &self.map, self.params.obstacles.extraction_distance_m);
-            return Ok(ScanOutcome { points_in_base, matched_in_base, icp: None, pose_in_map: guess, localized: false, obstacles_in_map });
+            return Ok(ScanOutcome { points_in_base, matched_in_base, icp: None, refined: None, pose_in_map: guess, localized: false, obstacles_in_map });
         }
         let best = self.best_match(&matched_in_base, &points_in_base, guess);
         // The config's inlier ratio also bounds the share of the whole scan the map must explain.
-        let localized = best.icp.accepted && best.explained >= self.params.icp.min_inlier_ratio;
+        let localized = best.accepted() && best.explained >= self.params.icp.min_inlier_ratio;
         let extraction2 = self.params.obstacles.extraction_distance_m.powi(2);
         if best.source_is_all {
             matched_in_base.clone_from(&points_in_base);
         }
         let (pose_in_map, obstacles_in_map) = if localized {
-            (best.icp.pose, best.obstacles)
+            (best.refined.pose, best.obstacles)
         } else {
             (guess, extract_obstacles(&points_in_base, &guess, &self.map, self.params.obstacles.extraction_distance_m))
         };
-        let icp = Some(best.icp);
+        let (icp, refined) = (Some(best.refined.icp), Some(best.refined));
         if localized {
             // The previous filtered scan for the next d1 test: the points that went into the
             // match — after a retry on the whole scan, only those the map explains, so an
@@ -204,10 +219,10 @@ impl Localizer {
                     let (x, y) = pose_in_map.transform_point(p[0], p[1]);
                     [x, y]
                 })
-                .filter(|&q| !best.source_is_all || self.map.nearest(q).1 <= extraction2)
+                .filter(|&q| !best.source_is_all || self.map.distance2(q) <= extraction2)
                 .collect();
             self.previous_in_map = Cloud::without_normals(placed, "previous scan").ok();
         }
-        Ok(ScanOutcome { points_in_base, matched_in_base, icp, pose_in_map, localized, obstacles_in_map })
+        Ok(ScanOutcome { points_in_base, matched_in_base, icp, refined, pose_in_map, localized, obstacles_in_map })
     }
 }

@@ -23,10 +23,11 @@ pub mod median;
 pub mod obstacles;
 pub mod points;
 pub mod reduction;
+pub mod refine;
 pub mod scan_to_scan;
 pub mod too_close;
 
-pub use cloud::Cloud;
+pub use cloud::{Closest, Cloud};
 pub use icp::{icp, IcpResult, Metric};
 pub use localizer::{filtered_points, LocalizeParams, Localizer, ScanOutcome};
 pub use map_cloud::{map_cloud, map_edge_points};
@@ -34,6 +35,7 @@ pub use median::median_filter;
 pub use obstacles::{extract_obstacles, unknown_object_filter};
 pub use points::{scan_to_points, ScanGeometry};
 pub use reduction::reduction_filter;
+pub use refine::{refine, Gate, MatchOutcome, Rejection};
 pub use scan_to_scan::{ScanOdometer, ScanToScanStep};
 pub use too_close::{TooCloseVerdict, TooCloseZone};
 

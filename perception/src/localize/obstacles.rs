@@ -27,7 +27,7 @@ pub fn unknown_object_filter(
         .filter(|p| {
             let (x, y) = map_from_base.transform_point(p[0], p[1]);
             // The previous scan is asked only about points the map does not explain.
-            let far_from_map = map.nearest([x, y]).1 > d2_2;
+            let far_from_map = map.distance2([x, y]) > d2_2;
             !(far_from_map && previous_in_map.is_none_or(|prev| prev.nearest([x, y]).1 > d1_2))
         })
         .collect()
@@ -43,6 +43,6 @@ pub fn extract_obstacles(points: &[[f64; 2]], map_from_base: &Pose2, map: &Cloud
             let (x, y) = map_from_base.transform_point(p[0], p[1]);
             [x, y]
         })
-        .filter(|&q| map.nearest(q).1 > limit2)
+        .filter(|&q| map.distance2(q) > limit2)
         .collect()
 }
