@@ -36,6 +36,10 @@ pub struct Gate {
     pub max_sd_rad: f64,
     /// Largest RMS of the matched points' distances (m).
     pub max_rms_m: f64,
+    /// … and at most this multiple of `sensor_sd_m`: residuals consistent with the sensor noise.
+    /// A match 10 cm off on the depot's repeated shelves fitted with 1.9 cm RMS, the true one
+    /// with about the noise (1 cm).
+    pub max_rms_to_sensor: f64,
     /// Smallest fraction of the scan points matched.
     pub min_inlier_ratio: f64,
     /// Residuals beyond this (m) count as this in the cost that compares match and guess.
@@ -59,6 +63,7 @@ impl Default for Gate {
             max_sd_m: 0.004,
             max_sd_rad: 0.003,
             max_rms_m: 0.035,
+            max_rms_to_sensor: 1.5,
             min_inlier_ratio: 0.6,
             cost_truncation_m: 0.05,
             restart_shift_m: 0.1,
@@ -176,7 +181,7 @@ pub fn refine(map: &Cloud, points_in_base: &[[f64; 2]], guess: Pose2, params: &I
     let mut outcome = MatchOutcome { pose: result.pose, rejection: None, icp: result, eigen_ratio: ratio, sd_m, sd_rad, cost, guess_cost };
     outcome.rejection = if !result.converged {
         Some(Rejection::NotConverged)
-    } else if !(result.rms_m <= gate.max_rms_m) {
+    } else if !(result.rms_m <= gate.max_rms_m.min(gate.max_rms_to_sensor * gate.sensor_sd_m)) {
         Some(Rejection::Residuals { rms_m: result.rms_m })
     } else if result.inlier_ratio < gate.min_inlier_ratio {
         Some(Rejection::FewInliers { ratio: result.inlier_ratio })
