@@ -181,7 +181,7 @@ pub fn refine(map: &Cloud, points_in_base: &[[f64; 2]], guess: Pose2, params: &I
     let mut outcome = MatchOutcome { pose: result.pose, rejection: None, icp: result, eigen_ratio: ratio, sd_m, sd_rad, cost, guess_cost };
     outcome.rejection = if !result.converged {
         Some(Rejection::NotConverged)
-    } else if !(result.rms_m <= gate.max_rms_m.min(gate.max_rms_to_sensor * gate.sensor_sd_m)) {
+    } else if result.rms_m.is_nan() || result.rms_m > gate.max_rms_m.min(gate.max_rms_to_sensor * gate.sensor_sd_m) {
         Some(Rejection::Residuals { rms_m: result.rms_m })
     } else if result.inlier_ratio < gate.min_inlier_ratio {
         Some(Rejection::FewInliers { ratio: result.inlier_ratio })
