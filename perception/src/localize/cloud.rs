@@ -116,6 +116,12 @@ impl Cloud {
         ImmutableKdTree::<f64, 2>::new_from_slice(points).map_err(|e| LocalizeError::KdTree { what, reason: e.to_string() })
     }
 
+    /// Half of each point's wall segment, from the midpoint to one end (m); empty for a plain
+    /// point cloud.
+    pub fn half_segments(&self) -> &[[f64; 2]] {
+        &self.half_segments
+    }
+
     /// The points.
     pub fn points(&self) -> &[[f64; 2]] {
         &self.points

@@ -8,7 +8,7 @@ use shared_types::Pose2;
 use super::points::is_valid_range;
 use super::refine::{refine, Gate, MatchOutcome};
 use super::{extract_obstacles, median_filter, reduction_filter, scan_to_points, unknown_object_filter};
-use super::{Cloud, IcpResult, LocalizeError, Metric, ScanGeometry};
+use super::{Cloud, DistanceGrid, IcpResult, LocalizeError, Metric, ScanGeometry, SearchWindow};
 
 /// Below this fraction of points kept by the unknown-object filter the guess is distrusted.
 const MIN_KEPT_FRACTION: f64 = 0.5;
@@ -65,11 +65,14 @@ pub struct LocalizeParams {
     pub metric: Metric,
     /// The quality gate every match passes before it is used ([`super::refine`]).
     pub gate: Gate,
+    /// Where the pre-alignment searches when the match from the guess is doubtful
+    /// ([`super::prealign`]).
+    pub window: SearchWindow,
 }
 
 impl From<&PerceptionConfig> for LocalizeParams {
     fn from(config: &PerceptionConfig) -> LocalizeParams {
-        LocalizeParams { filters: config.filters.clone(), obstacles: config.obstacles.clone(), icp: config.icp.clone(), metric: Metric::default(), gate: Gate::from_icp(&config.icp) }
+        LocalizeParams { filters: config.filters.clone(), obstacles: config.obstacles.clone(), icp: config.icp.clone(), metric: Metric::default(), gate: Gate::from_icp(&config.icp), window: SearchWindow::default() }
     }
 }
 
@@ -104,6 +107,7 @@ pub fn filtered_points(ranges: &[f64], geometry: &ScanGeometry, base_from_laser:
 #[derive(Debug)]
 pub struct Localizer {
     map: Cloud,
+    field: DistanceGrid,
     params: LocalizeParams,
     base_from_laser: Pose2,
     previous_in_map: Option<Cloud>,
@@ -112,7 +116,8 @@ pub struct Localizer {
 impl Localizer {
     /// A localiser on `map` (see [`super::map_cloud()`]) for a laser mounted at `base_from_laser`.
     pub fn new(map: Cloud, params: LocalizeParams, base_from_laser: Pose2) -> Localizer {
-        Localizer { map, params, base_from_laser, previous_in_map: None }
+        let field = DistanceGrid::new(&map);
+        Localizer { map, field, params, base_from_laser, previous_in_map: None }
     }
 
     /// The map cloud.
@@ -153,6 +158,17 @@ impl Localizer {
         let mut best = self.candidate(filtered, all, guess, 0.0);
         if best.good() {
             return best;
+        }
+        // The guess may be outside ICP's basin: start again from the best pose of a correlative
+        // search around it, on the whole scan (the obstacle filter trusted the guess).
+        if let Some(aligned) = self.field.align(all, guess, self.params.window) {
+            let c = self.candidate(all, all, aligned.pose, 0.0);
+            if c.beats(&best) {
+                best = c;
+            }
+            if best.good() {
+                return best;
+            }
         }
         let turns: &[f64] = if best.source_is_all { &[RETRY_TURN_RAD, -RETRY_TURN_RAD] } else { &[0.0, RETRY_TURN_RAD, -RETRY_TURN_RAD] };
         for &turn in turns {
