@@ -66,10 +66,10 @@ fn depot_matches_are_sub_cell_or_rejected() {
     }
     errors_m.sort_by(f64::total_cmp);
     let median = errors_m.get(errors_m.len() / 2).copied().unwrap_or(f64::NAN);
-    // Issue 18's target is ≥ 90 % accepted; measured 25 of 40 (62 %) with the gate's first
-    // thresholds (most rejections: RMS above 1.5 cm on grazing staircase hits). The floor keeps
-    // that from getting worse; the safety properties below are the hard part and hold.
-    assert!(accepted * 10 >= n as usize * 6, "only {accepted} of {n} accepted");
+    // Issue 18's target is ≥ 90 % accepted; measured 36 of 40 with the pre-alignment (25 of 40
+    // without it; the 4 rejected have fewer than 50 matched points or leave the scan unexplained).
+    // The floor keeps that from getting worse; the safety properties below are the hard part.
+    assert!(accepted * 100 >= n as usize * 85, "only {accepted} of {n} accepted");
     assert_eq!(within, accepted, "accepted scans beyond 2 cm / 1°");
     assert!(median < 0.005, "median error {median:.4} m on the 5 cm grid");
 }
