@@ -22,18 +22,22 @@ pub mod map_cloud;
 pub mod median;
 pub mod obstacles;
 pub mod points;
+pub mod prealign;
 pub mod reduction;
+pub mod refine;
 pub mod scan_to_scan;
 pub mod too_close;
 
-pub use cloud::Cloud;
+pub use cloud::{Closest, Cloud};
 pub use icp::{icp, IcpResult, Metric};
 pub use localizer::{filtered_points, LocalizeParams, Localizer, ScanOutcome};
 pub use map_cloud::{map_cloud, map_edge_points};
 pub use median::median_filter;
 pub use obstacles::{extract_obstacles, unknown_object_filter};
 pub use points::{scan_to_points, ScanGeometry};
+pub use prealign::{Aligned, DistanceGrid, SearchWindow};
 pub use reduction::reduction_filter;
+pub use refine::{refine, Gate, MatchOutcome, Rejection};
 pub use scan_to_scan::{ScanOdometer, ScanToScanStep};
 pub use too_close::{TooCloseVerdict, TooCloseZone};
 
