@@ -11,6 +11,7 @@ mod monitor;
 mod record;
 mod run;
 mod setup;
+mod soak;
 mod summary;
 mod trace;
 
@@ -37,6 +38,9 @@ struct Args {
 enum Command {
     /// Start sim, perception and rt-loop and drive a scenario to its goal.
     Run(run::RunArgs),
+    /// N simulator runs of generated scenarios (lab and depot, boxes, moving obstacles, lidar
+    /// faults), a line per run and a summary; failed runs keep scenario and recording.
+    Soak(soak::SoakArgs),
     /// Start (or resume) driving.
     Start,
     /// Stop: duties neutral until the next start.
@@ -151,6 +155,10 @@ fn main() -> ExitCode {
                 Err(e) => Err(e),
             }
         }
+        Command::Soak(soak_args) => match soak::soak(&soak_args).context("robot soak") {
+            Ok(all_passed) => return if all_passed { ExitCode::SUCCESS } else { ExitCode::FAILURE },
+            Err(e) => Err(e),
+        },
         Command::Start => send(&args.prefix, CommandKind::Start, none),
         Command::Stop => send(&args.prefix, CommandKind::Stop, none),
         Command::Reset => send(&args.prefix, CommandKind::Reset, none),

@@ -141,10 +141,12 @@ pub fn run(args: RunArgs) -> Result<Summary> {
         &log_dir,
     )?;
     perception.wait_ready("perception: ready", Duration::from_secs(30))?;
+    // rt-loop's own latency figures (stop → neutral) for the summary, written when it exits.
+    let rt_timing = log_dir.join("rt-loop-timing.json");
     let mut rt = ChildProc::spawn(
         "rt-loop",
         &binaries::sibling("rt-loop")?,
-        os(&[&"--config", &paths.rt_loop, &"--robot", &paths.robot, &"--prefix", &prefix, &"--motor", &"sim"]),
+        os(&[&"--config", &paths.rt_loop, &"--robot", &paths.robot, &"--prefix", &prefix, &"--motor", &"sim", &"--timing-summary", &rt_timing]),
         &log_dir,
     )?;
     rt.wait_ready("rt-loop: ready", Duration::from_secs(30))?;
@@ -236,7 +238,12 @@ pub fn run(args: RunArgs) -> Result<Summary> {
             progress(&seen, goal, started, tty);
         }
     };
-    // rt-loop first: it writes neutral duties before it exits; then the rest.
+    // The run ends as an operator ends one: a stop command (so every run measures stop →
+    // neutral, issue #17), then rt-loop first: it writes neutral duties before it exits; then the rest.
+    if rt.exited().is_none() {
+        link.send(CommandKind::Stop, goal)?;
+        std::thread::sleep(Duration::from_millis(50));
+    }
     rt.terminate(Duration::from_secs(3));
     perception.terminate(Duration::from_secs(3));
     std::thread::sleep(Duration::from_millis(100));
@@ -250,7 +257,9 @@ pub fn run(args: RunArgs) -> Result<Summary> {
         eprintln!();
     }
     let tolerance = (args.position_tolerance, args.heading_tolerance);
-    Ok(summarise(&paths, outcome, &seen, goal, tolerance, started, restarts, resumes, &log_dir))
+    let mut summary = summarise(&paths, outcome, &seen, goal, tolerance, started, restarts, resumes, &log_dir);
+    crate::summary::RtTiming::fill(crate::summary::RtTiming::read(&rt_timing), &mut summary);
+    Ok(summary)
 }
 
 fn progress(seen: &Seen, goal: Pose2, started: Instant, tty: bool) {
@@ -330,6 +339,11 @@ fn summarise(paths: &Paths, outcome: String, seen: &Seen, goal: Pose2, (tol_m, t
         scan_to_pose_fix_p99_ms: percentile(&seen.scan_to_fix_ms, 0.99),
         pose_fix_to_applied_p50_ms: percentile(&seen.fix_to_applied_ms, 0.5),
         pose_fix_to_applied_p99_ms: percentile(&seen.fix_to_applied_ms, 0.99),
+        stop_commands: None,
+        stop_to_neutral_p50_ms: None,
+        stop_to_neutral_p99_ms: None,
+        stops_late: None,
+        pose_fixes_late: None,
         perception_restarts: restarts,
         resumes: resumes.len() as u32,
         resume_reasons: resumes,

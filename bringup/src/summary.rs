@@ -69,6 +69,17 @@ pub struct Summary {
     pub pose_fix_to_applied_p50_ms: Option<f64>,
     /// … 99th percentile (ms).
     pub pose_fix_to_applied_p99_ms: Option<f64>,
+    /// Stop commands rt-loop took (its `--timing-summary`; the run ends with one), `null` when
+    /// rt-loop wrote no summary (it was killed).
+    pub stop_commands: Option<u64>,
+    /// Stop command stamp → the end of the cycle that wrote neutral duties, median (ms).
+    pub stop_to_neutral_p50_ms: Option<f64>,
+    /// … 99th percentile (ms).
+    pub stop_to_neutral_p99_ms: Option<f64>,
+    /// Stops taken later than by the first cycle that started after their stamp.
+    pub stops_late: Option<u64>,
+    /// Pose fixes used later than by the first cycle that started after their publish stamp.
+    pub pose_fixes_late: Option<u64>,
     /// Child restarts.
     pub perception_restarts: u32,
     /// Times the launcher resumed a stopped or faulted rt-loop once perception was healthy.
@@ -109,6 +120,50 @@ impl Summary {
         println!("  loop overruns        {} of {} cycles", self.loop_overruns, self.loop_cycles);
         println!("  scan → pose fix      p50 {}  p99 {}", ms(self.scan_to_pose_fix_p50_ms), ms(self.scan_to_pose_fix_p99_ms));
         println!("  pose fix → applied   p50 {}  p99 {}", ms(self.pose_fix_to_applied_p50_ms), ms(self.pose_fix_to_applied_p99_ms));
+        let n = |v: Option<u64>| v.map(|v| v.to_string()).unwrap_or_else(|| "n/a".into());
+        println!(
+            "  stop → neutral       p50 {}  p99 {} ({} stops, {} late; {} pose fixes late)",
+            ms(self.stop_to_neutral_p50_ms),
+            ms(self.stop_to_neutral_p99_ms),
+            n(self.stop_commands),
+            n(self.stops_late),
+            n(self.pose_fixes_late)
+        );
         println!("  logs                 {}", self.log_dir);
+    }
+}
+
+/// What `robot run` takes from rt-loop's `--timing-summary` (rt-loop measures inside the cycle
+/// what the launcher cannot see: the stop command's stamp to the neutral duties written).
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Deserialize)]
+pub struct RtTiming {
+    /// Stop commands seen.
+    pub stops: u64,
+    /// µs.
+    pub stop_to_neutral_p50_us: f64,
+    /// µs.
+    pub stop_to_neutral_p99_us: f64,
+    /// Stops taken late.
+    pub stops_late: u64,
+    /// Pose fixes taken late.
+    pub pose_fixes_late: u64,
+}
+
+impl RtTiming {
+    /// Reads rt-loop's summary; `None` (with a warning naming the file) when absent or bad.
+    pub fn read(path: &std::path::Path) -> Option<RtTiming> {
+        let text = std::fs::read_to_string(path).map_err(|e| tracing::warn!("{}: {e}", path.display())).ok()?;
+        serde_json::from_str(&text).map_err(|e| tracing::warn!("{}: {e}", path.display())).ok()
+    }
+
+    /// Fills the summary's stop fields (p50/p99 only when there was a stop).
+    pub fn fill(timing: Option<RtTiming>, summary: &mut Summary) {
+        let Some(t) = timing else { return };
+        let ms = |us: f64| (t.stops > 0).then_some(us * 1e-3);
+        summary.stop_commands = Some(t.stops);
+        summary.stop_to_neutral_p50_ms = ms(t.stop_to_neutral_p50_us);
+        summary.stop_to_neutral_p99_ms = ms(t.stop_to_neutral_p99_us);
+        summary.stops_late = Some(t.stops_late);
+        summary.pose_fixes_late = Some(t.pose_fixes_late);
     }
 }

@@ -97,8 +97,11 @@ fn records_every_channel_with_schemas_and_contents() {
     let commands = publisher::<Command>(&node, &prefix);
     send(&commands, &Command { stamp: stamp(3), pose_in_map: Pose2::new(3.0, 4.0, 1.0), seq: 1, kind: CommandKind::SetGoal as u32, ..Default::default() });
     let status = publisher::<Status>(&node, &prefix);
-    for k in 0..10 {
-        send(&status, &Status { stamp: stamp(k * 10), cycles: k * 10, overruns: 1, run_state: 2, ..Default::default() });
+    // 100 Hz status: written when something but the counters changes (k = 5, 6: Blocked and
+    // back), else 100 ms after the last one written (k = 0; k = 10 is only 40 ms after k = 6).
+    for k in 0..=10 {
+        let run_state = if k == 5 { 3 } else { 2 };
+        send(&status, &Status { stamp: stamp(k * 10), cycles: k * 10, overruns: 1, run_state, ..Default::default() });
     }
     let timing = publisher::<TimingBatch>(&node, &prefix);
     for b in 0..3 {
@@ -128,36 +131,55 @@ fn records_every_channel_with_schemas_and_contents() {
 
     let (messages, clean) = read_all(&path);
     assert!(clean, "a stopped recording ends with its summary");
+    // Rows per topic (read_all expands column batches into their rows).
     let mut counts: BTreeMap<&str, usize> = BTreeMap::new();
+    let columns = ["robot/odometry", "robot/timing", "sim/motor", "sim/encoder", "sim/truth", "robot/scan_points"];
     for m in &messages {
         *counts.entry(m.topic.as_str()).or_default() += 1;
         let (schema, encoding) = m.schema.clone().unwrap_or_else(|| panic!("{} has no schema", m.topic));
-        assert_eq!((encoding.as_str(), m.encoding.as_str()), ("jsonschema", "json"), "{} ({schema})", m.topic);
+        let expect = if columns.contains(&m.topic.as_str()) { ("robot-columns", "robot-columns") } else { ("jsonschema", "json") };
+        assert_eq!((encoding.as_str(), m.encoding.as_str()), expect, "{} ({schema})", m.topic);
     }
     let expected = [
         ("robot/odometry", 300), ("robot/pose_fix", 4), ("robot/path", 1), ("robot/safety", 1), ("robot/command", 1),
-        ("robot/status", 10), ("robot/timing", 3), ("robot/scan", 1), ("sim/motor", 1), ("sim/encoder", 1), ("sim/truth", 1),
+        ("robot/status", 3), ("robot/timing", 300), ("robot/scan", 1), ("sim/motor", 1), ("sim/encoder", 1), ("sim/truth", 1),
+        // The viewer's odometry pose: every 100 ms of odometry stamps (0, 100, 200 ms).
+        ("robot/odometry_pose", 3), ("sim/truth_pose", 1), ("robot/scan_points", 1),
     ];
     for (topic, n) in expected {
         assert_eq!(counts.get(topic).copied(), Some(n), "{topic}: {counts:?}");
     }
-    // tf: the static base → laser and map → base every 20 ms of odometry stamps (0, 20, …, 280 ms).
-    assert_eq!(counts.get("tf").copied(), Some(1 + 15), "{counts:?}");
+    // Messages in the file: 300 odometry rows in 3 batches of 100, the 3 timing batches as 3.
+    let bytes = std::fs::read(&path).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let on_file = |topic: &str| summary.channels.values().find(|c| c.topic == topic).and_then(|c| summary.stats.as_ref().unwrap().channel_message_counts.get(&c.id).copied());
+    assert_eq!((on_file("robot/odometry"), on_file("robot/timing")), (Some(3), Some(3)));
+    // tf: the static base → laser and map → base every 50 ms of odometry stamps (0, 50, …, 250 ms).
+    assert_eq!(counts.get("tf").copied(), Some(1 + 6), "{counts:?}");
+    let states: Vec<(u64, u64)> = on_topic(&messages, "robot/status").map(|m| (m.value["cycles"].as_u64().unwrap(), m.value["run_state"].as_u64().unwrap())).collect();
+    assert_eq!(states, [(0, 2), (50, 3), (60, 2)]);
 
     let on = |topic: &'static str| messages.iter().filter(move |m| m.topic == topic);
     let schema_of = |topic: &'static str| on(topic).next().unwrap().schema.clone().unwrap().0;
     assert_eq!(schema_of("robot/scan"), "foxglove.LaserScan");
-    assert_eq!(schema_of("robot/odometry"), "foxglove.PoseInFrame");
+    assert_eq!(schema_of("robot/odometry_pose"), "foxglove.PoseInFrame");
     assert_eq!(schema_of("robot/pose_fix"), "foxglove.PoseInFrame");
-    assert_eq!(schema_of("sim/truth"), "foxglove.PoseInFrame");
+    assert_eq!(schema_of("sim/truth_pose"), "foxglove.PoseInFrame");
+    let truth = on("sim/truth").next().unwrap();
+    assert_eq!((&truth.value["x"], &truth.value["collisions"]), (&json!(1.5), &json!(1)), "f32, 1.5 exact");
     assert_eq!(schema_of("robot/path"), "foxglove.SceneUpdate");
     assert_eq!(schema_of("tf"), "foxglove.FrameTransform");
 
     let seqs: Vec<u64> = on("robot/odometry").map(|m| m.value["seq"].as_u64().unwrap()).collect();
     assert_eq!(seqs, (0..300).collect::<Vec<_>>(), "odometry in order, none lost");
-    let odo = on("robot/odometry").nth(100).unwrap();
+    let row = on("robot/odometry").nth(150).unwrap();
+    assert_eq!(row.value["stamp"], json!(t0 + 150 * 1_000_000), "every row keeps its own stamp");
+    assert_eq!(row.log_time, t0 + 199 * 1_000_000, "a batch's log time is its newest row's stamp");
+    assert_eq!(row.value["x"].as_f64().unwrap(), f64::from(0.15f32), "x as f32");
+    assert_eq!((row.value["theta"].as_f64().unwrap(), &row.value["run_state"]), (f64::from(0.1f32), &json!(2)));
+    let odo = on("robot/odometry_pose").nth(1).unwrap();
     assert_eq!(odo.log_time, t0 + 100 * 1_000_000, "log time is the message's own stamp");
-    assert_eq!(odo.value["frame_id"], json!("map"));
+    assert_eq!((&odo.value["frame_id"], &odo.value["seq"]), (&json!("map"), &json!(100)));
     assert!((odo.value["pose"]["position"]["x"].as_f64().unwrap() - 0.1).abs() < 1e-12);
     assert!((odo.value["pose"]["orientation"]["z"].as_f64().unwrap() - (0.05f64).sin()).abs() < 1e-12);
 
@@ -169,26 +191,36 @@ fn records_every_channel_with_schemas_and_contents() {
     assert_eq!(path_value["timed_points"][2], json!([1.0, 1.0, 10.0]));
     let scan_value = &on("robot/scan").next().unwrap().value;
     assert_eq!(scan_value["ranges"], json!([1.5, 0.0, 2.5]), "error code 7 drawn as 0 m");
-    assert_eq!(scan_value["ranges_mm"], json!([1500, 7, 2500]));
+    assert_eq!(scan_value["range_codes"], json!([[1, 7]]), "the code kept beside");
     assert_eq!((&scan_value["start_angle"], &scan_value["frame_id"]), (&json!(-2.0), &json!("laser")));
     assert!((scan_value["end_angle"].as_f64().unwrap() + 1.98).abs() < 1e-12);
     assert_eq!((&scan_value["angle_min"], &scan_value["angle_increment"]), (&json!(-2.0), &json!(0.01)));
-    assert_eq!((&scan_value["points"], &scan_value["icp_ns"]), (&json!([[0.5, -0.25]]), &json!(12_345)));
+    assert_eq!((&scan_value["points"], &scan_value["icp_ns"]), (&json!(1), &json!(12_345)));
+    let point = on("robot/scan_points").next().unwrap();
+    assert_eq!((&point.value["x_mm"], &point.value["y_mm"], &point.value["obstacle"]), (&json!(500), &json!(-250), &json!(false)));
+    assert_eq!(point.log_time, t0 + 50 * 1_000_000, "a scan's points carry its stamp");
     assert_eq!(on("robot/command").next().unwrap().value["kind"], json!(3));
     assert_eq!(on("sim/encoder").next().unwrap().value["right_pulses"], json!(34));
-    let batches: Vec<_> = on("robot/timing").collect();
-    assert_eq!(batches[2].value["records"][99]["cycle"], json!(299));
+    let cycles: Vec<_> = on("robot/timing").collect();
+    assert_eq!((&cycles[299].value["cycle"], &cycles[299].value["wake"]), (&json!(299), &json!(t0 + 299 * 1_000_000 + 30_000)));
+    assert_eq!(on("sim/motor").next().unwrap().value["duty_right"], json!(0.75));
 
     let report = report_json(&path, &[]);
     assert_eq!((&report["cycles"], &report["cycles_lost"], &report["period_ns"]), (&json!(300), &json!(0), &json!(1_000_000)));
     assert_eq!(report["wake_latency_ns"]["max_ns"], json!(30_000));
     assert_eq!(report["scan_to_fix_ns"]["p50_ns"], json!(15_000_000));
 
-    python_reader_check(&path, &expected);
+    // The Python reader counts MCAP messages: column topics in batches.
+    let python_expected: Vec<(&str, usize)> = expected.iter().map(|&(t, n)| (t, if columns.contains(&t) { n.div_ceil(100) } else { n })).collect();
+    python_reader_check(&path, &python_expected);
 }
 
 /// The Python `mcap` package as a second official reader; skipped (with a note) where it is not
 /// installed (`pip install mcap`).
+fn on_topic<'a>(messages: &'a [common::Read_], topic: &'static str) -> impl Iterator<Item = &'a common::Read_> {
+    messages.iter().filter(move |m| m.topic == topic)
+}
+
 fn python_reader_check(path: &std::path::Path, expected: &[(&str, usize)]) {
     let script = r#"
 import json, sys
@@ -199,10 +231,15 @@ with open(sys.argv[1], "rb") as f:
     summary = reader.get_summary()
     for channel in summary.channels.values():
         schema = summary.schemas.get(channel.schema_id)
-        assert schema is not None and schema.encoding == "jsonschema", channel.topic
+        assert schema is not None, channel.topic
         json.loads(schema.data)
+        if channel.message_encoding == "robot-columns":
+            assert schema.encoding == "robot-columns" and json.loads(schema.data)["columns"], channel.topic
+        else:
+            assert schema.encoding == "jsonschema", channel.topic
     for schema, channel, message in reader.iter_messages():
-        json.loads(message.data)
+        if channel.message_encoding == "json":
+            json.loads(message.data)
         counts[channel.topic] = counts.get(channel.topic, 0) + 1
 print(json.dumps(counts))
 "#;
@@ -242,10 +279,11 @@ fn sigkill_leaves_a_file_readable_up_to_its_last_flush() {
     let end = Instant::now() + Duration::from_secs(30);
     let readable = loop {
         let n = if path.exists() { read_all(&path).0.iter().filter(|m| m.topic == "robot/timing").count() } else { 0 };
-        if n >= 20 {
+        // Rows: read_all expands the column batches.
+        if n >= 20 * TIMING_BATCH {
             break n;
         }
-        assert!(Instant::now() < end, "no flushed data after 30 s ({n} batches)");
+        assert!(Instant::now() < end, "no flushed data after 30 s ({n} cycle records)");
         std::thread::sleep(Duration::from_millis(100));
     };
     signal(&child, libc::SIGKILL);
@@ -257,11 +295,11 @@ fn sigkill_leaves_a_file_readable_up_to_its_last_flush() {
     let bytes = std::fs::read(&path).unwrap();
     assert!(!bytes.ends_with(mcap::MAGIC), "a killed recorder writes no footer");
     let (messages, _) = read_all(&path);
-    let batches: Vec<_> = messages.iter().filter(|m| m.topic == "robot/timing").collect();
-    assert!(batches.len() >= readable, "{} batches now, {readable} were readable before the kill", batches.len());
+    let cycles = messages.iter().filter(|m| m.topic == "robot/timing").count();
+    assert!(cycles >= readable, "{cycles} cycle records now, {readable} were readable before the kill");
     let report = report_json(&path, &[]);
     assert!(report["warning"].as_str().unwrap().contains("ends without its summary"));
-    assert_eq!(report["cycles"], json!(batches.len() * TIMING_BATCH));
+    assert_eq!(report["cycles"], json!(cycles));
     assert_eq!(report["cycles_lost"], json!(0));
 }
 
@@ -308,8 +346,9 @@ fn sigterm_finishes_the_file() {
     let child = spawn_recorder(&prefix, &path, &["--no-configs"]);
     let node = node();
     let status = publisher::<Status>(&node, &prefix);
+    // 100 ms apart: each one is written (the recorder thins 100 Hz status to changes and 10 Hz).
     for k in 1..=5 {
-        send(&status, &Status { stamp: Stamp::from_nanos(k), cycles: k, ..Default::default() });
+        send(&status, &Status { stamp: Stamp::from_nanos(k * 100_000_000), cycles: k, ..Default::default() });
     }
     signal(&child, libc::SIGTERM);
     let out = wait_with_watchdog(child, Duration::from_secs(30));

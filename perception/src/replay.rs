@@ -76,13 +76,35 @@ pub struct RecordedScan {
     pub angle_min: f64,
     /// Beam spacing, rad.
     pub angle_increment: f64,
-    /// Raw ranges, mm.
+    /// Raw ranges, mm (as recordings before the compact scan format wrote them; newer ones are
+    /// read from `ranges` and `range_codes`, see [`RecordedScan::raw_ranges`]).
+    #[serde(default)]
     pub ranges_mm: Vec<u16>,
+    /// Ranges, m (0 where the sensor sent an error code).
+    #[serde(default)]
+    pub ranges: Vec<f64>,
+    /// The error codes: `[beam, code]`.
+    #[serde(default)]
+    pub range_codes: Vec<[u16; 2]>,
     /// A pose fix was published for this scan.
     pub localized: bool,
 }
 
 impl RecordedScan {
+    /// Fills `ranges_mm` from `ranges` (mm × 0.001 written to round-trip, so × 1000 rounds back
+    /// exactly) and `range_codes` when the recording has no `ranges_mm`.
+    pub fn raw_ranges(mut self) -> RecordedScan {
+        if self.ranges_mm.is_empty() && !self.ranges.is_empty() {
+            self.ranges_mm = self.ranges.iter().map(|&m| (m * 1000.0).round().clamp(0.0, f64::from(u16::MAX)) as u16).collect();
+            for &[beam, code] in &self.range_codes {
+                if let Some(slot) = self.ranges_mm.get_mut(usize::from(beam)) {
+                    *slot = code;
+                }
+            }
+        }
+        self
+    }
+
     /// When the live loop picked the scan up (after draining commands and status).
     pub fn picked_stamp(&self) -> u64 {
         self.decoded_stamp.saturating_add(self.decode_ns)
@@ -142,7 +164,7 @@ pub fn load(path: &Path) -> Result<Recording, ReplayError> {
     let mut rec = Recording { path: path.to_path_buf(), ..Recording::default() };
     let read = file.for_each_message(|m| {
         match m.topic {
-            "robot/scan" => rec.scans.push(m.decode()?),
+            "robot/scan" => rec.scans.push(m.decode::<RecordedScan>()?.raw_ranges()),
             "robot/pose_fix" => rec.fixes.push(m.decode()?),
             "robot/command" => rec.commands.push(m.decode()?),
             "robot/status" => rec.status.push(m.decode()?),

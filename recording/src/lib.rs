@@ -1,6 +1,8 @@
-//! Reading a recording (`robot record`'s MCAP file): its JSON messages in file order, each with
-//! its topic, and typed decoding whose errors name the file, the topic and the message. Shared by
-//! `robot trace` and `perception replay`, which each pick the topics they need.
+//! Reading a recording (`robot record`'s MCAP file): its messages in file order, each with its
+//! topic, and typed decoding whose errors name the file, the topic and the message. Messages are
+//! JSON, or batches of rows in the recording's own binary `robot-columns` encoding ([`columns`]:
+//! 1 kHz channels); [`Message::records`] reads either as rows. Shared by `robot trace`,
+//! `perception replay` and the tests, which each pick the topics they need.
 //!
 //! A recording that ends without its summary (the recorder was killed) is read up to its last
 //! complete chunk and reported with a warning; a file that is not MCAP, or is damaged before its
@@ -21,6 +23,9 @@
 //! # let _ = read; Ok(()) }
 //! ```
 
+pub mod columns;
+
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use serde::de::DeserializeOwned;
@@ -77,8 +82,12 @@ pub struct Message<'a> {
     pub index: u64,
     /// Its log time (ns).
     pub log_time: u64,
-    /// The payload (JSON for our recorder).
+    /// The payload (JSON, or `robot-columns` when [`Message::columns`] is set).
     pub data: &'a [u8],
+    /// The channel's message encoding (`json`, `robot-columns`, …).
+    pub encoding: &'a str,
+    /// The column layout of a `robot-columns` message.
+    pub columns: Option<&'a columns::Schema>,
     path: &'a Path,
 }
 
@@ -86,13 +95,36 @@ impl Message<'_> {
     /// The payload as JSON of type `T`; an error names the file, topic, message and field.
     /// Floats parse back to the bits they were written from (serde_json `float_roundtrip`).
     pub fn decode<T: DeserializeOwned>(&self) -> Result<T, RecordingError> {
-        serde_json::from_slice(self.data).map_err(|e| RecordingError::Message {
-            path: self.path.to_path_buf(),
-            topic: self.topic.to_string(),
-            index: self.index,
-            log_time: self.log_time,
-            reason: e.to_string(),
-        })
+        if self.columns.is_some() {
+            return Err(self.error(format!("a batch of rows ({}): read it with records()", self.encoding)));
+        }
+        serde_json::from_slice(self.data).map_err(|e| self.error(e.to_string()))
+    }
+
+    /// Every row of the message as `T`: each row of a `robot-columns` batch; each element of a
+    /// JSON batch (`{"records": [...]}`, as `robot/timing` was written before the columns);
+    /// otherwise the one JSON message.
+    pub fn records<T: DeserializeOwned>(&self) -> Result<Vec<T>, RecordingError> {
+        if let Some(schema) = self.columns {
+            let rows = schema.decode(self.data).map_err(|e| self.error(e.0))?;
+            return rows
+                .into_iter()
+                .enumerate()
+                .map(|(i, row)| serde_json::from_value(serde_json::Value::Object(row)).map_err(|e| self.error(format!("row {i}: {e}"))))
+                .collect();
+        }
+        let value: serde_json::Value = serde_json::from_slice(self.data).map_err(|e| self.error(e.to_string()))?;
+        match value {
+            serde_json::Value::Object(mut map) if map.get("records").is_some_and(|r| r.is_array()) => {
+                let Some(serde_json::Value::Array(items)) = map.remove("records") else { return Ok(Vec::new()) };
+                items.into_iter().enumerate().map(|(i, item)| serde_json::from_value(item).map_err(|e| self.error(format!("record {i}: {e}")))).collect()
+            }
+            other => Ok(vec![serde_json::from_value(other).map_err(|e| self.error(e.to_string()))?]),
+        }
+    }
+
+    fn error(&self, reason: String) -> RecordingError {
+        RecordingError::Message { path: self.path.to_path_buf(), topic: self.topic.to_string(), index: self.index, log_time: self.log_time, reason }
     }
 }
 
@@ -144,6 +176,8 @@ impl McapFile {
         let complete = self.is_complete();
         let mut read = ReadSummary::default();
         let mut stream = std::panic::AssertUnwindSafe(stream);
+        // The column layout of each robot-columns channel, parsed once (an error names the topic).
+        let mut layouts: HashMap<u16, columns::Schema> = HashMap::new();
         loop {
             // mcap 0.26's chunk flattener sets no record length limit, so a damaged length near
             // 2^64 overflows an addition and panics inside the crate (found by this crate's
@@ -170,7 +204,20 @@ impl McapFile {
             };
             let index = read.messages;
             read.messages += 1;
-            each(Message { topic: &message.channel.topic, index, log_time: message.log_time, data: &message.data, path: &self.path })?;
+            let channel = &message.channel;
+            if channel.message_encoding == columns::ENCODING && !layouts.contains_key(&channel.id) {
+                let data = channel.schema.as_ref().map(|s| s.data.as_ref()).unwrap_or_default();
+                let layout = columns::Schema::parse(data).map_err(|e| RecordingError::Message {
+                    path: self.path.clone(),
+                    topic: channel.topic.clone(),
+                    index,
+                    log_time: message.log_time,
+                    reason: e.0,
+                })?;
+                layouts.insert(channel.id, layout);
+            }
+            let columns = layouts.get(&channel.id);
+            each(Message { topic: &channel.topic, index, log_time: message.log_time, data: &message.data, encoding: &channel.message_encoding, columns, path: &self.path })?;
         }
         Ok(read)
     }

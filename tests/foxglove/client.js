@@ -15,7 +15,7 @@ const WebSocket = require("ws");
 const [url, gx, gy, gtheta] = process.argv.slice(2);
 const goal = { x: Number(gx), y: Number(gy), theta: Number(gtheta) };
 const TIMEOUT_MS = 60000;
-const WANTED = ["robot/scan", "robot/odometry", "robot/pose_fix", "sim/truth", "robot/map", "tf"];
+const WANTED = ["robot/scan", "robot/odometry_pose", "robot/pose_fix", "sim/truth_pose", "robot/map", "tf"];
 
 const seen = {
   protocol: undefined,
@@ -61,7 +61,7 @@ const client = new FoxgloveClient({ ws });
 const channels = new Map(); // subscription id → channel
 const decoder = new TextDecoder();
 let published = false;
-const truths = []; // the last 2 s of sim/truth (100 Hz), to find the truth at a fix's scan stamp
+const truths = []; // the last 10 s of sim/truth_pose (20 Hz), to find the truth at a fix's scan stamp
 
 client.on("error", (e) => finish(1, e && e.message ? e.message : e));
 client.on("close", () => finish(1, "connection closed"));
@@ -95,14 +95,14 @@ client.on("message", ({ subscriptionId, timestamp, data }) => {
     case "robot/scan":
       seen.scan = { ranges: msg.ranges.length, frame_id: msg.frame_id, start_angle: msg.start_angle, end_angle: msg.end_angle, log_time: String(timestamp) };
       break;
-    case "robot/odometry":
+    case "robot/odometry_pose":
       // Only once perception has localised: before the operator's pose rt-loop's model is at 0.
       if (seen.pose_fix) seen.odometry = { x: msg.pose.position.x, y: msg.pose.position.y, frame_id: msg.frame_id, stamp: msg.stamp, truth: nearestTruth(msg.stamp) };
       break;
     case "robot/pose_fix":
       if (!seen.pose_fix) seen.pose_fix = { x: msg.pose.position.x, y: msg.pose.position.y, frame_id: msg.frame_id, scan_stamp: msg.scan_stamp };
       break;
-    case "sim/truth":
+    case "sim/truth_pose":
       seen.truth = { x: msg.pose.position.x, y: msg.pose.position.y, stamp: msg.stamp };
       truths.push(seen.truth);
       if (truths.length > 200) truths.shift();
@@ -118,13 +118,14 @@ client.on("message", ({ subscriptionId, timestamp, data }) => {
   }
 });
 
-// The truth sample nearest in stamp (CLOCK_MONOTONIC ns, as both messages carry it), if within 20 ms.
+// The truth sample nearest in stamp (CLOCK_MONOTONIC ns, as both messages carry it), if within
+// 30 ms (the view topic comes every 50 ms: ≤ 7 mm of travel at the fast run's 0.225 m/s).
 function nearestTruth(stamp) {
   let best;
   for (const t of truths) {
     if (!best || Math.abs(t.stamp - stamp) < Math.abs(best.stamp - stamp)) best = t;
   }
-  return best && Math.abs(best.stamp - stamp) <= 20e6 ? best : undefined;
+  return best && Math.abs(best.stamp - stamp) <= 30e6 ? best : undefined;
 }
 
 // What Foxglove's 3D panel sends for "publish pose" against a non-ROS server (json encoding).

@@ -67,6 +67,29 @@ impl Bus {
         Ok(TopicId(self.channels.len() - 1))
     }
 
+    /// Registers `topic` as `robot-columns` batches (the `recording` crate's binary encoding,
+    /// schema record = the column layout as JSON) named `schema_name`.
+    pub fn add_columns_topic(&mut self, topic: &str, schema_name: &str, schema: &recording::columns::Schema, metadata: BTreeMap<String, String>) -> Result<TopicId, RecordError> {
+        use recording::columns::ENCODING;
+        let channel = self
+            .context
+            .channel_builder(topic)
+            .message_encoding(ENCODING)
+            .schema(Schema::new(schema_name, ENCODING, schema.to_json()))
+            .metadata(metadata)
+            .build_raw()
+            .map_err(|e| RecordError::Channel { channel: topic.to_string(), reason: e.to_string() })?;
+        self.channels.push(channel);
+        Ok(TopicId(self.channels.len() - 1))
+    }
+
+    /// Writes one already encoded message (a column batch) stamped `log_time`.
+    pub fn write_bytes(&mut self, topic: TopicId, log_time: Stamp, data: &[u8]) -> Result<(), RecordError> {
+        self.channel(topic)?.log_with_meta(data, PartialMetadata::with_log_time(log_time.nanos));
+        self.messages += 1;
+        Ok(())
+    }
+
     /// Writes one message stamped `log_time` (its own CLOCK_MONOTONIC stamp).
     pub fn write(&mut self, topic: TopicId, log_time: Stamp, message: &Value) -> Result<(), RecordError> {
         let channel = self.channel(topic)?;

@@ -233,9 +233,11 @@ fn record_loop(
         let stopping = stop.load(Ordering::SeqCst);
         taps.drain(&mut bus)?;
         if stopping {
+            taps.flush(&mut bus)?;
             break;
         }
         if last_flush.elapsed() >= FLUSH_EVERY {
+            taps.flush(&mut bus)?;
             file.flush()?;
             last_flush = Instant::now();
         }

@@ -115,7 +115,6 @@ pub fn truth() -> Value {
 
 /// `robot/scan` as `foxglove.LaserScan` plus the record's own fields.
 pub fn scan() -> Value {
-    let point = array(json!({ "type": "number" }), "[x, y] in map, metres");
     object("foxglove.LaserScan", "one scan as perception saw and used it (robot/scan)", vec![
         ("timestamp", time("Timestamp of scan")),
         ("frame_id", json!({ "type": "string" })),
@@ -139,9 +138,9 @@ pub fn scan() -> Value {
         ("sensor_ms", integer("the sensor's 24-bit ms clock")),
         ("rms_m", json!({ "type": ["number", "null"], "description": "ICP RMS (null: no match attempted)" })),
         ("localized", json!({ "type": "boolean" })),
-        ("ranges_mm", array(json!({ "type": "integer" }), "raw ranges, error codes (< 20) kept")),
-        ("points", array(point.clone(), "filtered points used for matching")),
-        ("obstacles", array(point, "obstacle points")),
+        ("range_codes", array(array(json!({ "type": "integer" }), "[beam index, code]"), "the sensor's error codes (< 20 mm values), where `ranges` has 0; the raw ranges in mm are ranges × 1000 with these put back")),
+        ("points", integer("filtered points used for matching: the scan's rows in robot/scan_points")),
+        ("obstacles", integer("obstacle points: the scan's rows in robot/scan_points with `obstacle`")),
     ])
 }
 

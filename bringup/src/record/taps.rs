@@ -1,5 +1,11 @@
 //! One subscriber per channel, drained into the file. The list is checked against
 //! `shared_types::channels::ALL` by a test, so a new channel cannot be left unrecorded.
+//!
+//! Channels with a column layout (the 1 kHz ones and rt-loop's cycle records) are written as
+//! `robot-columns` batches of [`ROWS_PER_BATCH`] rows (one message per 100 ms instead of 100),
+//! the rest as one JSON message per sample (`robot/status` only when it changes or every 100 ms).
+//! Odometry and the truth also get a viewer's topic, `robot/odometry_pose` (10 Hz) and
+//! `sim/truth_pose` (20 Hz), `foxglove.PoseInFrame` JSON as before, as `tf` has map → base.
 
 use std::collections::BTreeMap;
 
@@ -11,6 +17,8 @@ use shared_types::channels::{
 };
 use shared_types::Stamp;
 
+use recording::columns::Cell;
+
 use super::encode::{frame_transform, Recordable};
 use super::schemas;
 use super::bus::{Bus, TopicId};
@@ -18,10 +26,14 @@ use super::RecordError;
 
 /// map → base transforms are written at most this often (odometry comes at 1 kHz; a viewer
 /// interpolates between transforms).
-const TF_EVERY_NS: u64 = 20_000_000;
+const TF_EVERY_NS: u64 = 50_000_000;
+/// Rows per `robot-columns` message.
+pub const ROWS_PER_BATCH: usize = 100;
 
 trait Drain {
     fn drain(&mut self, sink: &mut Bus) -> Result<(), RecordError>;
+    /// Writes the rows waiting for a full batch (at each file flush and at the end).
+    fn flush(&mut self, sink: &mut Bus) -> Result<(), RecordError>;
     fn topic(&self) -> &'static str;
     fn count(&self) -> u64;
     fn tf_count(&self) -> u64;
@@ -34,6 +46,15 @@ struct Tap<T: Recordable> {
     tf_count: u64,
     summary: Option<TopicId>,
     count: u64,
+    /// The viewer's topic, how often it is written (ns) and the stamp last written to it.
+    view: Option<(TopicId, u64, Stamp)>,
+    /// The side topic of column batches (one message per sample).
+    side: Option<TopicId>,
+    /// The last sample written (JSON channels that skip samples not worth writing).
+    last: Option<T>,
+    /// Rows not written yet (column channels) and the newest row's log time.
+    pending: Vec<Vec<Cell>>,
+    pending_log_time: Stamp,
 }
 
 impl<T: Recordable> Drain for Tap<T> {
@@ -41,7 +62,29 @@ impl<T: Recordable> Drain for Tap<T> {
         let receive_error = |e: &dyn std::fmt::Debug| RecordError::Channel { channel: T::SPEC.name.into(), reason: format!("receive: {e:?}") };
         while let Some(sample) = self.subscriber.receive().map_err(|e| receive_error(&e))? {
             let payload = sample.payload();
-            sink.write(self.topic_id, payload.log_time(), &payload.to_json())?;
+            if T::columns().is_some() {
+                payload.rows(&mut self.pending);
+                self.pending_log_time = payload.log_time();
+                if self.pending.len() >= ROWS_PER_BATCH {
+                    self.flush(sink)?;
+                }
+            } else if self.last.is_none_or(|last| payload.worth_writing(&last)) {
+                sink.write(self.topic_id, payload.log_time(), &payload.to_json())?;
+                self.last = Some(*payload);
+            }
+            if let (Some(side), Some((name, schema))) = (self.side, T::side_columns()) {
+                let mut rows = Vec::new();
+                payload.side_rows(&mut rows);
+                let data = schema.encode(&rows).map_err(|e| RecordError::Encode { topic: name.into(), reason: e.0 })?;
+                sink.write_bytes(side, payload.log_time(), &data)?;
+            }
+            if let Some((view_id, every, last)) = &mut self.view {
+                let stamp = payload.log_time();
+                if stamp.nanos >= last.nanos.saturating_add(*every) || last.is_zero() {
+                    sink.write(*view_id, stamp, &payload.to_json())?;
+                    *last = stamp;
+                }
+            }
             self.count += 1;
             if let Some(summary) = self.summary.and_then(|id| payload.summary().map(|s| (id, s))) {
                 sink.write(summary.0, payload.log_time(), &summary.1)?;
@@ -54,6 +97,17 @@ impl<T: Recordable> Drain for Tap<T> {
                 }
             }
         }
+        Ok(())
+    }
+    fn flush(&mut self, sink: &mut Bus) -> Result<(), RecordError> {
+        let Some(schema) = T::columns() else { return Ok(()) };
+        if self.pending.is_empty() {
+            return Ok(());
+        }
+        let data = schema.encode(&self.pending).map_err(|e| RecordError::Encode { topic: T::SPEC.name.into(), reason: e.0 })?;
+        // The batch exists once its newest row does.
+        sink.write_bytes(self.topic_id, self.pending_log_time, &data)?;
+        self.pending.clear();
         Ok(())
     }
     fn topic(&self) -> &'static str {
@@ -84,8 +138,23 @@ fn tap<T: Recordable>(node: &Node<ipc::Service>, prefix: &str, sink: &mut Bus, t
         ("rate_hz".to_string(), spec.rate_hz.to_string()),
         ("subscriber_buffer".to_string(), spec.subscriber_buffer.to_string()),
     ]);
-    let topic_id = sink.add_topic(spec.name, T::schema_name(), &T::schema(), metadata)?;
-    Ok(Box::new(Tap::<T> { subscriber, topic_id, tf: tf.map(|id| (id, Stamp::ZERO)), tf_count: 0, summary, count: 0 }))
+    let (topic_id, view) = match T::columns() {
+        Some(columns) => {
+            let view = match T::view() {
+                Some((name, every)) => Some((sink.add_topic(name, T::schema_name(), &T::schema(), BTreeMap::new())?, every, Stamp::ZERO)),
+                None => None,
+            };
+            let name = format!("robot.{}Columns", T::schema_name().trim_start_matches("robot.").trim_start_matches("foxglove."));
+            (sink.add_columns_topic(spec.name, &name, &columns, metadata)?, view)
+        }
+        None => (sink.add_topic(spec.name, T::schema_name(), &T::schema(), metadata)?, None),
+    };
+    let side = match T::side_columns() {
+        Some((name, schema)) => Some(sink.add_columns_topic(name, &format!("robot.{}Columns", name.rsplit('/').next().unwrap_or(name)), &schema, BTreeMap::new())?),
+        None => None,
+    };
+    let pending = Vec::with_capacity(ROWS_PER_BATCH + shared_types::channels::TIMING_BATCH);
+    Ok(Box::new(Tap::<T> { subscriber, topic_id, tf: tf.map(|id| (id, Stamp::ZERO)), tf_count: 0, summary, count: 0, view, side, last: None, pending, pending_log_time: Stamp::ZERO }))
 }
 
 impl Taps {
@@ -122,7 +191,15 @@ impl Taps {
         Ok(())
     }
 
-    /// Messages written per channel topic, and the map → base transforms as `tf`.
+    /// Writes every partial column batch (what a crash could otherwise lose beyond the flush).
+    pub fn flush(&mut self, sink: &mut Bus) -> Result<(), RecordError> {
+        for tap in &mut self.taps {
+            tap.flush(sink)?;
+        }
+        Ok(())
+    }
+
+    /// Samples recorded per channel topic, and the map → base transforms as `tf`.
     pub fn counts(&self) -> BTreeMap<String, u64> {
         let mut counts: BTreeMap<String, u64> = self.taps.iter().map(|t| (t.topic().to_string(), t.count())).collect();
         counts.insert("tf".into(), self.taps.iter().map(|t| t.tf_count()).sum());

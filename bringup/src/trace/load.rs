@@ -29,6 +29,12 @@ pub struct Cycle {
     pub cycle: u64,
     /// Sequence of the pose fix applied in this cycle (0: none).
     pub applied_pose_fix_seq: u64,
+    /// Time the cycle advanced the model by, ns (0 in recordings made before it was recorded).
+    #[serde(default)]
+    pub step_ns: u64,
+    /// `CycleRecord` flags (`LONG_STEP`, `STEP_BOUNDED`; 0 in older recordings).
+    #[serde(default)]
+    pub flags: u32,
 }
 
 /// The stamps of one pose fix.
@@ -61,11 +67,6 @@ pub struct ScanTiming {
     pub plan_ns: u64,
 }
 
-#[derive(Deserialize)]
-struct Batch {
-    records: Vec<Cycle>,
-}
-
 /// The timing traces of one recording.
 #[derive(Debug, Clone, Default)]
 pub struct Trace {
@@ -87,7 +88,8 @@ pub fn load(path: &Path) -> Result<Trace, TraceError> {
     let mut trace = Trace::default();
     let read = file.for_each_message(|m| {
         match m.topic {
-            "robot/timing" => trace.cycles.extend(m.decode::<Batch>()?.records),
+            // Column batches now, `{"records": [...]}` JSON in older recordings: records() reads both.
+            "robot/timing" => trace.cycles.extend(m.records::<Cycle>()?),
             "robot/pose_fix" => trace.fixes.push(m.decode()?),
             "robot/scan" => trace.scans.push(m.decode()?),
             _ => {}

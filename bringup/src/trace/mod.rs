@@ -105,6 +105,8 @@ fn print_text(r: &Report) {
     row("scan → scan record", &p.scan_to_publish_ns, "ms", ms);
     let a = &r.anomalies;
     println!("deadline misses: {} ({} deadlines skipped)", r.deadline_misses, r.deadlines_skipped);
+    let max_step = r.max_step_ns.map(|s| format!(", longest step {:.3} ms", s as f64 * 1e-6)).unwrap_or_default();
+    println!("long steps (measured time after skipped deadlines): {} ({} bounded){max_step}", r.long_steps, r.bounded_steps);
     for m in a.missed_deadlines.iter().take(20) {
         let why = if m.woke_after_next_deadline { "woke after the next deadline" } else { "computed past the next deadline" };
         println!("  cycle {} at t = {:.4} s, {:.1} µs past the next deadline ({why})", m.cycle, m.t_s, m.late_by_ns as f64 * 1e-3);

@@ -16,6 +16,8 @@
 
 use serde::Serialize;
 
+use shared_types::channels::timing::flags::{LONG_STEP, STEP_BOUNDED};
+
 use super::anomalies::{self, Anomalies, Thresholds};
 use super::load::{Cycle, Trace};
 
@@ -102,6 +104,13 @@ pub struct Report {
     pub deadline_misses: usize,
     /// Grid deadlines lost to those misses (rt-loop's `overruns`).
     pub deadlines_skipped: u64,
+    /// Cycles that advanced the model by the measured gap after skipped deadlines
+    /// (`CycleRecord` flag `LONG_STEP`; 0 in recordings made before the flags were recorded).
+    pub long_steps: usize,
+    /// Of those, cycles whose gap exceeded rt-loop's bound and were cut to it (`STEP_BOUNDED`).
+    pub bounded_steps: usize,
+    /// The longest step a cycle advanced by, ns (`None` when no record has `step_ns`).
+    pub max_step_ns: Option<u64>,
     /// Pose fixes recorded.
     pub pose_fixes: usize,
     /// `publish − scan_received` per pose fix.
@@ -170,6 +179,9 @@ pub fn report(file: &str, trace: &Trace, thresholds: &Thresholds) -> Report {
         compute_ns: Summary::of(&compute),
         deadline_misses: anomalies.missed_deadlines.len(),
         deadlines_skipped: anomalies.missed_deadlines.iter().map(|m| m.deadlines_skipped).sum(),
+        long_steps: cycles.iter().filter(|c| c.flags & LONG_STEP != 0).count(),
+        bounded_steps: cycles.iter().filter(|c| c.flags & STEP_BOUNDED != 0).count(),
+        max_step_ns: cycles.iter().map(|c| c.step_ns).filter(|&s| s > 0).max(),
         pose_fixes: trace.fixes.len(),
         scan_to_fix_ns: Summary::of(&trace.fixes.iter().map(|f| diff(f.publish_stamp, f.scan_received_stamp)).collect::<Vec<_>>()),
         fixes_applied: applied.len(),

@@ -125,13 +125,22 @@ pub fn read_all(path: &Path) -> (Vec<Read_>, bool) {
     let mut clean = true;
     for message in mcap::MessageStream::new(&bytes).unwrap() {
         match message {
-            Ok(m) => out.push(Read_ {
-                topic: m.channel.topic.clone(),
-                schema: m.channel.schema.as_ref().map(|s| (s.name.clone(), s.encoding.clone())),
-                encoding: m.channel.message_encoding.clone(),
-                log_time: m.log_time,
-                value: serde_json::from_slice(&m.data).unwrap(),
-            }),
+            Ok(m) => {
+                let read = |value| Read_ {
+                    topic: m.channel.topic.clone(),
+                    schema: m.channel.schema.as_ref().map(|s| (s.name.clone(), s.encoding.clone())),
+                    encoding: m.channel.message_encoding.clone(),
+                    log_time: m.log_time,
+                    value,
+                };
+                if m.channel.message_encoding == recording::columns::ENCODING {
+                    // A column batch: one entry per row, decoded with the layout in its schema.
+                    let layout = recording::columns::Schema::parse(&m.channel.schema.as_ref().unwrap().data).unwrap();
+                    out.extend(layout.decode(&m.data).unwrap().into_iter().map(|row| read(Value::Object(row))));
+                } else {
+                    out.push(read(serde_json::from_slice(&m.data).unwrap()));
+                }
+            }
             Err(_) => {
                 clean = false;
                 break;
