@@ -137,3 +137,38 @@ fn a_file_that_is_not_mcap_or_absent_is_named() {
     let e = McapFile::open(&dir.path().join("absent.mcap")).unwrap_err();
     assert!(matches!(e, RecordingError::Io { .. }) && e.to_string().contains("absent.mcap"), "{e}");
 }
+
+#[test]
+fn column_batches_and_old_json_batches_read_as_rows() {
+    #[derive(Debug, Deserialize, PartialEq)]
+    struct Cycle {
+        cycle: u64,
+        wake: u64,
+    }
+    let (_dir, path) = temp("columns.mcap");
+    let layout = columns::Schema::new(vec![columns::Column::new("cycle", columns::Kind::U64, ""), columns::Column::new("wake", columns::Kind::U64, "")]).unwrap();
+    let rows: Vec<Vec<columns::Cell>> = (0..3u64).map(|i| vec![columns::Cell::U64(i), columns::Cell::U64(1_000_000 * i + 7)]).collect();
+    let data = layout.encode(&rows).unwrap();
+    {
+        let file = std::io::BufWriter::new(std::fs::File::create(&path).unwrap());
+        let mut w = mcap::WriteOptions::new().compression(None).profile("").create(file).unwrap();
+        let schema = w.add_schema("robot.TimingBatchColumns", columns::ENCODING, &layout.to_json()).unwrap();
+        let id = w.add_channel(schema, "robot/timing", columns::ENCODING, &BTreeMap::new()).unwrap();
+        w.write_to_known_channel(&mcap::records::MessageHeader { channel_id: id, sequence: 0, log_time: 5, publish_time: 5 }, &data).unwrap();
+        let schema = w.add_schema("robot.TimingBatch", "jsonschema", b"{}").unwrap();
+        let old = w.add_channel(schema, "old/timing", "json", &BTreeMap::new()).unwrap();
+        w.write_to_known_channel(&mcap::records::MessageHeader { channel_id: old, sequence: 1, log_time: 6, publish_time: 6 }, br#"{"records":[{"cycle":9,"wake":10}]}"#).unwrap();
+        w.finish().unwrap();
+    }
+    let file = McapFile::open(&path).unwrap();
+    let mut got = Vec::new();
+    file.for_each_message(|m| {
+        if m.topic == "robot/timing" {
+            assert!(m.decode::<Cycle>().unwrap_err().to_string().contains("records()"));
+        }
+        got.extend(m.records::<Cycle>()?);
+        Ok(())
+    })
+    .unwrap();
+    assert_eq!(got, [Cycle { cycle: 0, wake: 7 }, Cycle { cycle: 1, wake: 1_000_007 }, Cycle { cycle: 2, wake: 2_000_007 }, Cycle { cycle: 9, wake: 10 }]);
+}
