@@ -81,7 +81,7 @@ impl<T: Recordable> Drain for Tap<T> {
             if let Some((view_id, every, last)) = &mut self.view {
                 let stamp = payload.log_time();
                 if stamp.nanos >= last.nanos.saturating_add(*every) || last.is_zero() {
-                    sink.write(*view_id, stamp, &payload.to_json())?;
+                    sink.write(*view_id, stamp, &view_json(payload.to_json()))?;
                     *last = stamp;
                 }
             }
@@ -121,6 +121,15 @@ impl<T: Recordable> Drain for Tap<T> {
     }
 }
 
+/// A viewer's pose message: the `foxglove.PoseInFrame` fields and the sample's stamp, nothing
+/// else (the full rows are in the column batches).
+fn view_json(mut full: serde_json::Value) -> serde_json::Value {
+    if let serde_json::Value::Object(map) = &mut full {
+        map.retain(|k, _| matches!(k.as_str(), "timestamp" | "frame_id" | "pose" | "stamp" | "seq"));
+    }
+    full
+}
+
 /// Every channel's subscriber.
 pub struct Taps {
     taps: Vec<Box<dyn Drain>>,
@@ -141,7 +150,13 @@ fn tap<T: Recordable>(node: &Node<ipc::Service>, prefix: &str, sink: &mut Bus, t
     let (topic_id, view) = match T::columns() {
         Some(columns) => {
             let view = match T::view() {
-                Some((name, every)) => Some((sink.add_topic(name, T::schema_name(), &T::schema(), BTreeMap::new())?, every, Stamp::ZERO)),
+                Some((name, every)) => {
+                    let schema = schemas::pose_in_frame(&format!("{} at most every {} ms, for viewers (all samples: {})", spec.name, every / 1_000_000, spec.name), vec![
+                        ("stamp", serde_json::json!({ "type": "integer", "description": "the sample's stamp (CLOCK_MONOTONIC ns)" })),
+                        ("seq", serde_json::json!({ "type": "integer", "description": "rt-loop's cycle (odometry only)" })),
+                    ]);
+                    Some((sink.add_topic(name, "foxglove.PoseInFrame", &schema, BTreeMap::new())?, every, Stamp::ZERO))
+                }
                 None => None,
             };
             let name = format!("robot.{}Columns", T::schema_name().trim_start_matches("robot.").trim_start_matches("foxglove."));

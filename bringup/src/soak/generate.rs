@@ -86,7 +86,7 @@ pub fn generate(dir: &Path, index: usize, seed: u64, map: &SoakMap, robot: &Path
     // The empty world of the map, for drawing free poses.
     let (_, grid) = shared_types::map::load_map(&map.yaml).with_context(|| format!("{}", map.yaml.display()))?;
     let empty = sim::world::World::new(grid.clone(), Vec::new(), &robot_cfg.geometry);
-    let mut planner = Planner::new(&grid, settings).map_err(|e| anyhow::anyhow!("{}: {e}", map.yaml.display()))?;
+    let mut planner = Planner::new(&grid, settings.clone()).map_err(|e| anyhow::anyhow!("{}: {e}", map.yaml.display()))?;
     let (lo, hi) = grid_bounds(&grid);
     let free_pose = |rng: &mut StdRng| -> Option<Pose2> {
         for _ in 0..2000 {
@@ -148,6 +148,7 @@ pub fn generate(dir: &Path, index: usize, seed: u64, map: &SoakMap, robot: &Path
     }
 
     let (mut placed, mut appearing, mut movers) = (0, 0, 0);
+    let mut blocked = grid.clone();
     let boxes = rng.random_range(0..=4usize);
     for b in 0..boxes {
         for _ in 0..50 {
@@ -159,6 +160,15 @@ pub fn generate(dir: &Path, index: usize, seed: u64, map: &SoakMap, robot: &Path
                 continue;
             }
             let (w, h, yaw) = (rng.random_range(0.15..0.35), rng.random_range(0.15..0.35), rng.random_range(0.0..std::f64::consts::PI));
+            // The goal must stay reachable with every box in place (the robot drives around
+            // them; a run that can only wait for a box to go away tests nothing).
+            let mut with_box = blocked.clone();
+            paint_box(&mut with_box, x, y, w, h, yaw);
+            let reachable = Planner::new(&with_box, settings.clone()).is_ok_and(|mut p| p.plan(start, goal, 1, Stamp::now(), &mut timed).is_ok());
+            if !reachable {
+                continue;
+            }
+            blocked = with_box;
             let appear = rng.random_bool(0.5).then(|| rng.random_range(3.0..25.0));
             let _ = write!(text, "\n[[obstacles]]\nname = \"box{}\"\nshape = \"box\"\nsize = [{w}, {h}]\nyaw = {yaw}\nat = [{x}, {y}]\n", b + 1);
             match appear {
@@ -214,6 +224,20 @@ pub fn generate(dir: &Path, index: usize, seed: u64, map: &SoakMap, robot: &Path
         movers,
         faults,
     })
+}
+
+/// Marks the cells under a `w` × `h` box at (x, y) rotated by `yaw` as occupied.
+fn paint_box(grid: &mut shared_types::map::OccupancyGrid, x: f64, y: f64, w: f64, h: f64, yaw: f64) {
+    let (s, c) = yaw.sin_cos();
+    let step = grid.resolution * 0.5;
+    let (nx, ny) = ((w / step).ceil() as i64, (h / step).ceil() as i64);
+    for i in 0..=nx {
+        for j in 0..=ny {
+            let (u, v) = (-w / 2.0 + w * i as f64 / nx as f64, -h / 2.0 + h * j as f64 / ny as f64);
+            let (cx, cy) = grid.cell_of(x + c * u - s * v, y + s * u + c * v);
+            grid.set(cx, cy, 100);
+        }
+    }
 }
 
 /// The unit direction of the route at point `p` (towards the next point).

@@ -39,7 +39,7 @@ pub struct SoakArgs {
     #[arg(long, default_value = "soak")]
     pub out: PathBuf,
     /// Give up on a run after this long (s).
-    #[arg(long, default_value_t = 240.0)]
+    #[arg(long, default_value_t = 150.0)]
     pub timeout: f64,
 }
 
