@@ -41,8 +41,11 @@ struct TruthRow {
     scenario_time_s: f64,
 }
 
-/// Below this the robot counts as standing (m/s, rad/s).
-const STANDING: (f64, f64) = (0.005, 0.02);
+/// Below this the robot counts as standing (m/s, rad/s): under a tenth of the fast run's
+/// 0.225 m/s, what is left of a stop while it brakes.
+const STANDING: (f64, f64) = (0.02, 0.1);
+/// An obstacle moving at least this fast (m/s) drove into what it hit.
+const MOVING_MPS: f64 = 0.05;
 
 /// Every contact of the run recorded at `recording`, classified against `scenario`.
 pub fn collisions(recording: &Path, scenario: &Scenario) -> Result<Vec<Collision>> {
@@ -89,9 +92,19 @@ fn classify(scenario: &Scenario, prev: &TruthRow, row: &TruthRow) -> Collision {
     let obstacle = scenario.world.obstacles().iter().find(|o| with == format!("obstacle `{}`", o.name));
     let (robot_fault, why) = match obstacle {
         Some(o) if (t - o.appear_s).abs() < 0.3 => (false, format!("`{}` appeared on the robot", o.name)),
-        Some(o) if standing && o.waypoints.len() > 1 => (false, format!("`{}` drove into the standing robot", o.name)),
+        Some(o) if standing && obstacle_speed(o, t) >= MOVING_MPS => {
+            (false, format!("`{}` ({:.2} m/s) drove into the robot standing ({:.3} m/s)", o.name, obstacle_speed(o, t), prev.v.abs()))
+        }
         _ if standing => (true, "the robot stood, but nothing moved into it".to_string()),
         _ => (true, format!("the robot drove into it at {:.3} m/s", prev.v.abs())),
     };
     Collision { t_s: t, at: [pose.x, pose.y], with, robot_speed_mps: prev.v, robot_fault, why }
+}
+
+/// The obstacle's speed around time `t` (m/s), from its waypoints.
+fn obstacle_speed(o: &sim::world::Obstacle, t: f64) -> f64 {
+    match (o.centre(t - 0.05), o.centre(t + 0.05)) {
+        (Some(a), Some(b)) => (b.0 - a.0).hypot(b.1 - a.1) / 0.1,
+        _ => 0.0,
+    }
 }
