@@ -34,7 +34,11 @@ impl McapFile {
             .profile("")
             .library(concat!("robot-recorder/", env!("CARGO_PKG_VERSION"), " (foxglove SDK)"))
             // Chunks close at the 1 s flush at the latest; this bounds them on busy seconds.
-            .chunk_size(Some(1 << 20));
+            .chunk_size(Some(1 << 20))
+            // No per-chunk message index records (16 bytes a message, 5 % of the fast run's
+            // file): they are optional (MCAP spec), readers find messages through the chunk
+            // index in the summary or by reading the chunks, as a cut-short file is read anyway.
+            .emit_message_indexes(false);
         let handle = McapWriter::with_options(options)
             .context(bus.context())
             .create(BufWriter::new(file))
