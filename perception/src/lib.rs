@@ -8,5 +8,6 @@ pub mod localize;
 pub mod odom_history;
 pub mod pipeline;
 pub mod plan;
+pub mod relocalise;
 pub mod replay;
 pub mod slam;

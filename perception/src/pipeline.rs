@@ -132,6 +132,22 @@ impl Pipeline {
         self.localizer.forget_previous();
     }
 
+    /// A match from the pose the operator gave, or from a global fix, has held (the per-scan
+    /// tracker is localised).
+    pub fn localized(&self) -> bool {
+        self.localized_once
+    }
+
+    /// A global fix (issue 13) at `pose`: track from it, and plan from it at once when a goal is
+    /// set (the old plan started where the robot was believed to be). Returns whether a new plan
+    /// was made.
+    pub fn relocalised(&mut self, pose: Pose2, stamp: Stamp) -> Result<bool, PlanError> {
+        self.localized_once = true;
+        self.localizer.forget_previous();
+        let Some(goal) = self.goal else { return Ok(false) };
+        self.replanner.plan_to(pose, goal, stamp, &mut self.path).map(|_| true)
+    }
+
     /// A new goal: plan from `from` at once (thesis §7) once the robot is localised; before that
     /// the first matched scan plans (so its obstacles are already in the overlay). Returns
     /// whether a new plan was made; on failure the goal is kept and every scan tries again (the

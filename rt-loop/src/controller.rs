@@ -220,6 +220,15 @@ impl Controller {
         if !(valid_pose(&fix.pose_in_map) && valid_stamp(fix.scan_stamp, now) && plausible) {
             return self.reject();
         }
+        if fix.reset {
+            // A global relocalisation (issue 13): the pose outright, in any state.
+            let pose = self.model.reset_at(fix.scan_stamp, fix.pose_in_map);
+            self.last_fix = now;
+            self.laser = Some(pose);
+            self.last_fix_scan = self.last_fix_scan.max(fix.scan_stamp);
+            self.counters.pose_fixes_applied += 1;
+            return;
+        }
         if fix.degenerate {
             return;
         }
@@ -242,15 +251,22 @@ impl Controller {
         self.heartbeat = self.heartbeat.max(msg.publish_stamp);
         let event = if msg.too_close {
             Event::TooClose
+        } else if msg.flags & safety_flags::LOST != 0 {
+            Event::Lost
         } else if msg.flags & safety_flags::NO_PATH != 0 {
             Event::NoPath
         } else {
             Event::Clear
         };
         let was_blocked = self.machine.state() == RunState::Blocked;
-        if self.machine.handle(event).is_some() && was_blocked {
+        let was_lost = self.machine.reason() == shared_types::channels::status::reason::LOST;
+        if self.machine.handle(event).is_some() && was_blocked && self.machine.state() != RunState::Blocked {
             // Resuming: the pose-fix timeout counts from here, not from before the stop.
             self.start_driving(now);
+            if was_lost {
+                // Relocalised: follow the plan from the point nearest the new pose.
+                self.trajectory.restart_at_nearest(self.model.pose());
+            }
         }
     }
 

@@ -74,6 +74,20 @@ impl Model {
         self.pending = [0.0; 3];
     }
 
+    /// Replaces the model pose outright with a laser pose valid at `scan_stamp` (a global
+    /// relocalisation, issue 13; not the P correction, which would drive the robot along the
+    /// jump): the pose now is the laser pose moved by what the model did since `scan_stamp`.
+    /// History and pending corrections belonged to the old belief and are forgotten. Returns
+    /// the new pose. Real-time safe: arithmetic only.
+    pub fn reset_at(&mut self, scan_stamp: Stamp, laser: Pose2) -> Pose2 {
+        let now = match self.at(scan_stamp) {
+            Some((then, _)) => laser.compose(&then.inverse().compose(&self.pose)),
+            None => laser,
+        };
+        self.set_pose(Pose2::new(now.x, now.y, wrap_angle(now.theta)));
+        self.pose
+    }
+
     /// Advances the model by one cycle of `dt` seconds with body speeds (v, ω) and feeds the
     /// fraction `gain·dt` of the pending correction in (thesis §8: the P correction's output is
     /// added to what is integrated), then records the pose at `stamp`.
@@ -210,6 +224,25 @@ mod tests {
             m.integrate(Stamp::from_nanos(t), 0.0, 0.0, 0.001);
         }
         assert!((m.pose().x - 0.1).abs() < 1e-6, "{:?}", m.pose());
+    }
+
+    #[test]
+    fn a_reset_replaces_the_pose_and_adds_the_motion_since_the_scan() {
+        // The model believes it drives along x from the origin; the scan at 0.5 s says it was
+        // at (2, 3) facing +y then. It drove 0.01 m more since, so it is at (2, 3.01) now.
+        let mut m = Model::new(Pose2::default(), 4000, 1.0, 0.5);
+        for k in 1..=1000u64 {
+            m.integrate(Stamp::from_nanos(k * MS), 0.02, 0.0, 0.001);
+        }
+        let now = m.reset_at(Stamp::from_nanos(500 * MS), Pose2::new(2.0, 3.0, std::f64::consts::FRAC_PI_2));
+        assert!((now.x - 2.0).abs() < 1e-6 && (now.y - 3.01).abs() < 1e-6, "{now:?}");
+        assert!((now.theta - std::f64::consts::FRAC_PI_2).abs() < 1e-9);
+        assert_eq!(m.pose(), now);
+        assert_eq!(m.pending(), (0.0, 0.0), "no P correction along the jump");
+        // A jump far beyond the outlier bound is taken (it is a reset), and the next fix is
+        // judged against the new pose.
+        m.record(Stamp::from_nanos(1001 * MS));
+        assert!(m.apply_fix(Stamp::from_nanos(1001 * MS), Pose2::new(2.0, 3.02, std::f64::consts::FRAC_PI_2)).is_ok());
     }
 
     #[test]

@@ -30,6 +30,8 @@ pub enum Event {
     /// Perception has no path to the goal: the plan in force is blocked and no other exists
     /// (thesis §9 Z4: stop and replan; it retries every scan).
     NoPath,
+    /// Perception is lost (`safety::flags::LOST`, issue 13): stand until it has relocalised.
+    Lost,
     /// Perception says the stop zone is clear (and a path exists).
     Clear,
     /// Perception's heartbeat is older than the limit.
@@ -90,6 +92,16 @@ impl Machine {
                 self.stops = self.stops.saturating_add(1);
                 (S::Blocked, if event == E::NoPath { reason::NO_PATH } else { reason::TOO_CLOSE })
             }
+            // Lost: stand; once relocalised the plan starts from the new pose, whose heading is
+            // not the old path's, so the run resumes by aligning (issue 13).
+            (_, E::Lost) if driving => {
+                self.resume = S::Aligning;
+                (S::Blocked, reason::LOST)
+            }
+            (S::Blocked, E::Lost) if self.reason != reason::LOST => {
+                self.resume = S::Aligning;
+                (S::Blocked, reason::LOST)
+            }
             (S::Blocked, E::Clear) => (self.resume, reason::NONE),
             (S::Aligning | S::Following | S::FinalTurn | S::Blocked, E::Stop) => (S::Waiting, reason::OPERATOR_STOP),
             (S::Aligning | S::Following | S::FinalTurn | S::Blocked, E::HeartbeatLost) => (S::Fault, reason::HEARTBEAT_LOST),
@@ -146,6 +158,10 @@ mod tests {
         (S::Following, E::NoPath, S::Blocked, reason::NO_PATH),
         (S::FinalTurn, E::NoPath, S::Blocked, reason::NO_PATH),
         (S::Blocked, E::Clear, S::Following, reason::NONE),
+        (S::Aligning, E::Lost, S::Blocked, reason::LOST),
+        (S::Following, E::Lost, S::Blocked, reason::LOST),
+        (S::FinalTurn, E::Lost, S::Blocked, reason::LOST),
+        (S::Blocked, E::Lost, S::Blocked, reason::LOST),
         (S::Aligning, E::Stop, S::Waiting, reason::OPERATOR_STOP),
         (S::Following, E::Stop, S::Waiting, reason::OPERATOR_STOP),
         (S::FinalTurn, E::Stop, S::Waiting, reason::OPERATOR_STOP),
@@ -194,11 +210,27 @@ mod tests {
     }
 
     #[test]
+    fn lost_stands_then_resumes_by_aligning_and_is_not_a_stop() {
+        for phase in [S::Aligning, S::Following, S::FinalTurn] {
+            let mut m = machine_in(phase);
+            assert_eq!(m.handle(E::Lost), Some(S::Blocked));
+            assert_eq!(m.reason(), reason::LOST);
+            assert_eq!(m.handle(E::Lost), None, "lost again while lost changes nothing");
+            assert_eq!(m.handle(E::Clear), Some(S::Aligning), "after {phase:?}");
+            assert_eq!(m.stops(), 0);
+        }
+        // Lost while blocked by something too close: still lost once that clears.
+        let mut m = machine_in(S::Blocked);
+        assert_eq!(m.handle(E::Lost), Some(S::Blocked));
+        assert_eq!((m.reason(), m.handle(E::Clear)), (reason::LOST, Some(S::Aligning)));
+    }
+
+    #[test]
     fn every_other_pair_is_ignored() {
         let all_states = [S::Waiting, S::Aligning, S::Following, S::Blocked, S::FinalTurn, S::Done, S::Fault];
         let all_events = [
             E::Start { has_path: true }, E::Start { has_path: false }, E::Stop, E::Reset, E::NewPlan, E::Aligned,
-            E::GoalReached, E::FinalAligned, E::TooClose, E::NoPath, E::Clear, E::HeartbeatLost, E::PoseFixLost,
+            E::GoalReached, E::FinalAligned, E::TooClose, E::NoPath, E::Lost, E::Clear, E::HeartbeatLost, E::PoseFixLost,
             E::InvalidInput, E::MotorError,
         ];
         for from in all_states {

@@ -26,6 +26,13 @@ use shared_types::config::{self, PerceptionConfig, RobotConfig};
 use shared_types::map::load_map;
 use shared_types::{stop_signal, Pose2, Stamp};
 
+#[path = "run_global.rs"]
+mod run_global;
+use perception::global::{GlobalLocalizer, GlobalParams};
+use perception::localize::LocalizeParams;
+use perception::relocalise::{Decision, Mode, Recovery, RecoveryParams, Relocaliser};
+use run_global::{unposed, Global};
+
 /// Arguments of `perception run`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -138,6 +145,16 @@ pub fn run(args: Args) -> Result<()> {
     let (_, grid) = load_map(&map_yaml)?;
     tracing::info!("map {}", map_yaml.display());
     let mut pipeline = Pipeline::new(&grid, &config, &robot).context("cannot set up the scan pipeline")?;
+    // Global localisation (issue 13) on a thread of its own; a map it cannot search on (no
+    // walls) leaves only the operator's pose, and says why once.
+    let relocaliser = match GlobalLocalizer::new(&grid, LocalizeParams::from(&config), robot.laser.base_from_laser(), GlobalParams::default()) {
+        Ok(global) => Some(Relocaliser::spawn(global).context("cannot start the global localisation thread")?),
+        Err(e) => {
+            tracing::warn!("no global localisation on {}: {e}", map_yaml.display());
+            None
+        }
+    };
+    let mut global = Global::new(relocaliser, Recovery::new(RecoveryParams::default()));
     let mut lidar = config.lidar.clone();
     if let Some(device) = &args.device {
         lidar.device = device.clone();
@@ -191,6 +208,7 @@ pub fn run(args: Args) -> Result<()> {
                     last_fix = None;
                     history.clear();
                     pipeline.reset_localization();
+                    global.recovery.operator_pose();
                 }
                 Some(CommandKind::SetGoal) if c.pose_in_map.is_finite() => {
                     let from = last_fix.or(history.latest().map(|(_, p)| p)).or(initial_pose).unwrap_or(c.pose_in_map);
@@ -204,6 +222,13 @@ pub fn run(args: Args) -> Result<()> {
                 None => tracing::warn!("robot/command: unknown kind {} ignored", c.kind),
             }
         }
+        if global.poll(&mut out, &mut pipeline, &mut history, &mut last_fix)? {
+            // Lost on the search's word: tell rt-loop at once, not at the next scan.
+            let mut now = out.last_safety;
+            now.flags = (now.flags & !flags::LOCALIZED) | global.recovery.flags();
+            last_flags = now.flags;
+            out.safety(now)?;
+        }
         match event {
             Some(LidarEvent::State(state)) => lidar_ok = state == LidarState::Streaming,
             Some(LidarEvent::Scan(scan)) => {
@@ -215,20 +240,36 @@ pub fn run(args: Args) -> Result<()> {
                     ready = true;
                 }
                 let picked = Stamp::now();
-                let guess = if last_fix.is_some() {
-                    history.at(scan.scan_stamp, MAX_EXTRAPOLATION_S).or(last_fix)
-                } else {
-                    initial_pose
+                let guess = match global.recovery.mode() {
+                    Mode::Searching { .. } => None,
+                    Mode::Confirming { fix, .. } => Some(fix),
+                    Mode::Tracking if last_fix.is_some() => history.at(scan.scan_stamp, MAX_EXTRAPOLATION_S).or(last_fix),
+                    Mode::Tracking => initial_pose,
                 };
                 let Some(guess) = guess else {
-                    // No initial pose yet: the too-close verdict and the raw scan, no match.
-                    let result = pipeline.check_only(&input(&scan, Pose2::default(), path_index));
-                    last_flags = publish_safety(&mut out, &scan, &result, false, lidar_ok)?;
+                    // No trusted pose: the too-close verdict and the raw scan; the search thread
+                    // gets the scan when it is free.
+                    global.offer(&scan, initial_pose, None);
+                    let result = unposed(&mut pipeline, &scan, path_index);
+                    last_flags = publish_safety(&mut out, &scan, &result, false, lidar_ok, global.recovery.flags())?;
                     fill_record(&mut record, &scan, Pose2::default(), &result, picked);
                     out.scan.loan_uninit()?.write_payload(*record).send()?;
                     continue;
                 };
-                let result = pipeline.process(&input(&scan, guess, path_index));
+                let confirming = matches!(global.recovery.mode(), Mode::Confirming { .. });
+                let mut result = pipeline.process(&input(&scan, guess, path_index));
+                if pipeline.localized() || confirming {
+                    if let Decision::Lost(why) = global.recovery.tracked(result.pose_fix.is_some(), scan.scan_stamp) {
+                        tracing::warn!("lost: {why}; relocalising globally");
+                        pipeline.reset_localization();
+                        result.pose_fix = None;
+                    } else if confirming && global.recovery.mode() == Mode::Tracking {
+                        // Confirmed: from here odometry in the new frame guides the match.
+                        history.clear();
+                    }
+                } else {
+                    global.recovery.hint_failed(scan.scan_stamp);
+                }
                 if let (Some(pose), Some(icp)) = (result.pose_fix, result.icp) {
                     last_fix = Some(pose);
                     out.fix_seq += 1;
@@ -250,7 +291,8 @@ pub fn run(args: Args) -> Result<()> {
                 if result.new_plan {
                     out.path(pipeline.path())?;
                 }
-                last_flags = publish_safety(&mut out, &scan, &result, true, lidar_ok)?;
+                global.offer(&scan, initial_pose, result.pose_fix);
+                last_flags = publish_safety(&mut out, &scan, &result, true, lidar_ok, global.recovery.flags())?;
                 fill_record(&mut record, &scan, guess, &result, picked);
                 out.scan.loan_uninit()?.write_payload(*record).send()?;
             }
@@ -281,9 +323,10 @@ fn input<'a>(scan: &'a LidarScan, guess: Pose2, path_index: usize) -> ScanInput<
     ScanInput { ranges_mm: scan.ranges(), geometry, scan_stamp: scan.scan_stamp, guess, path_index }
 }
 
-fn publish_safety(out: &mut Outputs, scan: &LidarScan, result: &ScanResult, posed: bool, lidar_ok: bool) -> Result<u32> {
+fn publish_safety(out: &mut Outputs, scan: &LidarScan, result: &ScanResult, posed: bool, lidar_ok: bool, recovery_flags: u32) -> Result<u32> {
     let verdict = result.too_close;
-    let mut f = 0;
+    // LOST / AMBIGUOUS from global localisation (issue 13).
+    let mut f = recovery_flags;
     if result.pose_fix.is_some() && posed {
         f |= flags::LOCALIZED;
     }

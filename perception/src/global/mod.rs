@@ -257,9 +257,7 @@ impl GlobalLocalizer {
         if best.agreement() < g.min_agreement {
             return Ok(GlobalOutcome { result: Err(NotLocalized::BeamsDisagree { best, min_agreement: g.min_agreement }), stats: Some(stats) });
         }
-        let disagreeing = |c: &Candidate| (c.beams.considered - c.beams.agreeing) as f64;
-        let separation = |c: &Candidate| (disagreeing(c) - disagreeing(&best)) / (disagreeing(c) + disagreeing(&best) + 1.0).sqrt();
-        if let Some(alternative) = candidates.iter().skip(1).find(|c| separation(c) < g.ambiguity_sigmas) {
+        if let Some(alternative) = candidates.iter().skip(1).find(|c| separation(&best.beams, &c.beams) < g.ambiguity_sigmas) {
             return Ok(GlobalOutcome { result: Err(NotLocalized::Ambiguous { best, alternative: *alternative }), stats: Some(stats) });
         }
         let result = self.refine(points_in_base, best.search, ranges, geometry, candidates.len())?;
@@ -273,6 +271,18 @@ impl GlobalLocalizer {
         } else {
             configured
         }
+    }
+
+    /// The beams of the scan `ranges` (m, raw) against the map seen from `pose` (`map_from_base`):
+    /// how a tracked pose compares with a global fix on the same scan.
+    pub fn beams_at(&self, pose: Pose2, ranges: &[f64], geometry: &ScanGeometry) -> BeamCheck {
+        self.beams(pose, ranges, geometry)
+    }
+
+    /// The ambiguity threshold: disagreeing-beam counts this many standard deviations apart are
+    /// a real difference ([`GlobalParams::ambiguity_sigmas`]).
+    pub fn params(&self) -> &GlobalParams {
+        &self.global
     }
 
     fn beams(&self, pose: Pose2, ranges: &[f64], geometry: &ScanGeometry) -> BeamCheck {
@@ -319,6 +329,14 @@ impl GlobalLocalizer {
         let beams = self.beams(refined.pose, ranges, geometry);
         Ok(Ok(GlobalFix { pose: refined.pose, search: best, sub_cell, beams, refined, candidates }))
     }
+}
+
+/// How much worse `other` explains the scan than `best`, in standard deviations: the
+/// disagreeing-beam counts' difference over √(sum + 1), the difference of two Poisson counts.
+/// Below [`GlobalParams::ambiguity_sigmas`] the two poses are not told apart.
+pub fn separation(best: &BeamCheck, other: &BeamCheck) -> f64 {
+    let disagreeing = |b: &BeamCheck| b.considered.saturating_sub(b.agreeing) as f64;
+    (disagreeing(other) - disagreeing(best)) / (disagreeing(other) + disagreeing(best) + 1.0).sqrt()
 }
 
 fn check_params(g: &GlobalParams) -> Result<(), CorrelativeError> {

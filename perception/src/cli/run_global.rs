@@ -1,0 +1,122 @@
+//! `perception run`'s part of global localisation (issue 13): what goes to the search thread,
+//! what its answers publish, and the per-scan step while no pose is trusted. The decisions are
+//! [`Recovery`]'s; this file only does the I/O around them.
+
+use anyhow::Result;
+use perception::lidar::LidarScan;
+use perception::pipeline::{NoPath, Pipeline, ScanResult};
+use perception::relocalise::{Answer, Decision, Job, Mode, Recovery, Relocaliser};
+use shared_types::channels::safety::NoPathReason;
+use shared_types::channels::PoseFix;
+use shared_types::{Pose2, Stamp};
+
+use super::{input, Outputs};
+use perception::odom_history::OdomHistory;
+
+/// The search thread, when the map allows one (a map without walls does not: then only the
+/// operator's pose can localise, and the reason was logged once at start).
+pub(super) struct Global {
+    pub relocaliser: Option<Relocaliser>,
+    pub recovery: Recovery,
+    /// The last refusal's text, logged when it changes.
+    last_refusal: String,
+}
+
+impl Global {
+    pub fn new(relocaliser: Option<Relocaliser>, recovery: Recovery) -> Global {
+        Global { relocaliser, recovery, last_refusal: String::new() }
+    }
+
+    /// Hands `scan` to the search thread when it is idle and the mode wants a search (`tracked`:
+    /// the pose the tracker placed it at, for the "fits better elsewhere" check).
+    pub fn offer(&mut self, scan: &LidarScan, hint: Option<Pose2>, tracked: Option<Pose2>) {
+        let Some(relocaliser) = self.relocaliser.as_mut() else { return };
+        if !relocaliser.idle() {
+            return;
+        }
+        if matches!(self.recovery.mode(), Mode::Tracking) && tracked.is_none() {
+            return;
+        }
+        let Some(window) = self.recovery.wants_search(hint) else { return };
+        let geometry = input(scan, Pose2::default(), 0).geometry;
+        let ranges_m = scan.ranges().iter().map(|&mm| f64::from(mm) * 1e-3).collect();
+        relocaliser.submit(Job { ranges_m, geometry, scan_stamp: scan.scan_stamp, window, tracked });
+    }
+
+    /// The search's answer, if one is ready: a reset fix is published (and a plan from it), a
+    /// loss is logged; returns whether the robot was found lost.
+    pub fn poll(&mut self, out: &mut Outputs, pipeline: &mut Pipeline, history: &mut OdomHistory, last_fix: &mut Option<Pose2>) -> Result<bool> {
+        let Some(answer) = self.relocaliser.as_mut().and_then(Relocaliser::poll) else { return Ok(false) };
+        let decision = self.recovery.answer(&answer);
+        self.log_refusal(&answer);
+        match decision {
+            Decision::Keep => Ok(false),
+            Decision::Lost(why) => {
+                tracing::warn!("lost: {why}; relocalising globally");
+                pipeline.reset_localization();
+                Ok(true)
+            }
+            Decision::Reset { fix, scan_stamp } => {
+                let Ok(Ok(global)) = &answer.result else { return Ok(false) };
+                tracing::info!(
+                    "global fix {fix:?} (beams agree {:.3}, {} candidates, {:.0} ms): published as a reset",
+                    global.beams.agreement(),
+                    global.candidates,
+                    answer.elapsed_ms
+                );
+                out.fix_seq += 1;
+                let msg = PoseFix {
+                    scan_stamp,
+                    scan_received_stamp: Stamp::ZERO,
+                    publish_stamp: Stamp::now(),
+                    pose_in_map: fix,
+                    rms_m: global.refined.rms_m,
+                    inlier_ratio: global.refined.inlier_ratio,
+                    seq: out.fix_seq,
+                    degenerate: false,
+                    reset: true,
+                    reserved: [0; 6],
+                };
+                out.pose_fix.loan_uninit()?.write_payload(msg).send()?;
+                let _ = out.rt_wake.notify();
+                // Odometry so far is in the old frame: the next scans start from the fix (the
+                // robot stands while it is not localised: Waiting, or Blocked by LOST).
+                history.clear();
+                *last_fix = Some(fix);
+                match pipeline.relocalised(fix, Stamp::now()) {
+                    Ok(true) => out.path(pipeline.path())?,
+                    Ok(false) => {}
+                    Err(e) => tracing::warn!("no plan from the global fix {fix:?}: {e}"),
+                }
+                Ok(false)
+            }
+        }
+    }
+
+    fn log_refusal(&mut self, answer: &Answer) {
+        let text = match &answer.result {
+            Ok(Ok(_)) => String::new(),
+            Ok(Err(why)) => why.to_string(),
+            Err(e) => e.clone(),
+        };
+        // Only the kind of refusal (the first words), not every pose it names.
+        let kind: String = text.split(':').take(2).collect();
+        if kind != self.last_refusal {
+            if !text.is_empty() && matches!(self.recovery.mode(), Mode::Searching { .. }) {
+                tracing::warn!("global localisation: {text}");
+            }
+            self.last_refusal = kind;
+        }
+    }
+}
+
+/// The scan while no pose is trusted: the too-close verdict, and "no path: not localised"
+/// when a goal is set.
+pub(super) fn unposed(pipeline: &mut Pipeline, scan: &LidarScan, path_index: usize) -> ScanResult {
+    let mut result = pipeline.check_only(&input(scan, Pose2::default(), path_index));
+    if pipeline.goal().is_some() {
+        result.no_path = true;
+        result.no_path_reason = Some(NoPath { reason: NoPathReason::NotLocalized, at: None, detail: String::new() });
+    }
+    result
+}

@@ -1,0 +1,110 @@
+//! The mode machine of [`super::Recovery`], without threads: every path between tracking,
+//! lost, searching and confirming.
+
+use super::*;
+use crate::correlative::Match;
+use crate::correlative::SubCell;
+use crate::localize::IcpResult;
+
+fn stamp(ms: u64) -> Stamp {
+    Stamp::from_nanos(ms * 1_000_000)
+}
+
+fn beams(considered: usize, agreeing: usize) -> BeamCheck {
+    BeamCheck { considered, agreeing, through_walls: 0 }
+}
+
+fn fix(pose: Pose2, agreeing: usize) -> GlobalFix {
+    GlobalFix {
+        pose,
+        search: Match { pose, score: 0.9 },
+        sub_cell: SubCell { pose, rms_m: 0.01, inliers: 500, eigen_ratio: 0.5 },
+        beams: beams(600, agreeing),
+        refined: IcpResult { pose, rms_m: 0.01, inlier_ratio: 0.95, iterations: 5, converged: true, degenerate: false, accepted: true },
+        candidates: 3,
+    }
+}
+
+fn answer(at_ms: u64, result: Result<GlobalFix, NotLocalized>, tracked: Option<(Pose2, BeamCheck)>) -> Answer {
+    Answer { scan_stamp: stamp(at_ms), result: Ok(result), tracked, sigmas: 3.0, elapsed_ms: 1.0 }
+}
+
+#[test]
+fn never_localised_searches_and_resets_then_confirms() {
+    let mut r = Recovery::new(RecoveryParams::default());
+    assert!(matches!(r.mode(), Mode::Searching { lost: false, .. }));
+    assert_eq!(r.flags(), 0, "not lost: never localised");
+    assert_eq!(r.wants_search(None), Some(None));
+    let pose = Pose2::new(1.0, 2.0, 0.5);
+    assert_eq!(r.answer(&answer(100, Ok(fix(pose, 590)), None)), Decision::Reset { fix: pose, scan_stamp: stamp(100) });
+    assert!(matches!(r.mode(), Mode::Confirming { .. }));
+    assert_eq!(r.wants_search(None), None, "no search while confirming");
+    assert_eq!(r.tracked(true, stamp(200)), Decision::Keep);
+    assert_eq!(r.mode(), Mode::Tracking);
+    assert_eq!((r.relocalisations, r.lost_events), (1, 0));
+}
+
+#[test]
+fn ambiguity_is_flagged_until_a_fix() {
+    let mut r = Recovery::new(RecoveryParams::default());
+    let best = crate::global::Candidate { search: Match { pose: Pose2::default(), score: 0.9 }, beams: beams(600, 590) };
+    let ambiguous = NotLocalized::Ambiguous { best, alternative: best };
+    assert_eq!(r.answer(&answer(100, Err(ambiguous), None)), Decision::Keep);
+    assert_eq!(r.flags(), flags::AMBIGUOUS);
+    r.answer(&answer(200, Ok(fix(Pose2::default(), 590)), None));
+    assert_eq!(r.flags(), 0);
+}
+
+#[test]
+fn misses_in_a_row_make_it_lost_and_a_fix_clears_it_after_confirmation() {
+    let mut r = Recovery::new(RecoveryParams::default());
+    r.operator_pose();
+    assert_eq!(r.tracked(false, stamp(100)), Decision::Keep);
+    assert_eq!(r.tracked(true, stamp(200)), Decision::Keep, "a good scan resets the count");
+    assert_eq!(r.tracked(false, stamp(300)), Decision::Keep);
+    assert_eq!(r.tracked(false, stamp(400)), Decision::Keep);
+    assert!(matches!(r.tracked(false, stamp(500)), Decision::Lost(_)));
+    assert_eq!(r.flags(), flags::LOST);
+    assert_eq!(r.lost_events, 1);
+    // An answer for a scan from before the loss is not trusted.
+    assert_eq!(r.answer(&answer(450, Ok(fix(Pose2::default(), 590)), None)), Decision::Keep);
+    assert!(matches!(r.answer(&answer(600, Ok(fix(Pose2::default(), 590)), None)), Decision::Reset { .. }));
+    assert_eq!(r.flags(), flags::LOST, "LOST holds until the next scan confirms the fix");
+    // The fix does not hold: searching again, still lost.
+    r.tracked(false, stamp(700));
+    assert!(matches!(r.mode(), Mode::Searching { lost: true, .. }));
+    r.answer(&answer(800, Ok(fix(Pose2::default(), 590)), None));
+    r.tracked(true, stamp(900));
+    assert_eq!((r.mode(), r.flags()), (Mode::Tracking, 0));
+}
+
+#[test]
+fn a_much_better_fit_elsewhere_is_lost_a_near_or_weak_one_is_not() {
+    let params = RecoveryParams::default();
+    let mut r = Recovery::new(params);
+    r.operator_pose();
+    for k in 0..params.check_every {
+        r.tracked(true, stamp(u64::from(k)));
+    }
+    assert_eq!(r.wants_search(None), Some(None), "a periodic check");
+    let tracked = Pose2::new(1.0, 1.0, 0.0);
+    // The search agrees with the tracker (same place): nothing.
+    assert_eq!(r.answer(&answer(10, Ok(fix(Pose2::new(1.02, 1.0, 0.0), 590)), Some((tracked, beams(600, 585))))), Decision::Keep);
+    // Elsewhere, but the tracked pose explains the scan about as well: not lost.
+    assert_eq!(r.answer(&answer(11, Ok(fix(Pose2::new(3.0, 1.0, 0.0), 590)), Some((tracked, beams(600, 586))))), Decision::Keep);
+    // Elsewhere and far better: lost.
+    assert!(matches!(r.answer(&answer(12, Ok(fix(Pose2::new(3.0, 1.0, 0.0), 590)), Some((tracked, beams(600, 300))))), Decision::Lost(_)));
+    assert_eq!(r.flags(), flags::LOST);
+}
+
+#[test]
+fn an_operator_hint_alternates_with_the_whole_map() {
+    let mut r = Recovery::new(RecoveryParams::default());
+    r.operator_pose();
+    r.hint_failed(stamp(100));
+    let hint = Pose2::new(1.0, 1.0, 0.0);
+    let first = r.wants_search(Some(hint)).flatten();
+    assert_eq!(first.map(|w| w.centre), Some(hint));
+    assert_eq!(r.wants_search(Some(hint)), Some(None), "then the whole map");
+    assert!(r.wants_search(Some(hint)).flatten().is_some());
+}
