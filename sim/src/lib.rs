@@ -11,12 +11,14 @@
 //! - [`drive`]: `sim drive`, the thesis's encoder experiment.
 //! - [`bench`]: `sim bench`, the hot paths timed.
 //! - [`emulator`]: the SCIP 2.0 emulator on a pty (issue 3).
+//! - [`faults`]: `[[faults]]` on the robot itself: the kidnap (issue 13).
 
 pub mod bench;
 pub mod dataset;
 pub mod drive;
 pub mod efficiency;
 pub mod emulator;
+pub mod faults;
 pub mod history;
 pub mod lidar;
 pub mod plant;

@@ -125,6 +125,12 @@ impl Plant {
         self.t += dt;
     }
 
+    /// Sets the robot down at `pose` (a kidnap, [`crate::faults`]); the wheels keep turning as
+    /// they were.
+    pub fn teleport(&mut self, pose: Pose2) {
+        self.pose = pose;
+    }
+
     /// The state now.
     pub fn state(&self) -> PlantState {
         PlantState {

@@ -46,6 +46,9 @@ pub struct ScenarioFile {
     /// Obstacles that are not on the map.
     #[serde(default)]
     pub obstacles: Vec<ObstacleConfig>,
+    /// Faults on the robot itself (`kind = "kidnap"`, [`crate::faults`]).
+    #[serde(default)]
+    pub faults: Vec<crate::faults::FaultConfig>,
 }
 
 /// A pose written as a table `{ x, y, theta }` (m, m, rad).
@@ -309,6 +312,7 @@ impl Validate for ScenarioFile {
             let (sub, why) = reason.split_once(": ").unwrap_or(("", reason.as_str()));
             p.push(if sub.is_empty() { "emulator".to_string() } else { format!("emulator.{sub}") }, why.to_string());
         }
+        crate::faults::validate(&self.faults, p);
         let obstacles: Vec<_> = self.obstacles.iter().enumerate().map(|(i, o)| o.to_obstacle(i)).collect();
         for (key, reason) in obstacles.iter().filter_map(|o| o.as_ref().err()) {
             p.push(key.clone(), reason.clone());

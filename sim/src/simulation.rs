@@ -27,6 +27,7 @@ pub struct Simulation {
     start: Stamp,
     next_truth_t: f64,
     base_from_laser: Pose2,
+    faults: crate::faults::Schedule,
 }
 
 impl Simulation {
@@ -38,7 +39,7 @@ impl Simulation {
         let world = Arc::new(scenario.world.clone());
         let mut tracker = TruthTracker::new();
         tracker.update(&world, scenario.start(), 0.0, start);
-        Simulation { world, plant, tracker, history, start, next_truth_t: TRUTH_PERIOD_S, base_from_laser: scenario.robot.laser.base_from_laser() }
+        Simulation { world, plant, tracker, history, start, next_truth_t: TRUTH_PERIOD_S, base_from_laser: scenario.robot.laser.base_from_laser(), faults: crate::faults::Schedule::new(&scenario.file.faults) }
     }
 
     /// Writes duties to the plant's pins.
@@ -49,6 +50,12 @@ impl Simulation {
     /// Advances by `dt` (s): plant, history, and the truth check when its period is due.
     pub fn step(&mut self, dt: f64) {
         self.plant.step(dt);
+        if let Some(kidnap) = self.faults.due(self.plant.state().t) {
+            let from = self.plant.state().pose;
+            let to = kidnap.moved(from);
+            self.plant.teleport(to);
+            tracing::info!("kidnap at t = {:.3} s: {from:?} → {to:?} ({:?} frame)", kidnap.at_s, kidnap.frame);
+        }
         let s = self.plant.state();
         let stamp = self.stamp_at(s.t);
         self.history.push(stamp, s.pose);

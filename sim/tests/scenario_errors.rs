@@ -117,3 +117,36 @@ fn a_wider_robot_override_is_checked_against_the_start() {
     let e = scenario.with_robot(wide).check_poses().unwrap_err().to_string();
     assert!(e.contains("thesis_a_to_b.toml") && e.contains("key `start`") && e.contains("2.5 m") && e.contains("wall"), "{e}");
 }
+
+#[test]
+fn bad_kidnaps_are_refused_naming_the_key_and_line() {
+    // Line 7 holds the bad `at_s`.
+    let e = error_of(&format!("{}\n[[faults]]\nkind = \"kidnap\"\nat_s = -1.0\ndy = 0.8\n", header()));
+    assert!(e.contains("faults[0].at_s") && e.contains("≥ 0"), "{e}");
+    assert!(e.contains("/tmp/bad-scenario.toml:"), "{e}");
+    let e = error_of(&format!("{}\n[[faults]]\nkind = \"teleport\"\nat_s = 1.0\n", header()));
+    assert!(e.contains("bad-scenario.toml:7") && e.contains("teleport") && e.contains("kidnap"), "{e}");
+    let e = error_of(&format!("{}\n[[faults]]\nkind = \"kidnap\"\nat_s = 1.0\ndtheta = nan\n", header()));
+    assert!(e.contains("faults[0].dtheta"), "{e}");
+    let e = error_of(&format!("{}\n[[faults]]\nkind = \"kidnap\"\nat_s = 1.0\nframe = \"world\"\n", header()));
+    assert!(e.contains("bad-scenario.toml:9") && e.contains("world") && e.contains("robot"), "{e}");
+}
+
+#[test]
+fn a_kidnap_moves_the_true_robot_at_its_time() {
+    let text = format!("{}\n[[faults]]\nkind = \"kidnap\"\nat_s = 0.05\ndy = 0.8\ndtheta = 1.5707963267948966\n", header());
+    let scenario = Scenario::parse(&PathBuf::from("/tmp/kidnap.toml"), &text).unwrap();
+    let mut sim = sim::simulation::Simulation::new(&scenario, shared_types::Stamp::from_nanos(1_000_000_000));
+    for _ in 0..40 {
+        sim.step(0.001);
+    }
+    assert_eq!(sim.state().pose, scenario.start(), "standing still before the kidnap");
+    for _ in 0..20 {
+        sim.step(0.001);
+    }
+    let moved = sim.state().pose;
+    // Start (0.5, 1.0) facing 45°: 0.8 m to its left is (0.5 − 0.566, 1.0 + 0.566).
+    assert!((moved.x - (0.5 - 0.8 * std::f64::consts::FRAC_1_SQRT_2)).abs() < 1e-3, "{moved:?}");
+    assert!((moved.y - (1.0 + 0.8 * std::f64::consts::FRAC_1_SQRT_2)).abs() < 1e-3, "{moved:?}");
+    assert!((moved.theta - 0.785 - std::f64::consts::FRAC_PI_2).abs() < 1e-3, "{moved:?}");
+}
