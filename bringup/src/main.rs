@@ -104,9 +104,24 @@ fn status(prefix: &str, json: bool) -> Result<()> {
         std::thread::sleep(Duration::from_millis(20));
     };
     let state = RunState::from_u8(status.run_state).map(RunState::name).unwrap_or("?");
+    // Perception's word on localisation (robot/safety beats every 50 ms): LOST, ambiguous, …
+    let deadline = Instant::now() + Duration::from_millis(300);
+    let safety = loop {
+        if let Some(s) = link::latest(&link.safety)? {
+            break Some(s);
+        }
+        if Instant::now() > deadline {
+            break None;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let localisation = safety.map_or("unknown (no perception heartbeat)", |s| localisation_text(s.flags));
     if json {
         let value = serde_json::json!({
-            "state": state, "reason": status.reason,
+            "state": state, "reason": status.reason, "reason_name": setup::reason_name(status.reason),
+            "localisation": localisation,
+            "lost": safety.is_some_and(|s| s.flags & shared_types::channels::safety::flags::LOST != 0),
+            "ambiguous": safety.is_some_and(|s| s.flags & shared_types::channels::safety::flags::AMBIGUOUS != 0),
             "pose": [status.pose_in_map.x, status.pose_in_map.y, status.pose_in_map.theta],
             "goal": status.has_goal.then_some([status.goal.x, status.goal.y, status.goal.theta]),
             "duty_left": status.duty_left, "duty_right": status.duty_right,
@@ -116,8 +131,8 @@ fn status(prefix: &str, json: bool) -> Result<()> {
         println!("{value}");
     } else {
         println!(
-            "state {state} (reason {}), pose ({:.3}, {:.3}, {:.1}°), duties {:.3}/{:.3}, plan {}, cycles {}, overruns {}",
-            status.reason,
+            "state {state} (reason {}), localisation {localisation}, pose ({:.3}, {:.3}, {:.1}°), duties {:.3}/{:.3}, plan {}, cycles {}, overruns {}",
+            setup::reason_name(status.reason),
             status.pose_in_map.x,
             status.pose_in_map.y,
             status.pose_in_map.theta.to_degrees(),
@@ -129,6 +144,20 @@ fn status(prefix: &str, json: bool) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// What perception's `robot/safety` flags say about localisation, in words (issue 13).
+fn localisation_text(f: u32) -> &'static str {
+    use shared_types::channels::safety::flags;
+    if f & flags::LOST != 0 {
+        "LOST (relocalising)"
+    } else if f & flags::AMBIGUOUS != 0 {
+        "ambiguous (another place fits as well: give `robot pose` or turn the robot)"
+    } else if f & flags::LOCALIZED != 0 {
+        "localised"
+    } else {
+        "not localised (searching)"
+    }
 }
 
 fn main() -> ExitCode {
@@ -179,6 +208,15 @@ mod tests {
 
     fn parse(line: &[&str]) -> Result<Args, clap::Error> {
         shared_types::cli::try_parse_from::<Args, _, _>(line.iter().copied())
+    }
+
+    #[test]
+    fn status_names_lost_before_ambiguous_before_localised() {
+        use shared_types::channels::safety::flags;
+        assert!(localisation_text(flags::LOST | flags::AMBIGUOUS | flags::LOCALIZED).starts_with("LOST"));
+        assert!(localisation_text(flags::AMBIGUOUS).starts_with("ambiguous"));
+        assert_eq!(localisation_text(flags::LOCALIZED | flags::LIDAR_OK), "localised");
+        assert!(localisation_text(flags::LIDAR_OK).starts_with("not localised"));
     }
 
     #[test]

@@ -33,6 +33,10 @@ pub struct Seen {
     pub last_state: Option<(RunState, u32)>,
     pub too_close_stops: u32,
     pub no_path_stops: u32,
+    /// Entries into Blocked because perception was lost (issue 13).
+    pub lost_stops: u32,
+    /// Reset pose fixes perception published (global relocalisations).
+    pub relocalisations: u32,
     /// Reason of every entry into Fault.
     pub faults: Vec<String>,
     pub scan_to_fix_ms: Vec<f64>,
@@ -59,6 +63,8 @@ impl Seen {
             last_state: None,
             too_close_stops: 0,
             no_path_stops: 0,
+            lost_stops: 0,
+            relocalisations: 0,
             faults: Vec::new(),
             scan_to_fix_ms: Vec::new(),
             fix_to_applied_ms: Vec::new(),
@@ -75,6 +81,7 @@ impl Seen {
                 match now {
                     (RunState::Blocked, reason::TOO_CLOSE) => self.too_close_stops += 1,
                     (RunState::Blocked, reason::NO_PATH) => self.no_path_stops += 1,
+                    (RunState::Blocked, reason::LOST) => self.lost_stops += 1,
                     (RunState::Fault, r) if self.last_state.is_none_or(|(st, _)| st != RunState::Fault) => {
                         self.faults.push(reason_name(r).to_string());
                     }
@@ -108,6 +115,7 @@ impl Seen {
             self.no_path_scans += u64::from(self.no_path_now);
         })?;
         drain(&link.pose_fix, |f| {
+            self.relocalisations += u32::from(f.reset);
             if !f.scan_received_stamp.is_zero() {
                 self.scan_to_fix_ms.push(f.publish_stamp.secs_since(f.scan_received_stamp) * 1e3);
             }

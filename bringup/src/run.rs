@@ -47,6 +47,10 @@ pub struct RunArgs {
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
+    /// Do not send the scenario's start pose: perception localises globally from its scans
+    /// (issue 13) before the goal is planned.
+    #[arg(long)]
+    pub no_initial_pose: bool,
     /// Do not restart perception when it dies.
     #[arg(long)]
     pub no_restart: bool,
@@ -151,8 +155,11 @@ pub fn run(args: RunArgs) -> Result<Summary> {
 
     let mut link = Link::open(&prefix)?;
     let mut seen = Seen::new(&scenario);
-    // The operator's approximate initial pose and the goal (thesis §8: ControlDesk inputs).
-    link.send(CommandKind::SetInitialPose, start)?;
+    // The operator's approximate initial pose and the goal (thesis §8: ControlDesk inputs);
+    // without the pose, perception's global localisation finds it (issue 13).
+    if !args.no_initial_pose {
+        link.send(CommandKind::SetInitialPose, start)?;
+    }
     link.send(CommandKind::SetGoal, goal)?;
     wait_for_plan(&link, &mut seen, Duration::from_secs_f64(args.timeout))?;
     // Start needs the plan loaded in rt-loop, not just published.
@@ -319,6 +326,8 @@ fn summarise(paths: &Paths, outcome: String, seen: &Seen, goal: Pose2, (tol_m, t
         stops: status.stops,
         too_close_stops: seen.too_close_stops,
         no_path_stops: seen.no_path_stops,
+        lost: seen.lost_stops,
+        relocalisations: seen.relocalisations,
         no_path_reason: seen.no_path_why.clone().filter(|_| seen.no_path_now),
         faults: seen.faults.len() as u32,
         fault_reasons: seen.faults.clone(),

@@ -47,6 +47,11 @@ pub struct Summary {
     pub too_close_stops: u32,
     /// Of those, stops because perception had no path to the goal.
     pub no_path_stops: u32,
+    /// Times rt-loop stood because perception was lost (Blocked, reason `lost`; issue 13).
+    pub lost: u32,
+    /// Global relocalisations: pose fixes perception published as a reset (the first fix of a
+    /// run started without an initial pose counts too).
+    pub relocalisations: u32,
     /// Why there was no path at the end, if there was none.
     pub no_path_reason: Option<String>,
     /// Times rt-loop entered Fault.
@@ -101,6 +106,7 @@ impl Summary {
         println!("  min clearance        {:.3} m footprint, {:.3} m centre to walls", self.min_clearance_m, self.min_center_clearance_m);
         println!("  collisions           {}", self.collisions);
         println!("  replans / stops      {} / {} ({} too close, {} no path)", self.replans, self.stops, self.too_close_stops, self.no_path_stops);
+        println!("  lost / relocalised   {} / {}", self.lost, self.relocalisations);
         if let Some(why) = &self.no_path_reason {
             println!("  no path at the end   {why}");
         }

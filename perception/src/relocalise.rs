@@ -181,7 +181,7 @@ impl Default for RecoveryParams {
     fn default() -> RecoveryParams {
         // 3 misses = 0.3 s at 10 Hz: at the fast config's 0.225 m/s the robot has driven < 7 cm
         // on the wrong belief, and rt-loop's own 1 s pose-fix timeout has not fired yet.
-        RecoveryParams { misses_to_lost: 3, check_every: 10, elsewhere_m: 0.3, elsewhere_rad: 20f64.to_radians() }
+        RecoveryParams { misses_to_lost: 3, check_every: 20, elsewhere_m: 0.3, elsewhere_rad: 20f64.to_radians() }
     }
 }
 
