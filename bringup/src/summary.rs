@@ -49,8 +49,8 @@ pub struct Summary {
     pub no_path_stops: u32,
     /// Times rt-loop stood because perception was lost (Blocked, reason `lost`; issue 13).
     pub lost: u32,
-    /// Global relocalisations: pose fixes perception published as a reset (the first fix of a
-    /// run started without an initial pose counts too).
+    /// Global relocalisations: pose fixes perception published as a reset, seen after the
+    /// launcher connected (the first fix of a run without an initial pose may come before).
     pub relocalisations: u32,
     /// Why there was no path at the end, if there was none.
     pub no_path_reason: Option<String>,

@@ -79,7 +79,10 @@ fn thesis_run_without_an_initial_pose_localises_and_arrives() {
     arrived(&r);
     assert!(f(&r, "final_position_error_m") <= 0.01, "final position error {} m", f(&r, "final_position_error_m"));
     assert!(f(&r, "final_heading_error_deg") <= 1.0, "final heading error {}°", f(&r, "final_heading_error_deg"));
-    assert!(count(&r, "relocalisations") >= 1, "no global fix was published");
+    // The first fix may come before the launcher subscribes (it connects after rt-loop is
+    // ready), so perception's own log is the witness that the pose came from the global search.
+    let log = std::fs::read_to_string(std::path::Path::new(r.summary["log_dir"].as_str().unwrap()).join("perception.log")).unwrap();
+    assert!(log.contains("published as a reset"), "no global fix was published:\n{log}");
     assert_eq!(count(&r, "lost"), 0, "lost on an undisturbed run");
     assert_eq!(count(&r, "faults"), 0, "rt-loop faulted: {}", r.summary["fault_reasons"]);
     assert!(r.stderr.is_empty() || !r.stderr.contains("panicked"), "{}", r.stderr);
