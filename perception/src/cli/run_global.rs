@@ -18,13 +18,13 @@ use perception::odom_history::OdomHistory;
 pub(super) struct Global {
     pub relocaliser: Option<Relocaliser>,
     pub recovery: Recovery,
-    /// The last refusal's text, logged when it changes.
-    last_refusal: String,
+    /// The last logged refusal's kind (its first words) and when it was logged.
+    last_refusal: (String, Option<std::time::Instant>),
 }
 
 impl Global {
     pub fn new(relocaliser: Option<Relocaliser>, recovery: Recovery) -> Global {
-        Global { relocaliser, recovery, last_refusal: String::new() }
+        Global { relocaliser, recovery, last_refusal: (String::new(), None) }
     }
 
     /// Hands `scan` to the search thread when it is idle and the mode wants a search (`tracked`:
@@ -99,13 +99,14 @@ impl Global {
             Ok(Err(why)) => why.to_string(),
             Err(e) => e.clone(),
         };
-        // Only the kind of refusal (the first words), not every pose it names.
-        let kind: String = text.split(':').take(2).collect();
-        if kind != self.last_refusal {
-            if !text.is_empty() && matches!(self.recovery.mode(), Mode::Searching { .. }) {
-                tracing::warn!("global localisation: {text}");
-            }
-            self.last_refusal = kind;
+        // A refusal repeats every search (~10 Hz): log a new kind at most once a second, the
+        // same kind every 10 s.
+        let kind: String = text.split_whitespace().take(4).collect::<Vec<_>>().join(" ");
+        let since = self.last_refusal.1.map_or(f64::INFINITY, |t| t.elapsed().as_secs_f64());
+        let due = if kind == self.last_refusal.0 { since > 10.0 } else { since > 1.0 };
+        if due && !text.is_empty() && matches!(self.recovery.mode(), Mode::Searching { .. }) {
+            tracing::warn!("global localisation: {text}");
+            self.last_refusal = (kind, Some(std::time::Instant::now()));
         }
     }
 }
