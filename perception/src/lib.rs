@@ -9,5 +9,6 @@ pub mod mapping;
 pub mod odom_history;
 pub mod pipeline;
 pub mod plan;
+pub mod relocalise;
 pub mod replay;
 pub mod slam;
