@@ -20,7 +20,7 @@ fn fix(pose: Pose2, agreeing: usize) -> GlobalFix {
         search: Match { pose, score: 0.9 },
         sub_cell: SubCell { pose, rms_m: 0.01, inliers: 500, eigen_ratio: 0.5 },
         beams: beams(600, agreeing),
-        refined: IcpResult { pose, rms_m: 0.01, inlier_ratio: 0.95, iterations: 5, converged: true, degenerate: false, accepted: true },
+        refined: IcpResult { pose, rms_m: 0.01, inlier_ratio: 0.95, iterations: 5, converged: true, degenerate: false, accepted: true, inliers: 500, information: nalgebra::Matrix3::identity(), information_length_m: 1.0 },
         candidates: 3,
     }
 }

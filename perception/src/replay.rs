@@ -12,6 +12,12 @@
 //! numbers round-trip exactly only with serde_json's `float_roundtrip` (without it, 1 in 9 recorded
 //! poses and angles of two real runs parsed 1 ulp off); the shared reader (`recording`) has it.
 //!
+//! Global fixes (`reset` set: the whole-map search of `relocalise`, on its own thread) are not
+//! re-searched: their timing is the thread's. Replay applies each where the live loop did (just
+//! after it was published: the loop publishes when it picks the answer up) and counts it apart;
+//! the scans after it are then matched from the same state as live. A recording with a LOST
+//! event is not replayed exactly (the decision to drop tracking is the thread's too).
+//!
 //! Not reproduced exactly: plans. `SetGoal` plans from the last fix or the initial pose (live
 //! may use a newer odometry pose) and the path index is the last `robot/status` before the scan.
 //! Plans never feed back into localisation, so the fixes are unaffected.
@@ -120,6 +126,9 @@ pub struct RecordedFix {
     pub publish_stamp: u64,
     /// The fix.
     pub pose_in_map: Pose2,
+    /// A global (re)localisation fix (recordings before issue 13 have no such field).
+    #[serde(default)]
+    pub reset: bool,
 }
 
 /// One `robot/command` message.
@@ -144,8 +153,10 @@ struct RecordedStatus {
 pub struct Recording {
     /// `robot/scan`, by scan stamp.
     pub scans: Vec<RecordedScan>,
-    /// `robot/pose_fix`, by scan stamp.
+    /// `robot/pose_fix` from scan matching, by scan stamp.
     pub fixes: Vec<RecordedFix>,
+    /// `robot/pose_fix` with `reset` (global search), by publish stamp.
+    pub global_fixes: Vec<RecordedFix>,
     /// `robot/command`, by stamp.
     pub commands: Vec<RecordedCommand>,
     status: Vec<RecordedStatus>,
@@ -178,7 +189,9 @@ pub fn load(path: &Path) -> Result<Recording, ReplayError> {
     }
     rec.attachments = file.attachments()?;
     rec.scans.sort_by_key(|s| s.scan_stamp);
+    (rec.global_fixes, rec.fixes) = std::mem::take(&mut rec.fixes).into_iter().partition(|f| f.reset);
     rec.fixes.sort_by_key(|f| f.scan_stamp);
+    rec.global_fixes.sort_by_key(|f| f.publish_stamp);
     rec.commands.sort_by_key(|c| c.stamp);
     rec.status.sort_by_key(|s| s.stamp);
     Ok(rec)
@@ -228,6 +241,8 @@ pub struct ReplayReport {
     pub fixes_recorded: usize,
     /// Recorded fixes replay reproduced bit for bit.
     pub fixes_reproduced: usize,
+    /// Global (reset) fixes applied as recorded, not re-searched.
+    pub global_fixes: usize,
     /// `robot/pose_fix` messages whose scan is not in the recording (lost by the recorder).
     pub fixes_without_scan: usize,
     /// `robot/pose_fix` and the scan's own `pose_in_map` disagree (should never happen).
@@ -288,13 +303,27 @@ pub fn replay(recording: &Recording, grid: &OccupancyGrid, config: &PerceptionCo
     let mut pipeline = Pipeline::new(grid, config, robot)?;
     let mut state = LoopState { initial_pose: None, last_fix: None, path_index: 0 };
     let mut report = ReplayReport { scans: recording.scans.len(), warning: recording.warning.clone(), ..ReplayReport::default() };
-    let (mut next_command, mut next_status, mut next_fix) = (0, 0, 0);
+    let (mut next_command, mut next_status, mut next_fix, mut next_global) = (0, 0, 0, 0);
     for scan in &recording.scans {
         let picked = scan.picked_stamp();
-        // The live loop drains commands and status just before it picks a scan up.
-        while let Some(c) = recording.commands.get(next_command).filter(|c| c.stamp <= picked) {
-            apply_command(&mut pipeline, &mut state, c);
-            next_command += 1;
+        // The live loop drains commands and status just before it picks a scan up; a global
+        // fix it published since is applied in time order with the commands.
+        loop {
+            let command = recording.commands.get(next_command).filter(|c| c.stamp <= picked);
+            let global = recording.global_fixes.get(next_global).filter(|f| f.publish_stamp <= picked);
+            match (command, global) {
+                (Some(c), g) if g.is_none_or(|g| c.stamp <= g.publish_stamp) => {
+                    apply_command(&mut pipeline, &mut state, c);
+                    next_command += 1;
+                }
+                (_, Some(g)) => {
+                    state.last_fix = Some(g.pose_in_map);
+                    let _ = pipeline.relocalised(g.pose_in_map, Stamp::from_nanos(g.publish_stamp));
+                    report.global_fixes += 1;
+                    next_global += 1;
+                }
+                _ => break,
+            }
         }
         while let Some(s) = recording.status.get(next_status).filter(|s| s.stamp <= picked) {
             state.path_index = s.path_index as usize;

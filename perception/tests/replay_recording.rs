@@ -36,7 +36,10 @@ fn assert_exact(trace: &str) -> ReplayReport {
     // (searched around that pose), then fixes while driving.
     assert!(report.scans_without_pose >= 1, "{report:?}");
     assert!(report.fixes_recorded >= 50, "{report:?}");
-    assert_eq!(report.fixes_recorded, recording.fixes.len(), "every pose_fix message has its scan: {report:?}");
+    assert_eq!(report.fixes_without_scan, 0, "every pose_fix message has its scan: {report:?}");
+    // The trim keeps messages by log time: the last scan's fix (logged when published, after
+    // the scan) may fall just past the cut, so at most one localised scan lacks its message.
+    assert!(report.fixes_recorded - recording.fixes.len() <= 1, "{report:?}");
     assert_eq!(report.fixes_reproduced, report.fixes_recorded, "{report:?}");
     assert!(report.mismatches.is_empty(), "{:?}", report.mismatches);
     assert_eq!(report.max_difference, 0.0);
@@ -59,7 +62,12 @@ fn replay_is_exact_with_an_unknown_box_in_the_scans_and_a_replan() {
     let bytes = std::fs::read(data(BOX)).unwrap();
     let messages: Vec<_> = mcap::MessageStream::new(&bytes).unwrap().map(|m| m.unwrap()).collect();
     let json = |m: &mcap::Message<'_>| serde_json::from_slice::<serde_json::Value>(&m.data).unwrap();
-    let with_obstacles = messages.iter().filter(|m| m.channel.topic == "robot/scan").filter(|m| json(m)["obstacles"].as_array().is_some_and(|a| a.len() >= 5)).count();
+    let with_obstacles = messages.iter().filter(|m| m.channel.topic == "robot/scan").filter(|m| {
+        // Older recordings carry the obstacle points, newer ones their count (the points are on
+        // `robot/scan_points`).
+        let o = &json(m)["obstacles"];
+        o.as_array().map(Vec::len).or(o.as_u64().map(|n| n as usize)).is_some_and(|n| n >= 5)
+    }).count();
     let plans = messages.iter().filter(|m| m.channel.topic == "robot/path").count();
     assert!(with_obstacles >= 20, "{with_obstacles} scans with obstacles");
     assert!(plans >= 2, "{plans} plans");

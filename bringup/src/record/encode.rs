@@ -158,7 +158,7 @@ impl Recordable for PoseFix {
         pose_in_frame(self.scan_stamp, self.pose_in_map, json!({
             "scan_stamp": self.scan_stamp.nanos, "scan_received_stamp": self.scan_received_stamp.nanos,
             "publish_stamp": self.publish_stamp.nanos, "pose_in_map": pose2(self.pose_in_map),
-            "rms_m": self.rms_m, "inlier_ratio": self.inlier_ratio, "seq": self.seq, "degenerate": self.degenerate }))
+            "rms_m": self.rms_m, "inlier_ratio": self.inlier_ratio, "seq": self.seq, "degenerate": self.degenerate, "reset": self.reset }))
     }
 }
 

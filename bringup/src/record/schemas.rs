@@ -93,6 +93,7 @@ pub fn pose_fix() -> Value {
         ("inlier_ratio", number("0…1")),
         ("seq", integer("increments per fix")),
         ("degenerate", json!({ "type": "boolean" })),
+        ("reset", json!({ "type": "boolean", "description": "a global (re)localisation: replaces rt-loop's model pose" })),
     ])
 }
 

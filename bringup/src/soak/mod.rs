@@ -132,6 +132,7 @@ pub fn soak(args: &SoakArgs) -> Result<bool> {
             record: Some(recording.clone()),
             foxglove: None,
             console: None,
+            no_initial_pose: false,
         };
         let summary = run(run_args).with_context(|| format!("run {} ({})", index + 1, generated.path.display()))?;
         let scenario = sim::scenario::Scenario::load(&generated.path)?;
