@@ -33,7 +33,8 @@ pub fn hello(grid: &OccupancyGrid, robot: &RobotConfig, prefix: &str, token_requ
     let g = &robot.geometry;
     json!({
         "t": "hello", "prefix": prefix, "token_required": token_required,
-        // Teleop needs rt-loop's Manual state (issue #12); the page hides its pad until then.
+        // Teleop from the console is not wired to rt-loop's Manual state yet (issue #12: `robot teleop`
+        // drives); the page hides its pad until then.
         "teleop": false,
         "map": { "width": grid.width, "height": grid.height, "resolution": grid.resolution, "origin": pose(grid.origin), "cells": cells },
         "footprint": { "length_m": g.length_m, "width_m": g.width_m, "center_x_m": g.footprint_center_x_m },

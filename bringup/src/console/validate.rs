@@ -70,8 +70,9 @@ pub fn parse(body: &[u8]) -> Result<Parsed, Invalid> {
         "reset" => (CommandKind::Reset, no_pose(&body)?),
         "goal" => (CommandKind::SetGoal, pose(&body)?),
         "pose" => (CommandKind::SetInitialPose, pose(&body)?),
-        // The place for the teleop pad: it needs rt-loop's Manual state (issue #12) and its deadman.
-        "teleop" => return Err(invalid(501, "teleop needs rt-loop's Manual state (issue #12), which does not exist yet")),
+        // The place for the teleop pad: rt-loop's Manual state and deadman exist (issue #12), the
+        // console's pad (hold-to-drive, stop on release or a lost connection) does not yet.
+        "teleop" => return Err(invalid(501, "the console cannot drive in rt-loop's Manual state yet; use `robot teleop`")),
         other => return Err(invalid(400, format!("unknown command kind `{other}` (start, stop, reset, goal, pose)"))),
     };
     Ok(Parsed { kind, pose_in_map })
