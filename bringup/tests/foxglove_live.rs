@@ -9,7 +9,10 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed step is a failed test
 
 use std::io::{BufRead, BufReader};
-use std::path::{Path, PathBuf};
+mod common;
+use common::{ensure_siblings, repo};
+
+use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
@@ -17,10 +20,6 @@ use std::time::{Duration, Instant};
 use iceoryx2::prelude::*;
 use shared_types::channel::open;
 use shared_types::channels::{Command as RobotCommand, CommandKind};
-
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
-}
 
 fn ci() -> bool {
     std::env::var("CI").is_ok_and(|v| v == "true")
@@ -42,21 +41,6 @@ fn node_client() -> Option<PathBuf> {
         return None;
     }
     Some(dir)
-}
-
-/// sim, perception and rt-loop beside `robot` (what `robot run` starts), built when missing.
-fn ensure_siblings() {
-    let dir = Path::new(env!("CARGO_BIN_EXE_robot")).parent().unwrap().to_path_buf();
-    if ["sim", "perception", "rt-loop"].iter().all(|n| dir.join(n).is_file()) {
-        return;
-    }
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let mut build = Command::new(cargo);
-    build.current_dir(repo()).args(["build", "-p", "sim", "-p", "perception", "-p", "rt-loop"]);
-    if dir.file_name().is_some_and(|n| n == "release") {
-        build.arg("--release");
-    }
-    assert!(build.status().unwrap().success(), "cannot build sim, perception, rt-loop");
 }
 
 /// Kills the child when the test ends, however it ends.

@@ -4,28 +4,12 @@
 //! recording kept, for a passed one nothing left behind.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use std::path::{Path, PathBuf};
+mod common;
+use common::{ensure_siblings, repo};
+
+use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
-
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
-}
-
-/// sim, perception and rt-loop beside `robot` (what `robot run` starts), built when missing.
-fn ensure_siblings() {
-    let dir = Path::new(env!("CARGO_BIN_EXE_robot")).parent().unwrap().to_path_buf();
-    if ["sim", "perception", "rt-loop"].iter().all(|n| dir.join(n).is_file()) {
-        return;
-    }
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let mut build = Command::new(cargo);
-    build.current_dir(repo()).args(["build", "-p", "sim", "-p", "perception", "-p", "rt-loop"]);
-    if dir.file_name().is_some_and(|n| n == "release") {
-        build.arg("--release");
-    }
-    assert!(build.status().unwrap().success(), "cannot build sim, perception, rt-loop");
-}
 
 /// Waits at most `limit`; past it the soak gets SIGINT (it stops its run and the children), then
 /// is killed, and the test fails.

@@ -20,6 +20,25 @@ pub fn unique_prefix(tag: &str) -> String {
     format!("test-{tag}-{}-{}", std::process::id(), shared_types::Stamp::now().nanos)
 }
 
+/// The repository root.
+pub fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+/// sim, perception and rt-loop beside `robot` (what `robot run` starts), built from this tree
+/// in `robot`'s profile: always asked for, so a stale sibling is never run (cargo does nothing
+/// when they are fresh).
+pub fn ensure_siblings() {
+    let dir = Path::new(env!("CARGO_BIN_EXE_robot")).parent().unwrap().to_path_buf();
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let mut build = Command::new(cargo);
+    build.current_dir(repo()).args(["build", "-p", "sim", "-p", "perception", "-p", "rt-loop"]);
+    if dir.file_name().is_some_and(|n| n == "release") {
+        build.arg("--release");
+    }
+    assert!(build.status().unwrap().success(), "cannot build sim, perception, rt-loop");
+}
+
 /// The repository's `tests/data/`.
 pub fn data_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/data")
