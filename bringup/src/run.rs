@@ -51,6 +51,11 @@ pub struct RunArgs {
     /// (issue 13) before the goal is planned.
     #[arg(long)]
     pub no_initial_pose: bool,
+    /// Perception localises and plans on this map (YAML) instead of the scenario's, while the
+    /// simulator's world stays the scenario's: a coarse copy of the room or a map built by
+    /// `robot map build` (issues 12, 18).
+    #[arg(long, value_name = "YAML")]
+    pub perception_map: Option<PathBuf>,
     /// Do not restart perception when it dies.
     #[arg(long)]
     pub no_restart: bool,

@@ -21,7 +21,7 @@ pub struct Paths {
     pub rt_loop: PathBuf,
     /// `perception.toml`.
     pub perception: PathBuf,
-    /// The scenario's map: perception localises and plans on it (`perception run --map`).
+    /// Perception's map (`perception run --map`): the scenario's, or `--perception-map`.
     pub map: PathBuf,
 }
 
@@ -53,7 +53,14 @@ pub fn resolve_paths(args: &RunArgs) -> Result<(Paths, Scenario)> {
     };
     let scenario = Scenario::load(&scenario_path).map_err(anyhow::Error::new).context("bad scenario")?;
     let dir = config::config_dir(args.config_dir.as_deref())?;
-    let map = config::resolve(scenario_path.parent().unwrap_or(Path::new(".")), &scenario.file.map);
+    let map = match &args.perception_map {
+        Some(map) => {
+            // Loaded here so a bad map moves nothing; the simulator keeps the scenario's world.
+            shared_types::map::load_map(map).map_err(anyhow::Error::new).with_context(|| format!("bad --perception-map {}", map.display()))?;
+            map.clone()
+        }
+        None => config::resolve(scenario_path.parent().unwrap_or(Path::new(".")), &scenario.file.map),
+    };
     let paths = Paths { scenario: scenario_path, robot: dir.join("robot.toml"), rt_loop: dir.join("rt-loop.toml"), perception: dir.join("perception.toml"), map };
     let robot_cfg: RobotConfig = config::load(&paths.robot).context("bad robot config")?;
     let rt_cfg: RtLoopConfig = config::load(&paths.rt_loop).context("bad rt-loop config")?;

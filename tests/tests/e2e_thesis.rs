@@ -74,6 +74,15 @@ fn bad_scenario_or_config_moves_nothing() {
     assert!(!out.status.success());
     assert!(stderr.contains("rt-loop.toml") && stderr.contains("control.kp_v") && stderr.contains("≥ 0"), "{stderr}");
     assert!(!stderr.contains("ready"), "a process was started: {stderr}");
+
+    // A perception map that does not load is named before anything starts.
+    let bad_map = dir.path().join("built.yaml");
+    std::fs::write(&bad_map, "image: built.pgm\nresolution: -0.05\norigin: [0, 0, 0]\n").unwrap();
+    let (out, _) = robot_run(&["configs/scenarios/thesis_a_to_b.toml", "--config-dir", "configs/fast", "--perception-map", bad_map.to_str().unwrap(), "--prefix", &prefix], Duration::from_secs(120));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(stderr.contains("--perception-map") && stderr.contains("built.yaml"), "{stderr}");
+    assert!(!stderr.contains("ready"), "a process was started: {stderr}");
 }
 
 /// Test 1 at the thesis's own limits (22.5 mm/s): a long run, on demand:

@@ -121,6 +121,7 @@ pub fn soak(args: &SoakArgs) -> Result<bool> {
         let generated = generate::generate(&args.out, index, args.seed, map, &robot, &perception)?;
         let recording = generated.path.with_extension("mcap");
         let run_args = RunArgs {
+            perception_map: None,
             scenario: Some(generated.path.clone()),
             config_dir: Some(args.config_dir.clone()),
             position_tolerance: 0.02,
