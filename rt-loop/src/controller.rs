@@ -92,6 +92,13 @@ pub struct Controller {
     too_close: bool,
     counters: Counters,
     output: Output,
+    /// Dead reckoning (issue 18): distance the model drove since `dr_anchor` (the newest fix or
+    /// drive start), and whether the cycle is driving on it (flagged and slowed).
+    since_fix_m: f64,
+    dr_anchor: Stamp,
+    dead_reckoning: bool,
+    /// (v, ω) caps while dead reckoning: the limits times `dead_reckoning_speed_factor`.
+    dr_caps: (f64, f64),
 }
 
 fn valid_stamp(stamp: Stamp, now: Stamp) -> bool {
@@ -132,6 +139,10 @@ impl Controller {
             too_close: false,
             counters: Counters::default(),
             output: Output { duty_left: 0.5, duty_right: 0.5, v: 0.0, omega: 0.0 },
+            since_fix_m: 0.0,
+            dr_anchor: Stamp::ZERO,
+            dead_reckoning: false,
+            dr_caps: (cfg.limits.v_max_mps * cfg.safety.dead_reckoning_speed_factor, cfg.limits.omega_max_radps * cfg.safety.dead_reckoning_speed_factor),
         }
     }
 
@@ -309,9 +320,43 @@ impl Controller {
             self.machine.handle(Event::HeartbeatLost);
         }
         let fix_or_start = self.last_fix.max(self.driving_since);
-        if now.nanos_since(fix_or_start) > Stamp::from_secs_f64(self.safety.pose_fix_timeout_s).nanos {
+        if fix_or_start != self.dr_anchor {
+            self.dr_anchor = fix_or_start;
+            self.since_fix_m = 0.0;
+        }
+        let stale = now.nanos_since(fix_or_start) > Stamp::from_secs_f64(self.safety.pose_fix_timeout_s).nanos;
+        // Stale fixes while following the path: go on by the model, slowed, for a bounded
+        // distance (issue 18: open floor beyond the laser's range gives nothing to match).
+        // Anywhere else — aligning, the final turn, the last centimetres, which need the laser —
+        // and beyond the distance, stop as before (thesis §8: the model alone drifts).
+        let following = self.machine.state() == RunState::Following && !self.trajectory.finished();
+        self.dead_reckoning = stale && following && self.since_fix_m < self.safety.dead_reckoning_max_m;
+        if stale && !self.dead_reckoning {
             self.machine.handle(Event::PoseFixLost);
         }
+    }
+
+    /// Speed factor of this cycle: `dead_reckoning_speed_factor` while dead reckoning, else 1.
+    fn speed_scale(&self) -> f64 {
+        if self.dead_reckoning {
+            self.safety.dead_reckoning_speed_factor
+        } else {
+            1.0
+        }
+    }
+
+    /// [`shared_types::channels::status::status_flags`] bits of the current cycle.
+    pub fn status_flags(&self) -> u8 {
+        if self.dead_reckoning {
+            shared_types::channels::status::status_flags::DEAD_RECKONING
+        } else {
+            0
+        }
+    }
+
+    /// Distance (m) the model drove since the newest pose fix (or the drive's start).
+    pub fn since_fix_m(&self) -> f64 {
+        self.since_fix_m
     }
 
     /// The requested (v, ω) of the phase in force (thesis §8 phases 1–3).
@@ -329,7 +374,7 @@ impl Controller {
                 (0.0, omega)
             }
             RunState::Following => {
-                self.trajectory.advance(dt, pose);
+                self.trajectory.advance(dt * self.speed_scale(), pose);
                 let (ex, ey) = self.trajectory.end();
                 if self.trajectory.finished() && (ex - pose.x).hypot(ey - pose.y) <= self.run.goal_tolerance_m {
                     // Stand still until the laser confirms; if the corrected model then lies
@@ -389,9 +434,17 @@ impl Controller {
         let last = self.output;
         let (model_v, model_omega) = encoder_speeds.map_or((last.v, last.omega), |w| self.drive.body_from_wheels(w));
         self.model.integrate(now, model_v, model_omega, dt);
+        self.since_fix_m += model_v.abs() * dt;
         self.check_timeouts(now);
         self.check_deadman(now);
         let (v_req, omega_req) = self.phase(now, dt);
+        let (v_req, omega_req) = if self.dead_reckoning {
+            // The set point already moves slower (`phase`); the caps keep the PD's catch-up
+            // from driving faster than the slowed speed.
+            (v_req.clamp(-self.dr_caps.0, self.dr_caps.0), omega_req.clamp(-self.dr_caps.1, self.dr_caps.1))
+        } else {
+            (v_req, omega_req)
+        };
         let (v, omega) = if self.drives() {
             self.limiter.apply(v_req, omega_req, self.period_s)
         } else {

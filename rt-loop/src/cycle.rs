@@ -202,7 +202,7 @@ impl RtLoop {
             path_index: index as u32,
             run_state: c.state() as u8,
             has_goal: c.goal().is_some(),
-            flags: 0,
+            flags: c.status_flags(),
             reserved: [0; 1],
             reason: c.reason(),
             stops: c.stops(),

@@ -113,11 +113,15 @@ fn stale_heartbeat_faults_to_neutral_within_one_cycle() {
 #[test]
 fn no_pose_fix_while_driving_stops() {
     let mut r = Rig::following();
-    for k in 0..3500 {
+    // Dead reckoning (issue 18, tests/dead_reckoning.rs) bounds the distance, not the time.
+    for k in 0..300_000 {
         if k % 100 == 0 {
             r.heartbeat(false);
         }
         r.step();
+        if r.c.state() == RunState::Fault {
+            break;
+        }
     }
     assert_eq!((r.c.state(), r.c.reason()), (RunState::Fault, reason::POSE_FIX_LOST));
     assert!(is_neutral(r.c.output()));

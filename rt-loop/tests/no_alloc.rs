@@ -159,7 +159,7 @@ fn ten_thousand_cycles_with_live_channels_allocate_nothing() {
     let [odometry, status, timing, motor, manual] = d.join().unwrap();
     let summary = rt.timing().summary();
     let c = rt.controller();
-    println!("cycles {} allocations {allocations} odometry {odometry} status {status} timing {timing} motor {motor} counters {:?} plan {:?} state {:?}", summary.cycles, c.counters(), c.plan(), c.state());
+    println!("cycles {} allocations {allocations} odometry {odometry} status {status} timing {timing} motor {motor} counters {:?} plan {:?} state {:?} reason {}", summary.cycles, c.counters(), c.plan(), c.state(), c.reason());
     assert_eq!(summary.cycles, 10_500, "{summary:?}");
     // The traffic really went through the cycle.
     assert!(c.counters().pose_fixes_applied >= 20, "{:?}", c.counters());

@@ -120,6 +120,18 @@ pub struct Safety {
     pub pose_fix_timeout_s: f64,
     /// Pose fixes farther than this from the model are rejected as outliers (m).
     pub max_fix_jump_m: f64,
+    /// After `pose_fix_timeout_s` without a fix, a robot following its path goes on by dead
+    /// reckoning until it has driven this far since the last fix, then stops (m; 0: stop at
+    /// the timeout). Where the laser sees too little to match (issue 18).
+    #[serde(default)]
+    pub dead_reckoning_max_m: f64,
+    /// Speed factor (0…1] on the trajectory and the commanded speeds while dead reckoning.
+    #[serde(default = "default_dead_reckoning_speed_factor")]
+    pub dead_reckoning_speed_factor: f64,
+}
+
+fn default_dead_reckoning_speed_factor() -> f64 {
+    0.5
 }
 
 /// `[manual]`: driving by hand with teleop commands (issue 12).
@@ -230,6 +242,8 @@ impl Validate for RtLoopConfig {
         p.positive("safety.heartbeat_timeout_s", s.heartbeat_timeout_s);
         p.positive("safety.pose_fix_timeout_s", s.pose_fix_timeout_s);
         p.positive("safety.max_fix_jump_m", s.max_fix_jump_m);
+        p.non_negative("safety.dead_reckoning_max_m", s.dead_reckoning_max_m);
+        p.in_range("safety.dead_reckoning_speed_factor", s.dead_reckoning_speed_factor, 0.05, 1.0);
         // Longer than a second of driving blind is not a deadman any more.
         p.in_range("manual.deadman_s", self.manual.deadman_s, 0.01, 1.0);
         if !(1..=99).contains(&self.realtime.priority) {
