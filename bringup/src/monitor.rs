@@ -39,6 +39,11 @@ pub struct Seen {
     pub relocalisations: u32,
     /// Reason of every entry into Fault.
     pub faults: Vec<String>,
+    /// Dead reckoning (issue 18, `Status.flags` DEAD_RECKONING): model distance of the episode
+    /// in progress (0 when none), the longest episode, and how many began.
+    pub dead_reckoning_m: f64,
+    pub dead_reckoning_m_max: f64,
+    pub dead_reckoning_episodes: u32,
     pub scan_to_fix_ms: Vec<f64>,
     pub fix_to_applied_ms: Vec<f64>,
 }
@@ -66,6 +71,9 @@ impl Seen {
             lost_stops: 0,
             relocalisations: 0,
             faults: Vec::new(),
+            dead_reckoning_m: 0.0,
+            dead_reckoning_m_max: 0.0,
+            dead_reckoning_episodes: 0,
             scan_to_fix_ms: Vec::new(),
             fix_to_applied_ms: Vec::new(),
         }
@@ -74,6 +82,15 @@ impl Seen {
     pub fn poll(&mut self, link: &Link) -> Result<()> {
         // Every status sample (not only the newest): stops and faults are counted per transition.
         drain(&link.status, |s| {
+            let flagged = |st: &Status| st.flags & shared_types::channels::status::status_flags::DEAD_RECKONING != 0;
+            match self.status.filter(flagged) {
+                Some(prev) if flagged(s) => {
+                    self.dead_reckoning_m += prev.pose_in_map.distance_to(&s.pose_in_map);
+                    self.dead_reckoning_m_max = self.dead_reckoning_m_max.max(self.dead_reckoning_m);
+                }
+                None if flagged(s) => self.dead_reckoning_episodes += 1,
+                _ => self.dead_reckoning_m = 0.0,
+            }
             self.status = Some(*s);
             let Some(state) = RunState::from_u8(s.run_state) else { return };
             let now = (state, s.reason);

@@ -278,9 +278,14 @@ fn progress(seen: &Seen, goal: Pose2, started: Instant, tty: bool) {
     let state = seen.state().map(RunState::name).unwrap_or("?");
     let (dist, v) = seen.truth.map(|t| (t.pose_in_map.distance_to(&goal), t.v)).unwrap_or((f64::NAN, 0.0));
     let line = format!(
-        "t={:6.1}s state={state:<10} to-goal={dist:5.2} m v={v:5.3} m/s replans={}{}",
+        "t={:6.1}s state={state:<10} to-goal={dist:5.2} m v={v:5.3} m/s replans={}{}{}",
         started.elapsed().as_secs_f64(),
         seen.plan_ids.len().saturating_sub(1),
+        if seen.dead_reckoning_m > 0.0 || seen.status.is_some_and(|s| s.flags & shared_types::channels::status::status_flags::DEAD_RECKONING != 0) {
+            format!(" DEAD RECKONING {:.2} m", seen.dead_reckoning_m)
+        } else {
+            String::new()
+        },
         match (seen.no_path_now, &seen.no_path_why) {
             (true, Some(why)) => format!(" NO PATH: {why}"),
             (true, None) => " NO PATH".to_string(),
@@ -342,6 +347,8 @@ fn summarise(paths: &Paths, outcome: String, seen: &Seen, goal: Pose2, (tol_m, t
         no_path_stops: seen.no_path_stops,
         lost: seen.lost_stops,
         relocalisations: seen.relocalisations,
+        dead_reckoning_episodes: seen.dead_reckoning_episodes,
+        dead_reckoning_m_max: seen.dead_reckoning_m_max,
         no_path_reason: seen.no_path_why.clone().filter(|_| seen.no_path_now),
         faults: seen.faults.len() as u32,
         fault_reasons: seen.faults.clone(),

@@ -52,6 +52,11 @@ pub struct Summary {
     /// Global relocalisations: pose fixes perception published as a reset, seen after the
     /// launcher connected (the first fix of a run without an initial pose may come before).
     pub relocalisations: u32,
+    /// Dead reckoning (issue 18): episodes rt-loop drove on without pose fixes (`Status.flags`
+    /// DEAD_RECKONING).
+    pub dead_reckoning_episodes: u32,
+    /// The longest dead-reckoning episode: model distance driven with the flag set (m).
+    pub dead_reckoning_m_max: f64,
     /// Why there was no path at the end, if there was none.
     pub no_path_reason: Option<String>,
     /// Times rt-loop entered Fault.
@@ -118,6 +123,7 @@ impl Summary {
         println!("  collisions           {}", self.collisions);
         println!("  replans / stops      {} / {} ({} too close, {} no path)", self.replans, self.stops, self.too_close_stops, self.no_path_stops);
         println!("  lost / relocalised   {} / {}", self.lost, self.relocalisations);
+        println!("  dead reckoning       {} time(s), longest {:.2} m", self.dead_reckoning_episodes, self.dead_reckoning_m_max);
         if let Some(why) = &self.no_path_reason {
             println!("  no path at the end   {why}");
         }
