@@ -10,6 +10,7 @@ use std::num::NonZeroUsize;
 
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 
+use super::segment_grid::SegmentGrid;
 use super::LocalizeError;
 
 /// Neighbours within this radius (m) shape a point's normal; 5 cm spans ~5 map cells or ~3
@@ -23,6 +24,8 @@ pub struct Cloud {
     /// Half of each point's wall segment (m, along the wall); empty for a plain point cloud.
     half_segments: Vec<[f64; 2]>,
     tree: ImmutableKdTree<f64, 2>,
+    /// The segments that can be nearest, per cell near a wall (segment clouds only).
+    lookup: Option<SegmentGrid>,
 }
 
 /// Edges whose midpoints are searched per query: the nearest edge's midpoint is within half a
@@ -51,7 +54,7 @@ impl Cloud {
     /// Builds the tree and the normals. `what` names the cloud in errors ("map", "previous scan").
     pub fn new(points: Vec<[f64; 2]>, what: &'static str) -> Result<Cloud, LocalizeError> {
         let tree = Self::tree(&points, what)?;
-        let mut cloud = Cloud { normals: Vec::with_capacity(points.len()), half_segments: Vec::new(), points, tree };
+        let mut cloud = Cloud { normals: Vec::with_capacity(points.len()), half_segments: Vec::new(), points, tree, lookup: None };
         cloud.normals = (0..cloud.points.len()).map(|i| cloud.normal_at(i)).collect();
         Ok(cloud)
     }
@@ -60,7 +63,7 @@ impl Cloud {
     /// reads as "constrains nothing". Saves the neighbourhood search per point.
     pub fn without_normals(points: Vec<[f64; 2]>, what: &'static str) -> Result<Cloud, LocalizeError> {
         let tree = Self::tree(&points, what)?;
-        Ok(Cloud { normals: vec![[0.0, 0.0]; points.len()], half_segments: Vec::new(), points, tree })
+        Ok(Cloud { normals: vec![[0.0, 0.0]; points.len()], half_segments: Vec::new(), points, tree, lookup: None })
     }
 
     /// A cloud of wall segments: midpoint `points[i]`, unit `normals[i]`, and `half_segments[i]`
@@ -70,7 +73,8 @@ impl Cloud {
             return Err(LocalizeError::BadParameter { name: "cloud segments", reason: format!("{} points, {} normals, {} segments", points.len(), normals.len(), half_segments.len()) });
         }
         let tree = Self::tree(&points, what)?;
-        Ok(Cloud { points, normals, half_segments, tree })
+        let lookup = SegmentGrid::new(&points, &half_segments);
+        Ok(Cloud { points, normals, half_segments, tree, lookup })
     }
 
     /// True when the points are wall-segment midpoints.
@@ -86,6 +90,18 @@ impl Cloud {
             return Closest { point: self.points[i], normal: self.normals[i], d2 };
         }
         let mut best = Closest { point: query, normal: [0.0, 0.0], d2: f64::INFINITY };
+        // Near a wall: the exact nearest segment among the cell's few candidates.
+        if let Some(candidates) = self.lookup.as_ref().and_then(|l| l.candidates(query)) {
+            let (mut best_i, mut best_d2) = (candidates[0] as usize, f64::INFINITY);
+            for &i in candidates {
+                let i = i as usize;
+                let d2 = segment_d2(query, self.points[i], self.half_segments[i]);
+                if d2 < best_d2 {
+                    (best_i, best_d2) = (i, d2);
+                }
+            }
+            return closest_on_segment(query, self.points[best_i], self.half_segments[best_i], self.normals[best_i]);
+        }
         let n = NonZeroUsize::new(SEGMENT_CANDIDATES).unwrap_or(NonZeroUsize::MIN);
         for nb in self.tree.query(&query).nearest_n::<SquaredEuclidean<f64>>(n).execute() {
             let i = nb.item as usize;
@@ -172,6 +188,18 @@ impl Cloud {
         let angle = 0.5 * (2.0 * sxy).atan2(sxx - syy);
         [-angle.sin(), angle.cos()]
     }
+}
+
+/// Squared distance from `q` to the segment `mid ± half`: [`closest_on_segment`]'s `d2`, with
+/// the same arithmetic, so the choice among candidates is the same.
+#[inline]
+fn segment_d2(q: [f64; 2], mid: [f64; 2], half: [f64; 2]) -> f64 {
+    let (dx, dy) = (q[0] - mid[0], q[1] - mid[1]);
+    let h2 = half[0] * half[0] + half[1] * half[1];
+    let t = if h2 > 0.0 { ((dx * half[0] + dy * half[1]) / h2).clamp(-1.0, 1.0) } else { 0.0 };
+    let point = [mid[0] + t * half[0], mid[1] + t * half[1]];
+    let (rx, ry) = (q[0] - point[0], q[1] - point[1]);
+    rx * rx + ry * ry
 }
 
 /// The point of segment `mid ± half` closest to `q`. Inside the segment the residual is along the

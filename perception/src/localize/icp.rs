@@ -70,6 +70,12 @@ struct Matches {
 /// (`target_from_source`). The statistics come from the last iteration's correspondences (one
 /// update stale, below the convergence thresholds when converged), which saves a search pass.
 pub fn icp(source: &[[f64; 2]], target: &Cloud, guess: Pose2, params: &Icp, metric: Metric) -> IcpResult {
+    icp_until(source, target, guess, params, metric, |_| false)
+}
+
+/// [`icp`] that also stops (not converged) as soon as `stop(pose)` holds after an update: the
+/// quality gate's ambiguity restarts stop once they are back at the match (issue 18, speed).
+pub fn icp_until(source: &[[f64; 2]], target: &Cloud, guess: Pose2, params: &Icp, metric: Metric, stop: impl Fn(&Pose2) -> bool) -> IcpResult {
     let end = params.max_correspondence_end_m.min(params.max_correspondence_start_m);
     let mut pose = guess;
     let mut limit = params.max_correspondence_start_m;
@@ -105,6 +111,9 @@ pub fn icp(source: &[[f64; 2]], target: &Cloud, guess: Pose2, params: &Icp, metr
                 pose = Pose2::new((pose.x + before.x) / 2.0, (pose.y + before.y) / 2.0, wrap_angle(before.theta + wrap_angle(pose.theta - before.theta) / 2.0));
             }
             converged = true;
+            break;
+        }
+        if stop(&pose) {
             break;
         }
         two_back = Some(before);

@@ -26,6 +26,7 @@ pub mod prealign;
 pub mod reduction;
 pub mod refine;
 pub mod scan_to_scan;
+pub mod segment_grid;
 pub mod too_close;
 
 pub use cloud::{Closest, Cloud};

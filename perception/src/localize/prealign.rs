@@ -11,6 +11,7 @@
 
 use shared_types::Pose2;
 
+use super::segment_grid::segment_distance2;
 use super::Cloud;
 
 /// Distances beyond this (m) cost as much as this: a point on an unknown object or a wall the
@@ -222,14 +223,4 @@ impl DistanceGrid {
             })
             .sum()
     }
-}
-
-/// Squared distance (m²) from `q` to the segment `a`–`b`.
-fn segment_distance2(q: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
-    let (ux, uy) = (b[0] - a[0], b[1] - a[1]);
-    let (qx, qy) = (q[0] - a[0], q[1] - a[1]);
-    let l2 = ux * ux + uy * uy;
-    let t = if l2 > 0.0 { ((qx * ux + qy * uy) / l2).clamp(0.0, 1.0) } else { 0.0 };
-    let (rx, ry) = (qx - t * ux, qy - t * uy);
-    rx * rx + ry * ry
 }

@@ -16,7 +16,14 @@ use shared_types::geometry::wrap_angle;
 use shared_types::Pose2;
 
 use super::degeneracy::eigen_ratio;
+use super::icp::icp_until;
 use super::{icp, Cloud, IcpResult, Metric};
+
+/// An ambiguity restart within this fraction of `distinct_m` / `distinct_rad` of the match has
+/// come back: it is stopped there (not distinct) instead of run to ICP's 0.1 mm convergence,
+/// which took most of the gate's time (perf, depot benchmark). The match is ICP's fixed point,
+/// so a restart that close has nowhere else to go.
+const RETURNED_FRACTION: f64 = 0.25;
 
 /// The gate's thresholds. `Default` holds the values measured on the depot and lab datasets
 /// (see ARCHITECTURE.md, "Localisation"); [`Gate::from_icp`] takes RMS and inlier limits from
@@ -242,7 +249,13 @@ fn ambiguity(map: &Cloud, points: &[[f64; 2]], result: &IcpResult, cost: f64, pa
     for sign in [1.0, -1.0] {
         let s = sign * gate.restart_shift_m;
         let start = Pose2::new(result.pose.x + s * dx, result.pose.y + s * dy, result.pose.theta);
-        let other = icp(points, map, start, params, metric);
+        let returned = |p: &Pose2| {
+            p.distance_to(&result.pose) < RETURNED_FRACTION * gate.distinct_m && wrap_angle(p.theta - result.pose.theta).abs() < RETURNED_FRACTION * gate.distinct_rad
+        };
+        let other = icp_until(points, map, start, params, metric, returned);
+        if returned(&other.pose) {
+            continue;
+        }
         let distinct = other.pose.distance_to(&result.pose) > gate.distinct_m || wrap_angle(other.pose.theta - result.pose.theta).abs() > gate.distinct_rad;
         if other.converged && distinct && truncated_cost(map, points, &other.pose, tau2) < cost * gate.ambiguity_cost_ratio {
             return Some(other.pose);
