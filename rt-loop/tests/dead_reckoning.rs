@@ -1,6 +1,7 @@
 //! Bounded dead reckoning (issue 18): when pose fixes stop while the robot follows its path, it
 //! goes on by the model, slowed and flagged, for `[safety] dead_reckoning_max_m`, and only then
 //! faults POSE_FIX_LOST. Simulated time, the real controller and the shipped config.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed step is a failed test
 
 use rt_loop::{Controller, Output};
 use shared_types::channels::status::{reason, status_flags};
@@ -58,7 +59,7 @@ impl Rig {
     }
     /// One cycle; heartbeats every 100 ms, and fixes at the model pose every 100 ms when `fixes`.
     fn cycle(&mut self, k: u64, fixes: bool) -> Output {
-        if k % 100 == 0 {
+        if k.is_multiple_of(100) {
             self.heartbeat();
             if fixes {
                 let now = self.now;
