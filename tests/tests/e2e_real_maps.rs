@@ -1,0 +1,64 @@
+//! End-to-end on real maps (issue 18): the real `robot run` with perception localising on a
+//! coarse 5 cm map while the simulator keeps its 1 cm world, and a drive on the Nav2 depot map
+//! itself (a ROS-made 5 cm grid). Each arrives within 2 cm / 1° (true pose), no collision.
+//! Run each alone: `cargo test -p system-tests --test e2e_real_maps -- NAME --exact`.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed step is a failed test
+
+use std::process::Command;
+use std::time::Duration;
+
+use system_tests::{bin, repo, run_with_timeout, unique_prefix};
+
+fn robot_run(args: &[&str], timeout: Duration) -> (std::process::Output, serde_json::Value) {
+    let mut command = Command::new(bin("robot"));
+    command.current_dir(repo()).arg("run").args(args).arg("--json");
+    for name in ["sim", "perception", "rt-loop"] {
+        bin(name);
+    }
+    let out = run_with_timeout(command, timeout);
+    let summary = serde_json::from_slice(&out.stdout).unwrap_or(serde_json::Value::Null);
+    (out, summary)
+}
+
+fn f(summary: &serde_json::Value, key: &str) -> f64 {
+    summary[key].as_f64().unwrap_or_else(|| panic!("summary has no number `{key}`: {summary:#}"))
+}
+
+/// The verdicts both runs share: done, success (the launcher's own 2 cm / 1° on the true pose),
+/// no collision, no fault.
+fn arrived(out: &std::process::Output, s: &serde_json::Value) {
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    eprintln!("{stderr}\n{s:#}");
+    assert!(out.status.success(), "robot run failed: {stderr}");
+    assert_eq!(s["outcome"], "done", "{}", s["failure"]);
+    assert_eq!(s["success"], true, "{}", s["failure"]);
+    assert_eq!(s["collisions"], 0);
+    assert_eq!(s["faults"], 0, "faults: {}", s["fault_reasons"]);
+    assert!(f(s, "final_position_error_m") <= 0.02, "final position error {} m", f(s, "final_position_error_m"));
+    assert!(f(s, "final_heading_error_deg") <= 1.0, "final heading error {}°", f(s, "final_heading_error_deg"));
+}
+
+/// (a) The thesis run with perception on `maps/lab-5cm.yaml`; the simulator keeps the 1 cm lab.
+#[test]
+fn thesis_run_on_the_5cm_lab_map() {
+    let prefix = unique_prefix("lab5cm");
+    let (out, s) = robot_run(
+        &["configs/scenarios/thesis_a_to_b.toml", "--config-dir", "configs/fast", "--perception-map", "maps/lab-5cm.yaml", "--timeout", "240", "--prefix", &prefix],
+        Duration::from_secs(400),
+    );
+    arrived(&out, &s);
+    assert_eq!(s["map"].as_str().map(|m| m.ends_with("maps/lab-5cm.yaml")), Some(true), "perception ran on {}", s["map"]);
+    assert!(f(&s, "driven_distance_m") > 3.0, "the robot hardly moved");
+}
+
+/// (b) The Nav2 depot map itself, (2, 2, 0) → (12, 8, 0): arrives without a replan (nothing in
+/// that world is unknown: a replan means walls were taken for obstacles).
+#[test]
+fn depot_drive_on_the_nav2_map() {
+    let prefix = unique_prefix("depot");
+    let (out, s) = robot_run(&["configs/scenarios/depot_a_to_b.toml", "--config-dir", "configs/fast", "--timeout", "400", "--prefix", &prefix], Duration::from_secs(600));
+    arrived(&out, &s);
+    assert_eq!(s["replans"], 0, "walls taken for obstacles");
+    assert!(f(&s, "planned_path_length_m") > 10.0, "planned {} m", f(&s, "planned_path_length_m"));
+    assert!(f(&s, "driven_distance_m") > 10.0, "drove {} m", f(&s, "driven_distance_m"));
+}
