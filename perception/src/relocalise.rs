@@ -175,13 +175,30 @@ pub struct RecoveryParams {
     pub elsewhere_m: f64,
     /// … or turned this much (rad) is "somewhere else".
     pub elsewhere_rad: f64,
+    /// A missed scan whose best match placed fewer than this fraction of its points near the
+    /// map, right after [`RecoveryParams::well_tracked`] good scans in a row, is lost at once:
+    /// a robot tracked scan by scan cannot drift that far in 0.1 s, it was moved.
+    pub lost_at_once_inliers: f64,
+    /// Good scans in a row that make the track trusted for [`RecoveryParams::lost_at_once_inliers`].
+    pub well_tracked: u32,
 }
 
 impl Default for RecoveryParams {
     fn default() -> RecoveryParams {
         // 3 misses = 0.3 s at 10 Hz: at the fast config's 0.225 m/s the robot has driven < 7 cm
         // on the wrong belief, and rt-loop's own 1 s pose-fix timeout has not fired yet.
-        RecoveryParams { misses_to_lost: 3, check_every: 20, elsewhere_m: 0.3, elsewhere_rad: 20f64.to_radians() }
+        // A kidnap at speed needs more than 3 misses: a scan that fits terribly right after a good
+        // track is lost at once (issue 13: neutral before 0.2 m on the wrong belief), and the
+        // first miss sends the scan to the whole-map search ("fits much better elsewhere").
+        // 0.35: the thesis runs' accepted scans match > 90 % of their points, the gate wants 60 %.
+        RecoveryParams {
+            misses_to_lost: 3,
+            check_every: 20,
+            elsewhere_m: 0.3,
+            elsewhere_rad: 20f64.to_radians(),
+            lost_at_once_inliers: 0.35,
+            well_tracked: 5,
+        }
     }
 }
 
@@ -191,6 +208,7 @@ pub struct Recovery {
     mode: Mode,
     params: RecoveryParams,
     misses: u32,
+    good_in_a_row: u32,
     scans: u32,
     ambiguous: bool,
     hinted: bool,
@@ -207,6 +225,7 @@ impl Recovery {
             mode: Mode::Searching { lost: false, since: Stamp::ZERO },
             params,
             misses: 0,
+            good_in_a_row: 0,
             scans: 0,
             ambiguous: false,
             hinted: false,
@@ -225,6 +244,7 @@ impl Recovery {
     pub fn operator_pose(&mut self) {
         self.mode = Mode::Tracking;
         self.misses = 0;
+        self.good_in_a_row = 0;
         self.ambiguous = false;
         self.hinted = true;
     }
@@ -263,7 +283,8 @@ impl Recovery {
                 }
                 Some(window)
             }
-            Mode::Tracking if self.scans >= self.params.check_every => {
+            // A miss goes to the search at once: it may fit much better somewhere else.
+            Mode::Tracking if self.scans >= self.params.check_every || self.misses > 0 => {
                 self.scans = 0;
                 Some(None)
             }
@@ -271,12 +292,21 @@ impl Recovery {
         }
     }
 
-    /// A scan the pipeline matched (`localized`: it passed the quality gate) at `scan_stamp`.
-    pub fn tracked(&mut self, localized: bool, scan_stamp: Stamp) -> Decision {
+    /// A scan the pipeline matched (`localized`: it passed the quality gate) at `scan_stamp`;
+    /// `inliers`: the fraction of its points the best match placed near the map, if ICP ran.
+    pub fn tracked(&mut self, localized: bool, inliers: Option<f64>, scan_stamp: Stamp) -> Decision {
         match self.mode {
             Mode::Tracking => {
                 self.scans += 1;
+                let trusted = self.good_in_a_row >= self.params.well_tracked;
                 self.misses = if localized { 0 } else { self.misses + 1 };
+                self.good_in_a_row = if localized { self.good_in_a_row.saturating_add(1) } else { 0 };
+                let terrible = inliers.is_some_and(|r| r < self.params.lost_at_once_inliers);
+                if !localized && trusted && terrible {
+                    let fit = inliers.unwrap_or(0.0) * 1e2;
+                    self.lose(scan_stamp);
+                    return Decision::Lost(format!("the scan fits terribly ({fit:.0} % of its points near the map) right after a good track: moved"));
+                }
                 if self.misses >= self.params.misses_to_lost {
                     let why = format!("{} scans in a row failed the quality gate", self.misses);
                     self.lose(scan_stamp);
@@ -287,6 +317,7 @@ impl Recovery {
             Mode::Confirming { .. } if localized => {
                 self.mode = Mode::Tracking;
                 self.misses = 0;
+                self.good_in_a_row = 1;
                 self.scans = 0;
                 Decision::Keep
             }
@@ -302,6 +333,7 @@ impl Recovery {
     fn lose(&mut self, scan_stamp: Stamp) {
         self.mode = Mode::Searching { lost: true, since: scan_stamp };
         self.misses = 0;
+        self.good_in_a_row = 0;
         self.ambiguous = false;
         self.lost_events += 1;
     }

@@ -1,5 +1,6 @@
 //! `[[faults]]` of a scenario that act on the robot itself (issue 13): `kind = "kidnap"` picks the
-//! robot up at scenario time `at_s` and sets it down moved by (`dx`, `dy`, `dtheta`), in the
+//! robot up at scenario time `at_s` (and, with `after_m`, once the true robot has driven that far:
+//! a kidnap while it drives, whatever its start-up took) and sets it down moved by (`dx`, `dy`, `dtheta`), in the
 //! robot's own frame (`frame = "robot"`, the default: dx forward, dy left, REP 103) or in `map`
 //! (`frame = "map"`). Nothing tells the robot: its perception must notice it is lost.
 
@@ -33,8 +34,12 @@ pub enum Frame {
 pub struct FaultConfig {
     /// What happens.
     pub kind: FaultKind,
-    /// Scenario time it happens (s, ≥ 0).
+    /// Scenario time it happens at the earliest (s, ≥ 0; default 0).
+    #[serde(default)]
     pub at_s: f64,
+    /// … and not before the true robot has driven this far (m, path length of its centre).
+    #[serde(default)]
+    pub after_m: Option<f64>,
     /// Displacement along x of `frame` (m).
     #[serde(default)]
     pub dx: f64,
@@ -71,6 +76,9 @@ pub fn validate(faults: &[FaultConfig], p: &mut Problems) {
         for (name, v) in [("dx", f.dx), ("dy", f.dy), ("dtheta", f.dtheta)] {
             p.finite(&key(name), v);
         }
+        if let Some(d) = f.after_m.filter(|d| !(d.is_finite() && *d >= 0.0)) {
+            p.push(key("after_m"), format!("must be a finite distance ≥ 0 m, got {d}"));
+        }
         if f.dx.hypot(f.dy) > 100.0 {
             p.push(key("dx"), format!("a kidnap of {:.1} m is off any room (at most 100 m)", f.dx.hypot(f.dy)));
         }
@@ -92,9 +100,10 @@ impl Schedule {
         Schedule { pending }
     }
 
-    /// The next fault due at scenario time `t`, if any (no allocation).
-    pub fn due(&mut self, t: f64) -> Option<FaultConfig> {
-        if self.pending.last().is_some_and(|f| f.at_s <= t) {
+    /// The next fault due at scenario time `t` with the true robot `driven_m` along its way, if
+    /// any (no allocation). One waiting for its distance holds the later ones back.
+    pub fn due(&mut self, t: f64, driven_m: f64) -> Option<FaultConfig> {
+        if self.pending.last().is_some_and(|f| f.at_s <= t && f.after_m.is_none_or(|d| driven_m >= d)) {
             self.pending.pop()
         } else {
             None
@@ -107,7 +116,7 @@ mod tests {
     use super::*;
 
     fn kidnap(frame: Frame) -> FaultConfig {
-        FaultConfig { kind: FaultKind::Kidnap, at_s: 1.0, dx: 0.0, dy: 0.8, dtheta: std::f64::consts::FRAC_PI_2, frame }
+        FaultConfig { kind: FaultKind::Kidnap, at_s: 1.0, after_m: None, dx: 0.0, dy: 0.8, dtheta: std::f64::consts::FRAC_PI_2, frame }
     }
 
     #[test]
@@ -126,10 +135,20 @@ mod tests {
         let mut late = kidnap(Frame::Map);
         late.at_s = 5.0;
         let mut s = Schedule::new(&[late, kidnap(Frame::Robot)]);
-        assert!(s.due(0.5).is_none());
-        assert_eq!(s.due(1.0).map(|f| f.frame), Some(Frame::Robot));
-        assert!(s.due(4.0).is_none());
-        assert_eq!(s.due(6.0).map(|f| f.frame), Some(Frame::Map));
-        assert!(s.due(7.0).is_none());
+        assert!(s.due(0.5, 0.0).is_none());
+        assert_eq!(s.due(1.0, 0.0).map(|f| f.frame), Some(Frame::Robot));
+        assert!(s.due(4.0, 0.0).is_none());
+        assert_eq!(s.due(6.0, 0.0).map(|f| f.frame), Some(Frame::Map));
+        assert!(s.due(7.0, 0.0).is_none());
+    }
+
+    #[test]
+    fn a_kidnap_after_a_distance_waits_for_the_robot_to_drive_it() {
+        let mut k = kidnap(Frame::Robot);
+        k.after_m = Some(0.3);
+        let mut s = Schedule::new(&[k]);
+        assert!(s.due(10.0, 0.29).is_none(), "not driven far enough");
+        assert!(s.due(10.0, 0.31).is_some());
+        assert!(s.due(11.0, 1.0).is_none(), "once");
     }
 }

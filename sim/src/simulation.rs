@@ -28,6 +28,8 @@ pub struct Simulation {
     next_truth_t: f64,
     base_from_laser: Pose2,
     faults: crate::faults::Schedule,
+    /// Path length the true robot's centre has driven (m), for `[[faults]] after_m`.
+    driven_m: f64,
 }
 
 impl Simulation {
@@ -39,7 +41,7 @@ impl Simulation {
         let world = Arc::new(scenario.world.clone());
         let mut tracker = TruthTracker::new();
         tracker.update(&world, scenario.start(), 0.0, start);
-        Simulation { world, plant, tracker, history, start, next_truth_t: TRUTH_PERIOD_S, base_from_laser: scenario.robot.laser.base_from_laser(), faults: crate::faults::Schedule::new(&scenario.file.faults) }
+        Simulation { world, plant, tracker, history, start, next_truth_t: TRUTH_PERIOD_S, base_from_laser: scenario.robot.laser.base_from_laser(), faults: crate::faults::Schedule::new(&scenario.file.faults), driven_m: 0.0 }
     }
 
     /// Writes duties to the plant's pins.
@@ -49,12 +51,14 @@ impl Simulation {
 
     /// Advances by `dt` (s): plant, history, and the truth check when its period is due.
     pub fn step(&mut self, dt: f64) {
+        let before = self.plant.state().pose;
         self.plant.step(dt);
-        if let Some(kidnap) = self.faults.due(self.plant.state().t) {
+        self.driven_m += self.plant.state().pose.distance_to(&before);
+        if let Some(kidnap) = self.faults.due(self.plant.state().t, self.driven_m) {
             let from = self.plant.state().pose;
             let to = kidnap.moved(from);
             self.plant.teleport(to);
-            tracing::info!("kidnap at t = {:.3} s: {from:?} → {to:?} ({:?} frame)", kidnap.at_s, kidnap.frame);
+            tracing::info!("kidnap at t = {:.3} s, {:.3} m driven: {from:?} → {to:?} ({:?} frame)", self.plant.state().t, self.driven_m, kidnap.frame);
         }
         let s = self.plant.state();
         let stamp = self.stamp_at(s.t);

@@ -88,12 +88,11 @@ fn thesis_run_without_an_initial_pose_localises_and_arrives() {
     assert!(r.stderr.is_empty() || !r.stderr.contains("panicked"), "{}", r.stderr);
 }
 
-/// The thesis run kidnapped mid-run (`tests/scenarios/kidnap.toml`: 0.8 m to the robot's side
-/// and turned 90°): perception flags LOST, rt-loop stands with neutral duties before the robot
+/// The thesis run kidnapped mid-run (`tests/scenarios/kidnap.toml`: once the robot has driven
+/// 0.3 m, 0.8 m to its side and turned 90°): perception flags LOST, rt-loop stands with neutral duties before the robot
 /// has driven 0.2 m on the wrong belief (measured on the simulator's truth), perception
 /// relocalises with a reset fix, the run resumes and arrives without a collision.
 #[test]
-#[ignore = "fails: LOST is detected and the robot relocalises, but rt-loop does not stand Blocked(LOST) before the run goes on (issue 13, left open)"]
 fn kidnapped_robot_stands_relocalises_and_arrives() {
     let r = run(&["tests/scenarios/kidnap.toml"], "kidnap");
     let truth = &r.seen.truth;
@@ -106,6 +105,7 @@ fn kidnapped_robot_stands_relocalises_and_arrives() {
     let neutral = r.seen.motor.iter().find(|m| m.stamp >= lost.stamp).expect("no duties after the stop");
     assert_eq!((neutral.duty_left, neutral.duty_right), (0.5, 0.5), "Blocked (lost) but the duties are not neutral");
     let driven: f64 = truth[jump + 1..].windows(2).take_while(|w| w[1].stamp <= neutral.stamp).map(|w| w[0].pose_in_map.distance_to(&w[1].pose_in_map)).sum();
+    eprintln!("kidnapped at {:?} → {:?}", truth[jump].pose_in_map, truth[jump + 1].pose_in_map);
     eprintln!("kidnapped → neutral: {:.3} s, {driven:.3} m driven on the wrong belief", neutral.stamp.secs_since(kidnapped));
     assert!(driven < 0.2, "drove {driven:.3} m on the wrong belief before neutral");
     arrived(&r);

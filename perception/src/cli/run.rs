@@ -273,7 +273,11 @@ pub fn run(args: Args) -> Result<()> {
                 let confirming = matches!(global.recovery.mode(), Mode::Confirming { .. });
                 let mut result = pipeline.process(&input(&scan, guess, path_index));
                 if pipeline.localized() || confirming {
-                    if let Decision::Lost(why) = global.recovery.tracked(result.pose_fix.is_some(), scan.scan_stamp) {
+                    let inliers = result.icp.map(|icp| icp.inlier_ratio);
+                    if result.pose_fix.is_none() {
+                        tracing::debug!("scan {:?} missed the gate from {guess:?} ({:?} of its points near the map)", scan.scan_stamp, inliers);
+                    }
+                    if let Decision::Lost(why) = global.recovery.tracked(result.pose_fix.is_some(), inliers, scan.scan_stamp) {
                         tracing::warn!("lost: {why}; relocalising globally");
                         pipeline.reset_localization();
                         result.pose_fix = None;
@@ -305,7 +309,9 @@ pub fn run(args: Args) -> Result<()> {
                 if result.new_plan {
                     out.path(pipeline.path())?;
                 }
-                global.offer(&scan, initial_pose, result.pose_fix);
+                // A missed scan is checked against the tracker's guess ("fits much better
+                // somewhere else"); a matched one against its match.
+                global.offer(&scan, initial_pose, Some(result.pose_fix.unwrap_or(guess)));
                 last_flags = publish_safety(&mut out, &scan, &result, true, lidar_ok, global.recovery.flags())?;
                 fill_record(&mut record, &scan, guess, &result, picked);
                 out.scan.loan_uninit()?.write_payload(*record).send()?;
