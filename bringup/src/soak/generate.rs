@@ -58,11 +58,17 @@ const POSE_MARGIN_M: f64 = 0.12;
 /// Nothing appears or paces this close to the start or the goal (m).
 const KEEP_OUT_M: f64 = 0.7;
 
-/// Hook for the `kidnap` fault (the robot carried elsewhere without telling it; issue #13). The
-/// simulator on this branch has no such fault; once it has (branch `s3-global`), draw it here and
-/// return the scenario lines that set it.
-fn kidnap_fault(_rng: &mut StdRng) -> Option<String> {
-    None
+/// The `kidnap` fault (issue 13) in about one run of seven: the true robot turned in place by
+/// 35–90° either way at 3–12 s, nothing told (perception must notice LOST, stand, relocalise and
+/// resume). A turn in place keeps the footprint where the planner's inflation put it, so the
+/// kidnap itself never sets the robot into a wall. Returns the scenario's `[[faults]]` lines.
+fn kidnap_fault(rng: &mut StdRng) -> Option<String> {
+    if !rng.random_bool(0.15) {
+        return None;
+    }
+    let at_s = rng.random_range(3.0..12.0);
+    let turn = rng.random_range(0.6..1.6) * if rng.random_bool(0.5) { 1.0 } else { -1.0 };
+    Some(format!("\n[[faults]]\nkind = \"kidnap\"\nat_s = {at_s}\ndtheta = {turn}\nframe = \"robot\"\n"))
 }
 
 /// Draws scenario `index` of a soak with `seed` on `map`, writes it into `dir` and loads it back
@@ -138,14 +144,16 @@ pub fn generate(dir: &Path, index: usize, seed: u64, map: &SoakMap, robot: &Path
         let _ = writeln!(fault_lines, "unplug = {{ after_scans = {after}, duration_s = {s} }}");
         faults.push(format!("unplug {s:.1} s after {after} scans"));
     }
-    if let Some(lines) = kidnap_fault(&mut rng) {
-        fault_lines.push_str(&lines);
+    let kidnap = kidnap_fault(&mut rng);
+    if kidnap.is_some() {
         faults.push("kidnap".into());
     }
     text.push_str("\n[emulator]\nlink_path = \"/tmp/sim-lidar\"   # robot run points it at the run's own pty link\n");
     if !fault_lines.is_empty() {
         let _ = write!(text, "\n[emulator.faults]\nseed = {scenario_seed}\n{fault_lines}");
     }
+    // A top-level `[[faults]]` table, after the emulator's (it acts on the robot, not the lidar).
+    text.push_str(kidnap.as_deref().unwrap_or(""));
 
     let (mut placed, mut appearing, mut movers) = (0, 0, 0);
     let mut blocked = grid.clone();

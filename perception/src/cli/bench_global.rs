@@ -114,6 +114,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                     a2.to_degrees()
                 )
             }
+            Err(NotLocalized::RefinementRejected { refined: Some(icp), why, .. }) => {
+                rejected += 1;
+                let (d, a) = error(&icp.pose, truth);
+                format!("cannot localise: refinement rejected ({why}), its pose off {d:.3} m {:.2}°, RMS {:.1} mm, {} inliers", a.to_degrees(), icp.rms_m * 1e3, icp.inliers)
+            }
             Err(other) => {
                 rejected += 1;
                 other.to_string()

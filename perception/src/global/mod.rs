@@ -10,10 +10,10 @@
 //! returned as a fix.
 
 pub mod beams;
+mod refinement;
 
 use std::collections::HashSet;
 
-use shared_types::geometry::wrap_angle;
 use shared_types::map::OccupancyGrid;
 use shared_types::Pose2;
 
@@ -23,8 +23,8 @@ use crate::localize::{filtered_points, map_cloud, IcpResult, LocalizeError, Loca
 
 /// The distance field is exact up to this (m).
 const FIELD_CAP_M: f64 = 0.5;
-/// Points farther than this from a wall do not pull the sub-cell refinement (m).
-const FIELD_INLIER_M: f64 = 0.15;
+/// At most this many look-alike candidates are refined to tell them apart.
+const MAX_CONTENDERS: usize = 4;
 
 /// Tuning of the global search. Defaults are set from the lab and Nav2 depot maps (issue 13).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -72,7 +72,7 @@ impl Default for GlobalParams {
             grid: GridParams::default(),
             depth: 7,
             min_score: 0.5,
-            candidates: 8,
+            candidates: 16,
             candidate_within: 0.8,
             min_agreement: 0.8,
             ambiguity_sigmas: 3.0,
@@ -123,12 +123,14 @@ pub enum NotLocalized {
         alternative: Candidate,
     },
     /// The refinement's quality gate rejected the best match.
-    #[error("cannot localise: the best match {best:?} did not pass the refinement's quality gate ({refined:?})")]
+    #[error("cannot localise: the best match {best:?} did not pass the refinement's quality gate: {why}")]
     RefinementRejected {
         /// The search's match.
         best: Match,
         /// The refinement.
         refined: Option<IcpResult>,
+        /// The gate's reason.
+        why: String,
     },
     /// Refinements from nearby starts end at different poses.
     #[error("cannot localise: refining {best:?} from nearby starts ends at {refined:?} and at {other:?}")]
@@ -254,13 +256,19 @@ impl GlobalLocalizer {
         let mut candidates: Vec<Candidate> = matches.iter().map(|m| Candidate { search: *m, beams: self.beams(m.pose, ranges, geometry) }).collect();
         candidates.sort_by(|a, b| b.agreement().total_cmp(&a.agreement()));
         let best = candidates[0];
+        tracing::debug!("candidates: {:?}", candidates.iter().map(|c| (c.search.pose.x, c.search.pose.y, c.search.score, c.agreement(), separation(&best.beams, &c.beams))).collect::<Vec<_>>());
         if best.agreement() < g.min_agreement {
             return Ok(GlobalOutcome { result: Err(NotLocalized::BeamsDisagree { best, min_agreement: g.min_agreement }), stats: Some(stats) });
         }
-        if let Some(alternative) = candidates.iter().skip(1).find(|c| separation(&best.beams, &c.beams) < g.ambiguity_sigmas) {
-            return Ok(GlobalOutcome { result: Err(NotLocalized::Ambiguous { best, alternative: *alternative }), stats: Some(stats) });
+        let contenders: Vec<Candidate> = candidates.iter().copied().filter(|c| separation(&best.beams, &c.beams) < g.ambiguity_sigmas).take(MAX_CONTENDERS).collect();
+        if contenders.len() == 1 {
+            let result = self.refine(points_in_base, best.search, ranges, geometry, candidates.len())?;
+            return Ok(GlobalOutcome { result, stats: Some(stats) });
         }
-        let result = self.refine(points_in_base, best.search, ranges, geometry, candidates.len())?;
+        let result = match self.settle(&points_in_base, &contenders, ranges, geometry) {
+            Ok(winner) => self.refine(points_in_base, winner, ranges, geometry, candidates.len())?,
+            Err(why) => Err(why),
+        };
         Ok(GlobalOutcome { result, stats: Some(stats) })
     }
 
@@ -287,47 +295,6 @@ impl GlobalLocalizer {
 
     fn beams(&self, pose: Pose2, ranges: &[f64], geometry: &ScanGeometry) -> BeamCheck {
         check_beams(&self.map, pose.compose(&self.base_from_laser), ranges, geometry, self.max_range(geometry), self.global.beam_tolerance_m)
-    }
-
-    fn refine(&mut self, points_in_base: Vec<[f64; 2]>, best: Match, ranges: &[f64], geometry: &ScanGeometry, candidates: usize) -> Result<Result<GlobalFix, NotLocalized>, GlobalError> {
-        // A global fix is a new start: the obstacle filter must not compare with an old scan.
-        self.refiner.forget_previous();
-        // Sub-cell first (Hess et al. §IV.B), so the ICP starts within its basin on coarse maps.
-        let sub_cell = self.field.refine(&points_in_base, best.pose, FIELD_INLIER_M, 30);
-        let start = sub_cell.pose;
-        // The sub-cell optimum must not depend on a start one map cell off: a wall pinned only by
-        // its one-cell steps has a minimum per step (on the depot those ended 10 cm off).
-        let cell = self.map.resolution;
-        for (dx, dy) in [(cell, 0.0), (-cell, 0.0), (0.0, cell), (0.0, -cell)] {
-            let other = self.field.refine(&points_in_base, Pose2::new(best.pose.x + dx, best.pose.y + dy, best.pose.theta), FIELD_INLIER_M, 30);
-            if other.pose.distance_to(&start) > self.global.refine_consistency_m {
-                return Ok(Err(NotLocalized::RefinementInconsistent { best, refined: start, other: other.pose }));
-            }
-        }
-        let outcome = self.refiner.locate(points_in_base, start)?;
-        self.refiner.forget_previous();
-        let Some(refined) = outcome.icp.filter(|_| outcome.localized) else {
-            return Ok(Err(NotLocalized::RefinementRejected { best, refined: outcome.icp }));
-        };
-        let moved_m = refined.pose.distance_to(&best.pose);
-        let turned_rad = wrap_angle(refined.pose.theta - best.pose.theta).abs();
-        if moved_m > self.global.agreement_m || turned_rad > self.global.agreement_rad {
-            return Ok(Err(NotLocalized::RefinementDisagrees { best, moved_m, turned_rad }));
-        }
-        // Starts a little off on each side (thesis §6.6's ICP has local minima on coarse maps):
-        // every accepted result must come back to the same pose.
-        let spread = self.global.refine_spread_m;
-        for (dx, dy) in [(spread, 0.0), (-spread, 0.0), (0.0, spread), (0.0, -spread)] {
-            let start = Pose2::new(start.x + dx, start.y + dy, start.theta);
-            let again = self.refiner.locate(outcome.points_in_base.clone(), start)?;
-            self.refiner.forget_previous();
-            let apart = again.pose_in_map.distance_to(&refined.pose);
-            if again.localized && apart > self.global.refine_consistency_m {
-                return Ok(Err(NotLocalized::RefinementInconsistent { best, refined: refined.pose, other: again.pose_in_map }));
-            }
-        }
-        let beams = self.beams(refined.pose, ranges, geometry);
-        Ok(Ok(GlobalFix { pose: refined.pose, search: best, sub_cell, beams, refined, candidates }))
     }
 }
 
