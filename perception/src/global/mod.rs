@@ -39,8 +39,12 @@ pub struct GlobalParams {
     pub candidates: usize,
     /// … each scoring at least this fraction of the best.
     pub candidate_within: f64,
-    /// The claimed candidate's beams must agree at least this much (0…1).
+    /// The claimed candidate's beams must agree at least this much (0…1) …
     pub min_agreement: f64,
+    /// … and at least this much at the refined pose (0…1): the true place refined agrees
+    /// ≥ 0.99 on the lab and depot datasets; the wrong claims the ICP gate let through (a 90°
+    /// turn in the lab) agreed 0.88–0.90.
+    pub min_fix_agreement: f64,
     /// A distinct candidate is an ambiguity unless its disagreeing beams outnumber the best's by
     /// this many standard deviations: (n_alt − n_best) / √(n_alt + n_best + 1), the count
     /// difference of two Poisson counts.
@@ -75,6 +79,7 @@ impl Default for GlobalParams {
             candidates: 16,
             candidate_within: 0.8,
             min_agreement: 0.8,
+            min_fix_agreement: 0.95,
             ambiguity_sigmas: 3.0,
             search_spacing_m: 0.1,
             refine_spread_m: 0.02,
@@ -314,7 +319,7 @@ fn check_params(g: &GlobalParams) -> Result<(), CorrelativeError> {
     if !(g.min_score.is_finite() && (0.0..=1.0).contains(&g.min_score)) {
         return bad("min_score", format!("{} is not in 0…1", g.min_score));
     }
-    for (name, v) in [("candidate_within", g.candidate_within), ("min_agreement", g.min_agreement)] {
+    for (name, v) in [("candidate_within", g.candidate_within), ("min_agreement", g.min_agreement), ("min_fix_agreement", g.min_fix_agreement)] {
         if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
             return bad(name, format!("{v} is not in 0…1"));
         }

@@ -63,6 +63,10 @@ impl GlobalLocalizer {
             return Ok(Err(NotLocalized::RefinementDisagrees { best, moved_m, turned_rad }));
         }
         let beams = self.beams(refined.pose, ranges, geometry);
+        if beams.agreement() < self.global.min_fix_agreement {
+            let best = Candidate { search: Match { pose: refined.pose, score: best.score }, beams };
+            return Ok(Err(NotLocalized::BeamsDisagree { best, min_agreement: self.global.min_fix_agreement }));
+        }
         Ok(Ok(GlobalFix { pose: refined.pose, search: best, sub_cell: polished.sub_cell, beams, refined, candidates }))
     }
 
