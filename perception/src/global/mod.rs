@@ -132,8 +132,8 @@ pub enum NotLocalized {
     RefinementRejected {
         /// The search's match.
         best: Match,
-        /// The refinement.
-        refined: Option<IcpResult>,
+        /// The refinement (boxed: it holds the information matrix).
+        refined: Option<Box<IcpResult>>,
         /// The gate's reason.
         why: String,
     },

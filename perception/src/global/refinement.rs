@@ -51,7 +51,7 @@ impl GlobalLocalizer {
         let Some(chosen) = polished.accepted.first() else {
             let first = polished.first;
             let why = first.rejection.map(|r| r.to_string()).unwrap_or_default();
-            return Ok(Err(NotLocalized::RefinementRejected { best, refined: Some(first.icp), why }));
+            return Ok(Err(NotLocalized::RefinementRejected { best, refined: Some(Box::new(first.icp)), why }));
         };
         if let Some(other) = polished.accepted.iter().find(|o| o.pose.distance_to(&chosen.pose) > self.global.refine_consistency_m) {
             return Ok(Err(NotLocalized::RefinementInconsistent { best, refined: chosen.pose, other: other.pose }));
