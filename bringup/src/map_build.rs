@@ -19,6 +19,26 @@ pub enum MapCommand {
     Build(BuildArgs),
     /// Launch the system in mapping mode and record a drive (drive it with `robot teleop`).
     Record(crate::map_record::RecordArgs),
+    /// Compare a built map with the true one: wall coverage and occupied cells in free space.
+    Compare(CompareArgs),
+}
+
+/// Arguments of `robot map compare`.
+#[derive(Debug, clap::Args)]
+pub struct CompareArgs {
+    /// The built map's YAML (its folder's `trajectory.txt`, if any, gives the built start pose).
+    built: PathBuf,
+    /// The true map's YAML.
+    truth: PathBuf,
+    /// The true pose `x,y,θ` (m, m, rad) of the robot at the built map's first scan.
+    #[arg(long, value_name = "X,Y,THETA", allow_hyphen_values = true)]
+    start: String,
+    /// Wall-coverage radius in built cells.
+    #[arg(long, default_value_t = 2.0)]
+    tolerance_cells: f64,
+    /// Print the figures as one JSON object.
+    #[arg(long)]
+    json: bool,
 }
 
 /// Arguments of `robot map build`.
@@ -42,10 +62,15 @@ pub struct BuildArgs {
 }
 
 fn parse_mount(text: &str) -> Result<Pose2> {
-    let v: Vec<f64> = text.split(',').map(|t| t.trim().parse::<f64>()).collect::<Result<_, _>>().with_context(|| format!("--laser `{text}` is not x,y,yaw"))?;
+    parse_pose("--laser", text)
+}
+
+/// `x,y,θ` given to `flag`.
+fn parse_pose(flag: &str, text: &str) -> Result<Pose2> {
+    let v: Vec<f64> = text.split(',').map(|t| t.trim().parse::<f64>()).collect::<Result<_, _>>().with_context(|| format!("{flag} `{text}` is not x,y,yaw"))?;
     match v[..] {
         [x, y, yaw] if v.iter().all(|a| a.is_finite()) => Ok(Pose2::new(x, y, yaw)),
-        _ => bail!("--laser `{text}` is not three finite numbers x,y,yaw"),
+        _ => bail!("{flag} `{text}` is not three finite numbers x,y,yaw"),
     }
 }
 
@@ -54,7 +79,48 @@ pub fn map_command(prefix: &str, command: &MapCommand) -> Result<()> {
     match command {
         MapCommand::Build(args) => build(args),
         MapCommand::Record(args) => crate::map_record::record_command(prefix, args),
+        MapCommand::Compare(args) => compare(args),
     }
+}
+
+/// The built map's first pose: the first line `t x y θ` of `trajectory.txt` beside its YAML
+/// (the origin when there is none, as for a map made elsewhere).
+fn built_start(built_yaml: &std::path::Path) -> Result<Pose2> {
+    let path = built_yaml.with_file_name("trajectory.txt");
+    let Ok(text) = std::fs::read_to_string(&path) else { return Ok(Pose2::default()) };
+    let Some(line) = text.lines().find(|l| !l.trim().is_empty() && !l.starts_with('#')) else { return Ok(Pose2::default()) };
+    let v: Vec<f64> = line.split_whitespace().map(str::parse).collect::<Result<_, _>>().with_context(|| format!("{}:1: not `t x y θ`", path.display()))?;
+    match v[..] {
+        [_, x, y, theta] if v.iter().all(|a| a.is_finite()) => Ok(Pose2::new(x, y, theta)),
+        _ => bail!("{}: first line is not four finite numbers `t x y θ`", path.display()),
+    }
+}
+
+fn compare(args: &CompareArgs) -> Result<()> {
+    let start = parse_pose("--start", &args.start)?;
+    if !(args.tolerance_cells.is_finite() && args.tolerance_cells >= 0.0) {
+        bail!("--tolerance-cells {}: expected a number ≥ 0", args.tolerance_cells);
+    }
+    let (_, built) = shared_types::map::load_map(&args.built).with_context(|| format!("{}: cannot load the built map", args.built.display()))?;
+    let (_, truth) = shared_types::map::load_map(&args.truth).with_context(|| format!("{}: cannot load the true map", args.truth.display()))?;
+    let true_from_built = start.compose(&built_start(&args.built)?.inverse());
+    let c = perception::slam::compare::compare(&built, &truth, true_from_built, args.tolerance_cells);
+    if args.json {
+        println!("{}", serde_json::to_string(&c)?);
+    } else {
+        println!(
+            "true wall cells covered within {} cells: {:.1} % ({}/{}); built occupied in true free space: {:.2} % ({}/{}, {} more than a cell from a true wall)",
+            c.tolerance_cells,
+            100.0 * c.wall_coverage,
+            c.true_wall_covered,
+            c.true_wall_cells,
+            100.0 * c.occupied_in_free,
+            c.built_occupied_in_free,
+            c.built_occupied,
+            c.built_occupied_in_free_far
+        );
+    }
+    Ok(())
 }
 
 fn build(args: &BuildArgs) -> Result<()> {

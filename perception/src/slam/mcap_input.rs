@@ -17,6 +17,9 @@ use crate::replay::{self, ReplayError};
 
 /// Ranges below this are URG error codes (thesis §4: codes 0…19), not distances (mm).
 const MIN_RANGE_MM: u16 = 20;
+/// One revolution of the URG-04LX's mirror (600 rpm, scip2.md): a beam `a` radians after the
+/// first is measured `a / 2π · 0.1` s after the scan's stamp (97.66 µs per 2π/1024 step).
+const REVOLUTION_S: f64 = 0.1;
 
 /// The MCAP file magic (`\x89MCAP0\r\n`).
 pub const MCAP_MAGIC: &[u8] = b"\x89MCAP0\r\n";
@@ -46,12 +49,18 @@ pub fn scans_from_recording(path: &Path, default_mount: Pose2) -> Result<(Vec<Sc
     // pose yet (`robot map record` sends it once rt-loop is up).
     let initial_pose_stamp = rec.commands.iter().filter(|c| c.kind == CommandKind::SetInitialPose as u32).map(|c| c.stamp).max().unwrap_or(0);
     let mut stats = InputStats { laser_lines: rec.scans.len(), ..InputStats::default() };
-    let mut scans = Vec::with_capacity(rec.scans.len());
-    for s in &rec.scans {
-        if !s.guess_in_map.is_finite() || s.scan_stamp <= initial_pose_stamp {
-            stats.without_odometry += 1;
-            continue;
-        }
+    let kept: Vec<&replay::RecordedScan> = rec
+        .scans
+        .iter()
+        .filter(|s| {
+            let usable = s.guess_in_map.is_finite() && s.scan_stamp > initial_pose_stamp;
+            stats.without_odometry += usize::from(!usable);
+            usable
+        })
+        .collect();
+    let mut scans = Vec::with_capacity(kept.len());
+    for (i, s) in kept.iter().enumerate() {
+        let twist = twist(&kept, i);
         let mut points = Vec::with_capacity(s.ranges_mm.len());
         for (k, &mm) in s.ranges_mm.iter().enumerate() {
             if mm < MIN_RANGE_MM {
@@ -59,10 +68,33 @@ pub fn scans_from_recording(path: &Path, default_mount: Pose2) -> Result<(Vec<Sc
                 continue;
             }
             let (r, a) = (f64::from(mm) * 1e-3, s.angle_min + k as f64 * s.angle_increment);
-            let (x, y) = mount.transform_point(r * a.cos(), r * a.sin());
+            // Motion compensation: the beam was measured `after` s past the stamp, from where
+            // the base had moved by then (constant velocity over the sweep); at 0.4 rad/s
+            // the last beam of a 240° sweep is 1.5° off otherwise, and the front end turned
+            // such skewed scans into a 2–3 cm sideways error while turning in place.
+            let after = (k as f64 * s.angle_increment).abs() / std::f64::consts::TAU * REVOLUTION_S;
+            let moved = Pose2::new(twist.x * after, twist.y * after, twist.theta * after);
+            let (x, y) = moved.compose(&mount).transform_point(r * a.cos(), r * a.sin());
             points.push([x, y]);
         }
         scans.push(ScanInput { stamp: s.scan_stamp as f64 * 1e-9, odom: s.guess_in_map, points, base_from_laser: mount });
     }
     Ok((scans, stats))
+}
+
+/// Velocity of `base` in its own frame at scan `i` (m/s, m/s, rad/s), from its pose to the
+/// next scan's (the previous one's for the last scan); zero when the stamps do not advance.
+fn twist(scans: &[&replay::RecordedScan], i: usize) -> Pose2 {
+    let (a, b) = match (i.checked_sub(1), scans.get(i + 1)) {
+        (_, Some(next)) => (scans[i], *next),
+        (Some(prev), None) => (scans[prev], scans[i]),
+        (None, None) => return Pose2::default(),
+    };
+    let dt = b.scan_stamp.saturating_sub(a.scan_stamp) as f64 * 1e-9;
+    // Scans more than a second apart (a gap in the log) say nothing about the sweep's motion.
+    if !(dt > 0.0 && dt < 1.0) {
+        return Pose2::default();
+    }
+    let rel = a.guess_in_map.inverse().compose(&b.guess_in_map);
+    Pose2::new(rel.x / dt, rel.y / dt, shared_types::geometry::wrap_angle(rel.theta) / dt)
 }

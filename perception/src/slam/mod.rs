@@ -10,6 +10,7 @@
 //!   the end; the grid is ray-cast from the optimised poses ([`occupancy`]).
 
 pub mod bnb;
+pub mod compare;
 mod builder;
 pub mod field;
 pub mod graph;

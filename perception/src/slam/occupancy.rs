@@ -1,20 +1,25 @@
 //! The occupancy grid from the optimised poses: each beam is ray-cast (Bresenham) through the
-//! cells it crossed (miss) to the cell it hit (hit), in log-odds (Thrun, Burgard, Fox,
-//! "Probabilistic Robotics", §9.2, with the hit/miss probabilities Cartographer uses: 0.55/0.49
-//! would be too timid for one pass; 0.7/0.4 converge in a few scans), then thresholded into
-//! map_server's trinary values.
+//! cells it crossed (a pass) to the cell it ended in (a hit), and each cell keeps both counts.
+//! A cell's occupancy is its reflection rate hits / (hits + passes), the counting model of
+//! GMapping (Grisetti, Stachniss, Burgard 2007; Hähnel et al. 2003 "reflection maps"), thresholded
+//! at map_saver's occupied 0.65.
+//!
+//! Why not hit/miss log-odds (Thrun et al., "Probabilistic Robotics" §9.2): with range noise of
+//! half a cell (the URG's σ ≈ 1 cm on a 2 cm grid) the cell in front of a wall face ends about
+//! half of the beams reaching it, and log-odds with the usual hit 0.7 / miss 0.4 call any cell
+//! with a hit rate above ~0.3 occupied: every wall came out two cells thick, the extra cell in
+//! free space (issue 12: 20 % of built occupied cells in true free space). Counted, that cell
+//! reflects ~0.5 of its beams, the cell holding the face ~0.95, the next one in front ~0.02.
+//! A cell beams reached is free unless it reflects the majority of them; one no beam reached is
+//! unknown.
 
 use shared_types::map::{OccupancyGrid, FREE, OCCUPIED, UNKNOWN};
 use shared_types::Pose2;
 
 use super::ScanInput;
 
-const HIT_LOG_ODDS: f32 = 0.847; // ln(0.7/0.3)
-const MISS_LOG_ODDS: f32 = -0.405; // ln(0.4/0.6)
-const CLAMP: f32 = 10.0;
-/// map_server's trinary thresholds as map_saver writes them (occupied 0.65, free 0.196).
-const OCCUPIED_LOG_ODDS: f32 = 0.619; // ln(0.65/0.35)
-const FREE_LOG_ODDS: f32 = -1.411; // ln(0.196/0.804)
+/// map_saver's occupied threshold, applied to the reflection rate.
+const OCCUPIED_RATE: f32 = 0.65;
 /// A grid larger than this is refused rather than allocated (a 10 km × 10 km floor at 5 cm).
 pub const MAX_CELLS: usize = 200_000_000;
 
@@ -41,7 +46,8 @@ pub fn grid(scans: &[ScanInput], poses: &[Pose2], resolution: f64, range: f64) -
     if width.checked_mul(height).is_none_or(|n| n > MAX_CELLS) {
         return None;
     }
-    let mut log_odds = vec![0.0f32; width * height];
+    // (hits, passes) per cell.
+    let mut counts = vec![(0u32, 0u32); width * height];
     let cell = |x: f64, y: f64| (((x - origin.x) / resolution).floor() as i64, ((y - origin.y) / resolution).floor() as i64);
     for (scan, pose) in scans.iter().zip(poses) {
         let laser = pose.compose(&scan.base_from_laser);
@@ -50,19 +56,24 @@ pub fn grid(scans: &[ScanInput], poses: &[Pose2], resolution: f64, range: f64) -
             let (x, y) = pose.transform_point(p[0], p[1]);
             let (hx, hy) = cell(x, y);
             raycast(ox, oy, hx, hy, |ix, iy| {
-                if let Some(v) = index(ix, iy, width, height).map(|i| &mut log_odds[i]) {
-                    *v = (*v + MISS_LOG_ODDS).max(-CLAMP);
+                if let Some(c) = index(ix, iy, width, height).map(|i| &mut counts[i]) {
+                    c.1 += 1;
                 }
             });
-            if let Some(i) = index(hx, hy, width, height) {
-                // The hit cell's own miss was added by the ray; hits win over their own ray.
-                log_odds[i] = (log_odds[i] - MISS_LOG_ODDS + HIT_LOG_ODDS).min(CLAMP);
+            if let Some(c) = index(hx, hy, width, height).map(|i| &mut counts[i]) {
+                // The ray visited its own end cell as a pass: that one was a hit.
+                c.1 = c.1.saturating_sub(1);
+                c.0 += 1;
             }
         }
     }
-    let cells = log_odds
+    let cells = counts
         .iter()
-        .map(|&l| if l > OCCUPIED_LOG_ODDS { OCCUPIED } else if l < FREE_LOG_ODDS { FREE } else { UNKNOWN })
+        .map(|&(hits, passes)| match hits + passes {
+            0 => UNKNOWN,
+            seen if hits as f32 >= OCCUPIED_RATE * seen as f32 => OCCUPIED,
+            _ => FREE,
+        })
         .collect();
     Some(OccupancyGrid { width, height, resolution, origin, cells })
 }
