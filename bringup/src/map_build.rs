@@ -134,7 +134,7 @@ fn build(args: &BuildArgs) -> Result<()> {
     std::fs::write(&probe, b"").with_context(|| format!("{}: output folder is not writable", args.output.display()))?;
     let _ = std::fs::remove_file(&probe);
 
-    let config = SlamConfig { resolution: args.resolution, ..SlamConfig::default() };
+    let config = SlamConfig::for_resolution(args.resolution);
     let bar = if std::io::stderr().is_terminal() && !args.json {
         let bar = indicatif::ProgressBar::new(0);
         bar.set_style(indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} scans  {elapsed} (eta {eta})").unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()));

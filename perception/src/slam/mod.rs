@@ -107,6 +107,20 @@ impl Default for SlamConfig {
     }
 }
 
+impl SlamConfig {
+    /// The defaults for an output grid of `resolution` (m): submaps no coarser than the map,
+    /// down to 2.5 cm. The front end cannot place a scan better than its submap's cells allow
+    /// (hits mark whole cells): on 5 cm submaps a 2 cm lab map drifted 2–3 cm in its first
+    /// turn and drew every wall a cell thick into free space; on 2.5 cm submaps the mean pose
+    /// error fell below 1 cm (issue 12, a simulated lab drive). Finer than 2.5 cm made it no
+    /// better and costs 4× the memory per halving. 5 cm maps (the fr079 and mines benchmarks)
+    /// keep 5 cm submaps.
+    pub fn for_resolution(resolution: f64) -> SlamConfig {
+        let submap = resolution.clamp(0.025, 0.05);
+        SlamConfig { resolution, submap_resolution: submap, hit_sigma: submap, ..SlamConfig::default() }
+    }
+}
+
 /// A loop closure accepted into the graph.
 #[derive(Debug, Clone, Copy, serde::Serialize)]
 pub struct LoopClosure {
