@@ -58,7 +58,8 @@ pub fn record_command(prefix: &str, args: &RecordArgs) -> Result<()> {
     let robot_cfg: RobotConfig = config::load(&robot).context("bad robot config")?;
     let rt_cfg: RtLoopConfig = config::load(&rt_loop).context("bad rt-loop config")?;
     rt_cfg.check_against_robot(&robot_cfg).map_err(|reason| anyhow::anyhow!("{}: {reason}", rt_loop.display()))?;
-    let _: shared_types::config::PerceptionConfig = config::load(&perception).context("bad perception config")?;
+    // Mapping mode needs no map: `[map] yaml` may name a file a new room does not have yet.
+    let _: shared_types::config::PerceptionConfig = config::load_ignoring(&perception, &["map.yaml"]).context("bad perception config")?;
     let scenario = if args.hardware {
         None
     } else {
@@ -75,7 +76,13 @@ pub fn record_command(prefix: &str, args: &RecordArgs) -> Result<()> {
     binaries::build_if_under_cargo()?;
     let prefix = if prefix.is_empty() { format!("map-{}", std::process::id()) } else { prefix.to_string() };
     let log_dir = fresh_log_dir(&prefix)?;
-    let mut options = record::RecordOptions::from_config_files(&robot, &rt_loop, &perception)?;
+    // The three configs attached and the laser mount as `robot run` records them, but no map:
+    // mapping mode has none (`RecordOptions::from_config_files` would want `[map] yaml`).
+    let mut options = record::RecordOptions { base_from_laser: Some(robot_cfg.laser.base_from_laser()), ..record::RecordOptions::default() };
+    for file in [&robot, &rt_loop, &perception] {
+        let name = file.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        options.attachments.push((format!("configs/{name}"), file.clone()));
+    }
     if let Some((path, _)) = &scenario {
         options.attachments.push(("scenario.toml".into(), path.clone()));
     }

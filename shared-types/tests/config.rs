@@ -152,6 +152,23 @@ fn missing_map_file_is_named() {
     assert_eq!(e.line, Some(line_of(&bad, "no-such-room")));
 }
 
+/// Mapping mode (issue 12): a new room has no map yet, so `map.yaml` may be ignored, and only it.
+#[test]
+fn mapping_mode_ignores_only_the_missing_map() {
+    let (_, text) = shipped("perception.toml");
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("perception.toml");
+    std::fs::write(&path, replace(&text, "yaml = \"../maps/lab.yaml\"", "yaml = \"no-such-room.yaml\"")).unwrap();
+    assert!(config::load::<PerceptionConfig>(&path).is_err());
+    let p: PerceptionConfig = config::load_ignoring(&path, &["map.yaml"]).unwrap();
+    assert!(!p.map_yaml(dir.path()).exists());
+    // Any other problem still counts.
+    let bad = replace(&std::fs::read_to_string(&path).unwrap(), "cluster = 1", "cluster = 0");
+    std::fs::write(&path, bad).unwrap();
+    let e = config::load_ignoring::<PerceptionConfig>(&path, &["map.yaml"]).unwrap_err();
+    assert_eq!(e.key.as_deref(), Some("lidar.cluster"), "{e}");
+}
+
 #[test]
 fn toml_syntax_error_gives_line() {
     let e = parse_as::<RobotConfig>("robot.toml", "[geometry]\ntrack_m = = 1\n");

@@ -111,10 +111,9 @@ fn drive_build_and_navigate_on_the_built_map() {
     // 3. The built map against the true one, aligned by the true start pose.
     let c = json(&robot(&["map", "compare", yaml.to_str().unwrap(), "maps/lab.yaml", "--start", START, "--json"], Duration::from_secs(60)));
     eprintln!("compare: {c}");
-    assert!(f(&c, "wall_coverage") >= 0.95, "true wall cells with a built wall within 2 cells: {c}");
-    assert!(f(&c, "occupied_in_free") <= 0.02, "built occupied cells in true free space: {c}");
 
-    // 4. The thesis run on the built map; the simulator keeps the true world.
+    // 4. The thesis run on the built map; the simulator keeps the true world. (The map figures
+    // are asserted after it, so a failure shows both.)
     let run = robot(
         &["run", "configs/scenarios/thesis_a_to_b.toml", "--config-dir", "configs/fast", "--perception-map", yaml.to_str().unwrap(), "--timeout", "240", "--prefix", &format!("{prefix}-run"), "--json"],
         Duration::from_secs(400),
@@ -125,4 +124,7 @@ fn drive_build_and_navigate_on_the_built_map() {
     assert_eq!(s["collisions"], 0);
     assert!(f(&s, "final_position_error_m") <= 0.01, "final position error {} m", f(&s, "final_position_error_m"));
     assert!(f(&s, "final_heading_error_deg") <= 1.0, "final heading error {}°", f(&s, "final_heading_error_deg"));
+    // Checked last so a failing run still shows both the map figures and the run.
+    assert!(f(&c, "wall_coverage") >= 0.95, "true wall cells with a built wall within 2 cells: {c}");
+    assert!(f(&c, "occupied_in_free") <= 0.02, "built occupied cells in true free space: {c}");
 }

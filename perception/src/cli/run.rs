@@ -158,11 +158,13 @@ impl Outputs {
 pub fn run(args: Args) -> Result<()> {
     let config_path = config::config_file(args.config.as_deref(), args.config_dir.as_deref(), "perception.toml")?;
     let robot_path = config::config_file(args.robot.as_deref(), args.config_dir.as_deref(), "robot.toml")?;
-    let config: PerceptionConfig = config::load(&config_path)?;
     let robot: RobotConfig = config::load(&robot_path)?;
     if args.mapping {
+        // A new room has no map yet: `[map] yaml` need not exist (issue 12).
+        let config: PerceptionConfig = config::load_ignoring(&config_path, &["map.yaml"])?;
         return mapping::run(&args, &config, &robot);
     }
+    let config: PerceptionConfig = config::load(&config_path)?;
     let base_dir = config_path.parent().unwrap_or(std::path::Path::new("."));
     let map_yaml = args.map.clone().unwrap_or_else(|| config.map_yaml(base_dir));
     let (_, grid) = load_map(&map_yaml)?;

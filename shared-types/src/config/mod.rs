@@ -108,8 +108,19 @@ pub fn load<T: DeserializeOwned + Validate>(path: &Path) -> Result<T, ConfigErro
     parse(path, &text)
 }
 
+/// Like [`load`], but problems of the keys in `ignored` do not count (perception's mapping mode:
+/// a new room has no map yet, so `map.yaml` may name a file that does not exist).
+pub fn load_ignoring<T: DeserializeOwned + Validate>(path: &Path, ignored: &[&str]) -> Result<T, ConfigError> {
+    let text = std::fs::read_to_string(path).map_err(|e| ConfigError { file: path.to_path_buf(), key: None, line: None, reason: format!("cannot read: {e}") })?;
+    parse_ignoring(path, &text, ignored)
+}
+
 /// Parses and validates TOML `text` that came from `path` (used for messages and relative paths).
 pub fn parse<T: DeserializeOwned + Validate>(path: &Path, text: &str) -> Result<T, ConfigError> {
+    parse_ignoring(path, text, &[])
+}
+
+fn parse_ignoring<T: DeserializeOwned + Validate>(path: &Path, text: &str, ignored: &[&str]) -> Result<T, ConfigError> {
     let value: T = toml::from_str(text).map_err(|e| {
         let span = e.span();
         ConfigError {
@@ -122,7 +133,7 @@ pub fn parse<T: DeserializeOwned + Validate>(path: &Path, text: &str) -> Result<
     let base_dir = path.parent().unwrap_or(Path::new("."));
     let mut problems = Problems::default();
     value.validate(base_dir, &mut problems);
-    if let Some((key, reason)) = problems.list.into_iter().next() {
+    if let Some((key, reason)) = problems.list.into_iter().find(|(key, _)| !ignored.contains(&key.as_str())) {
         return Err(ConfigError {
             file: path.to_path_buf(),
             line: locate::line_of_key(text, &key),
