@@ -10,6 +10,7 @@
 //!   the end; the grid is ray-cast from the optimised poses ([`occupancy`]).
 
 pub mod bnb;
+pub mod compare;
 mod builder;
 pub mod field;
 pub mod graph;
@@ -103,6 +104,20 @@ impl Default for SlamConfig {
             optimise_every: 20,
             resolution: 0.05,
         }
+    }
+}
+
+impl SlamConfig {
+    /// The defaults for an output grid of `resolution` (m): submaps no coarser than the map,
+    /// down to 2.5 cm. The front end cannot place a scan better than its submap's cells allow
+    /// (hits mark whole cells): on 5 cm submaps a 2 cm lab map drifted 2–3 cm in its first
+    /// turn and drew every wall a cell thick into free space; on 2.5 cm submaps the mean pose
+    /// error fell below 1 cm (issue 12, a simulated lab drive). Finer than 2.5 cm made it no
+    /// better and costs 4× the memory per halving. 5 cm maps (the fr079 and mines benchmarks)
+    /// keep 5 cm submaps.
+    pub fn for_resolution(resolution: f64) -> SlamConfig {
+        let submap = resolution.clamp(0.025, 0.05);
+        SlamConfig { resolution, submap_resolution: submap, hit_sigma: submap, ..SlamConfig::default() }
     }
 }
 
