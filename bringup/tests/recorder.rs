@@ -15,7 +15,7 @@ use std::time::{Duration, Instant};
 use common::{read_all, report_json, robot, unique_prefix, wait_with_watchdog};
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::prelude::*;
-use serde_json::json;
+use serde_json::{json, Value};
 use shared_types::channel::open;
 use shared_types::channels::*;
 use shared_types::{Channel, Pose2, Stamp};
@@ -137,7 +137,13 @@ fn records_every_channel_with_schemas_and_contents() {
     for m in &messages {
         *counts.entry(m.topic.as_str()).or_default() += 1;
         let (schema, encoding) = m.schema.clone().unwrap_or_else(|| panic!("{} has no schema", m.topic));
-        let expect = if columns.contains(&m.topic.as_str()) { ("robot-columns", "robot-columns") } else { ("jsonschema", "json") };
+        let expect = if columns.contains(&m.topic.as_str()) {
+            ("robot-columns", "robot-columns")
+        } else if m.topic.ends_with("_plot") {
+            ("protobuf", "protobuf")
+        } else {
+            ("jsonschema", "json")
+        };
         assert_eq!((encoding.as_str(), m.encoding.as_str()), expect, "{} ({schema})", m.topic);
     }
     let expected = [
@@ -145,6 +151,9 @@ fn records_every_channel_with_schemas_and_contents() {
         ("robot/status", 3), ("robot/timing", 300), ("robot/scan", 1), ("sim/motor", 1), ("sim/encoder", 1), ("sim/truth", 1),
         // The viewer's odometry pose: every 100 ms of odometry stamps (0, 100, 200 ms).
         ("robot/odometry_pose", 3), ("sim/truth_pose", 1), ("robot/scan_points", 1),
+        // Plottable protobuf twins: odometry every 20 ms of its stamps (0, 20, …, 280 ms), the
+        // others' one sample; the timing figures once per batch.
+        ("robot/odometry_plot", 15), ("sim/motor_plot", 1), ("sim/encoder_plot", 1), ("sim/truth_plot", 1), ("robot/timing_summary", 3),
     ];
     for (topic, n) in expected {
         assert_eq!(counts.get(topic).copied(), Some(n), "{topic}: {counts:?}");
@@ -205,6 +214,28 @@ fn records_every_channel_with_schemas_and_contents() {
     assert_eq!((&cycles[299].value["cycle"], &cycles[299].value["wake"]), (&json!(299), &json!(t0 + 299 * 1_000_000 + 30_000)));
     assert_eq!(on("sim/motor").next().unwrap().value["duty_right"], json!(0.75));
 
+    // Every plotted path of the shipped Foxglove layout names a topic this recording has.
+    let layout: Value = serde_json::from_str(&std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../deploy/foxglove-layout.json")).unwrap()).unwrap();
+    for (id, panel) in layout["configById"].as_object().unwrap() {
+        for path in panel["paths"].as_array().into_iter().flatten() {
+            let topic = path["value"].as_str().unwrap().split('.').next().unwrap();
+            assert!(counts.contains_key(topic), "layout panel {id} plots {topic}, not in the recording: {counts:?}");
+        }
+    }
+    // The plot twins decode with the descriptor set the file carries (common/protobuf.rs).
+    let plots: Vec<_> = on("robot/odometry_plot").collect();
+    assert_eq!(schema_of("robot/odometry_plot"), "robot.OdometryPlot");
+    assert_eq!(plots[7].log_time, t0 + 140 * 1_000_000, "the kept sample's own stamp");
+    assert_eq!(plots[7].value["x"].as_f64().unwrap(), f64::from(0.14f32));
+    assert_eq!((plots[7].value["y"].as_f64().unwrap(), &plots[7].value["run_state"]), (0.5, &json!(2)));
+    assert_eq!((plots[7].value["v"].as_f64().unwrap(), plots[7].value["omega"].as_f64().unwrap()), (f64::from(0.2f32), 0.0));
+    let encoder_plot = &on("sim/encoder_plot").next().unwrap().value;
+    assert_eq!((&encoder_plot["left_pulses"], &encoder_plot["right_pulses"]), (&json!(-12), &json!(34)));
+    assert_eq!(on("sim/motor_plot").next().unwrap().value["duty_left"], json!(0.25));
+    assert_eq!(on("sim/truth_plot").next().unwrap().value["collisions"], json!(1));
+    let summary_value = &on("robot/timing_summary").next().unwrap().value;
+    assert_eq!((&summary_value["cycles"], summary_value["wake_latency_max_us"].as_f64().unwrap()), (&json!(100), 30.0));
+
     let report = report_json(&path, &[]);
     assert_eq!((&report["cycles"], &report["cycles_lost"], &report["period_ns"]), (&json!(300), &json!(0), &json!(1_000_000)));
     assert_eq!(report["wake_latency_ns"]["max_ns"], json!(30_000));
@@ -232,15 +263,26 @@ with open(sys.argv[1], "rb") as f:
     for channel in summary.channels.values():
         schema = summary.schemas.get(channel.schema_id)
         assert schema is not None, channel.topic
-        json.loads(schema.data)
         if channel.message_encoding == "robot-columns":
             assert schema.encoding == "robot-columns" and json.loads(schema.data)["columns"], channel.topic
+        elif channel.message_encoding == "protobuf":
+            assert schema.encoding == "protobuf", channel.topic
         else:
             assert schema.encoding == "jsonschema", channel.topic
+            json.loads(schema.data)
     for schema, channel, message in reader.iter_messages():
         if channel.message_encoding == "json":
             json.loads(message.data)
         counts[channel.topic] = counts.get(channel.topic, 0) + 1
+try:
+    from mcap_protobuf.decoder import DecoderFactory
+except ImportError:
+    DecoderFactory = None
+if DecoderFactory is not None:
+    # Foxglove's own protobuf decoder for MCAP, from the FileDescriptorSet in the schema.
+    with open(sys.argv[1], "rb") as f:
+        for schema, channel, message, proto in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(topics=["robot/odometry_plot", "sim/encoder_plot"]):
+            counts.setdefault("decoded " + channel.topic, []).append({fd.name: v for fd, v in proto.ListFields()})
 print(json.dumps(counts))
 "#;
     let probe = std::process::Command::new("python3").args(["-c", "import mcap"]).output();
@@ -250,9 +292,20 @@ print(json.dumps(counts))
     }
     let out = std::process::Command::new("python3").args(["-c", script, path.to_str().unwrap()]).output().unwrap();
     assert!(out.status.success(), "python mcap reader: {}", String::from_utf8_lossy(&out.stderr));
-    let counts: BTreeMap<String, usize> = serde_json::from_slice(&out.stdout).unwrap();
+    let counts: BTreeMap<String, Value> = serde_json::from_slice(&out.stdout).unwrap();
     for (topic, n) in expected {
-        assert_eq!(counts.get(*topic).copied(), Some(*n), "python reader, {topic}");
+        assert_eq!(counts.get(*topic).and_then(Value::as_u64), Some(*n as u64), "python reader, {topic}");
+    }
+    match counts.get("decoded robot/odometry_plot") {
+        Some(decoded) => {
+            // Field values as Foxglove's decoder sees them (proto3 leaves zeros out).
+            assert_eq!(decoded.as_array().map(Vec::len), Some(15));
+            assert_eq!(decoded[7]["x"].as_f64(), Some(f64::from(0.14f32)), "{decoded}");
+            assert_eq!(decoded[7]["run_state"], json!(2));
+            let encoder = &counts["decoded sim/encoder_plot"][0];
+            assert_eq!((&encoder["left_pulses"], &encoder["right_pulses"]), (&json!(-12), &json!(34)));
+        }
+        None => eprintln!("note: python `mcap-protobuf-support` not found; skipping Foxglove's protobuf decoder check (pip install mcap-protobuf-support)"),
     }
 }
 

@@ -140,7 +140,7 @@ fn serve(prefix: &str, options: &LiveOptions, grid: Option<OccupancyGrid>, stop:
     let (accepted_tx, accepted_rx) = mpsc::channel::<Accepted>();
     let setup = || -> Result<_, LiveError> {
         let mut bus = Bus::new();
-        let taps = Taps::open(prefix, &mut bus, true)?;
+        let taps = Taps::open(prefix, &mut bus)?;
         write_static(&mut bus, &options.record)?;
         let node = NodeBuilder::new()
             .signal_handling_mode(SignalHandlingMode::Disabled)

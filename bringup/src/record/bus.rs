@@ -83,6 +83,22 @@ impl Bus {
         Ok(TopicId(self.channels.len() - 1))
     }
 
+    /// Registers `topic` as protobuf messages (`plot.rs`): schema `schema_name` with the
+    /// serialized `FileDescriptorSet` `descriptor_set` as its data, as Foxglove expects.
+    pub fn add_protobuf_topic(&mut self, topic: &str, schema_name: &str, descriptor_set: Vec<u8>, metadata: BTreeMap<String, String>) -> Result<TopicId, RecordError> {
+        use super::plot::ENCODING;
+        let channel = self
+            .context
+            .channel_builder(topic)
+            .message_encoding(ENCODING)
+            .schema(Schema::new(schema_name, ENCODING, descriptor_set))
+            .metadata(metadata)
+            .build_raw()
+            .map_err(|e| RecordError::Channel { channel: topic.to_string(), reason: e.to_string() })?;
+        self.channels.push(channel);
+        Ok(TopicId(self.channels.len() - 1))
+    }
+
     /// Writes one already encoded message (a column batch) stamped `log_time`.
     pub fn write_bytes(&mut self, topic: TopicId, log_time: Stamp, data: &[u8]) -> Result<(), RecordError> {
         self.channel(topic)?.log_with_meta(data, PartialMetadata::with_log_time(log_time.nanos));

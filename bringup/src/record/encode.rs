@@ -9,6 +9,7 @@ use shared_types::channels::{
 };
 use shared_types::{Channel, Pose2, Stamp};
 
+use super::plot::Plot;
 use super::schemas;
 
 /// A payload the recorder knows how to write.
@@ -49,6 +50,10 @@ pub trait Recordable: Channel + Copy {
     }
     /// The side topic's rows of this sample.
     fn side_rows(&self, _out: &mut Vec<Vec<Cell>>) {}
+    /// A column channel's plottable twin (protobuf, decimated; see `plot.rs`).
+    fn plot() -> Option<Plot> {
+        None
+    }
     /// For a latest-value JSON channel written at 100 Hz: whether this sample is worth writing
     /// after `last` (the last one written); the others are left out of the recording.
     fn worth_writing(&self, _last: &Self) -> bool {
@@ -58,6 +63,10 @@ pub trait Recordable: Channel + Copy {
 
 /// Columns of a 1 kHz pose-like channel; `f32` where noted: single precision keeps 1 µm at
 /// 10 m and 0.3 µrad, far below what the sensors resolve, at a third of the file size.
+/// How often the plottable twins of the 1 kHz channels keep a sample (ns): 50 Hz, what fits the
+/// 5 MB budget of the fast thesis run (measured, see `plot.rs`).
+pub const PLOT_EVERY_NS: u64 = 20_000_000;
+
 fn f32c(v: f64) -> Cell {
     Cell::F32(v as f32)
 }
@@ -135,6 +144,9 @@ impl Recordable for Odometry {
     fn view() -> Option<(&'static str, u64)> {
         Some(("robot/odometry_pose", 100_000_000))
     }
+    fn plot() -> Option<Plot> {
+        Some(Plot { topic: "robot/odometry_plot", message: "OdometryPlot", every_ns: PLOT_EVERY_NS, fields: &["x", "y", "theta", "v", "omega", "run_state"] })
+    }
     fn rows(&self, out: &mut Vec<Vec<Cell>>) {
         let p = self.pose_in_map;
         out.push(vec![
@@ -199,6 +211,9 @@ impl Recordable for Truth {
             Cell::U64(self.last_collision_stamp.nanos), f32c(c.x), f32c(c.y), f32c(c.theta),
             Cell::F64(self.scenario_time_s), f32c(self.duty_left), f32c(self.duty_right),
         ]);
+    }
+    fn plot() -> Option<Plot> {
+        Some(Plot { topic: "sim/truth_plot", message: "TruthPlot", every_ns: PLOT_EVERY_NS, fields: &["x", "y", "theta", "v", "omega", "clearance_m", "min_clearance_m", "collisions"] })
     }
     fn view() -> Option<(&'static str, u64)> {
         Some(("sim/truth_pose", 50_000_000))
@@ -344,7 +359,8 @@ impl Recordable for TimingBatch {
         Some(json!({
             "stamp": last.compute_end.nanos, "cycles": records.len(), "last_cycle": last.cycle,
             "wake_latency_max_us": max(&wake), "wake_latency_mean_us": wake.iter().sum::<f64>() / wake.len() as f64,
-            "compute_max_us": max(&compute), "pose_fix_age_ms": fix_age_ms }))
+            "compute_max_us": max(&compute), "pose_fix_age_ms": fix_age_ms,
+            "long_steps": records.iter().filter(|r| r.flags & shared_types::channels::timing::flags::LONG_STEP != 0).count() }))
     }
 }
 
@@ -430,6 +446,9 @@ impl Recordable for MotorDuties {
     fn rows(&self, out: &mut Vec<Vec<Cell>>) {
         out.push(vec![Cell::U64(self.stamp.nanos), Cell::F32(self.duty_left as f32), Cell::F32(self.duty_right as f32), Cell::U64(self.seq)]);
     }
+    fn plot() -> Option<Plot> {
+        Some(Plot { topic: "sim/motor_plot", message: "MotorPlot", every_ns: PLOT_EVERY_NS, fields: &["duty_left", "duty_right"] })
+    }
 }
 
 impl Recordable for EncoderCounts {
@@ -454,12 +473,23 @@ impl Recordable for EncoderCounts {
     }
     fn rows(&self, out: &mut Vec<Vec<Cell>>) {
         out.push(vec![Cell::U64(self.stamp.nanos), Cell::I64(self.left_pulses), Cell::I64(self.right_pulses)]);
+    }    fn plot() -> Option<Plot> {
+        Some(Plot { topic: "sim/encoder_plot", message: "EncoderPlot", every_ns: PLOT_EVERY_NS, fields: &["left_pulses", "right_pulses"] })
     }
 }
 
 #[cfg(test)]
 mod column_tests {
     use super::*;
+
+    #[test]
+    fn plots_resolve_against_their_columns() {
+        let plots = [(Odometry::plot(), Odometry::columns()), (MotorDuties::plot(), MotorDuties::columns()), (EncoderCounts::plot(), EncoderCounts::columns()), (Truth::plot(), Truth::columns())];
+        for (plot, columns) in plots {
+            let resolved = plot.unwrap().resolve(&columns.unwrap()).unwrap();
+            assert!(!resolved.descriptor_set().is_empty());
+        }
+    }
 
     #[test]
     fn column_schemas_are_valid() {

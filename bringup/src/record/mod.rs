@@ -10,6 +10,7 @@ pub mod bus;
 mod cli;
 pub mod encode;
 mod map;
+pub mod plot;
 pub mod schemas;
 mod sink;
 pub mod taps;
@@ -211,7 +212,7 @@ fn record_loop(
     let setup = || -> Result<_, RecordError> {
         let mut bus = bus::Bus::new();
         let file = sink::McapFile::create(path, &bus)?;
-        let taps = taps::Taps::open(prefix, &mut bus, false)?;
+        let taps = taps::Taps::open(prefix, &mut bus)?;
         write_file_static(&file, prefix, options)?;
         write_static(&mut bus, options)?;
         file.flush()?;

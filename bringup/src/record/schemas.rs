@@ -274,7 +274,7 @@ pub fn encoder() -> Value {
     ])
 }
 
-/// `robot/timing_summary` (live only): one batch of rt-loop cycles in a few plottable figures.
+/// `robot/timing_summary` (live and recorded): one batch of rt-loop cycles in a few plottable figures.
 pub fn timing_summary() -> Value {
     object("robot.TimingSummary", "figures of one robot/timing batch, for plots", vec![
         ("stamp", stamp("the batch's last cycle finished")), ("cycles", integer("records in the batch")),
@@ -283,5 +283,6 @@ pub fn timing_summary() -> Value {
         ("wake_latency_mean_us", number("mean wake − deadline, µs")),
         ("compute_max_us", number("largest compute_end − wake, µs")),
         ("pose_fix_age_ms", json!({ "type": ["number", "null"], "description": "last cycle − newest fix's scan stamp, ms (thesis §8 dead time)" })),
+        ("long_steps", integer("cycles of the batch that stepped by measured time after skipped deadlines")),
     ])
 }

@@ -5,7 +5,8 @@
 //! `robot-columns` batches of [`ROWS_PER_BATCH`] rows (one message per 100 ms instead of 100),
 //! the rest as one JSON message per sample (`robot/status` only when it changes or every 100 ms).
 //! Odometry and the truth also get a viewer's topic, `robot/odometry_pose` (10 Hz) and
-//! `sim/truth_pose` (20 Hz), `foxglove.PoseInFrame` JSON as before, as `tf` has map → base.
+//! `sim/truth_pose` (20 Hz), `foxglove.PoseInFrame` JSON as before, as `tf` has map → base, and
+//! the 1 kHz channels a decimated protobuf twin Foxglove can plot (`plot.rs`).
 
 use std::collections::BTreeMap;
 
@@ -20,6 +21,7 @@ use shared_types::Stamp;
 use recording::columns::Cell;
 
 use super::encode::{frame_transform, Recordable};
+use super::plot::Resolved;
 use super::schemas;
 use super::bus::{Bus, TopicId};
 use super::RecordError;
@@ -52,6 +54,8 @@ struct Tap<T: Recordable> {
     side: Option<TopicId>,
     /// The last sample written (JSON channels that skip samples not worth writing).
     last: Option<T>,
+    /// The plottable twin (column channels): its topic, layout, the stamp last written, a buffer.
+    plot: Option<(TopicId, Resolved, Stamp, Vec<u8>)>,
     /// Rows not written yet (column channels) and the newest row's log time.
     pending: Vec<Vec<Cell>>,
     pending_log_time: Stamp,
@@ -63,8 +67,17 @@ impl<T: Recordable> Drain for Tap<T> {
         while let Some(sample) = self.subscriber.receive().map_err(|e| receive_error(&e))? {
             let payload = sample.payload();
             if T::columns().is_some() {
+                let first_new = self.pending.len();
                 payload.rows(&mut self.pending);
                 self.pending_log_time = payload.log_time();
+                if let (Some((plot_id, resolved, last, buf)), Some(row)) = (&mut self.plot, self.pending.get(first_new)) {
+                    let stamp = payload.log_time();
+                    if stamp.nanos >= last.nanos.saturating_add(resolved.plot().every_ns) || last.is_zero() {
+                        resolved.encode(row, buf).map_err(|e| RecordError::Encode { topic: e.topic.into(), reason: e.reason })?;
+                        sink.write_bytes(*plot_id, stamp, buf)?;
+                        *last = stamp;
+                    }
+                }
                 if self.pending.len() >= ROWS_PER_BATCH {
                     self.flush(sink)?;
                 }
@@ -147,7 +160,7 @@ fn tap<T: Recordable>(node: &Node<ipc::Service>, prefix: &str, sink: &mut Bus, t
         ("rate_hz".to_string(), spec.rate_hz.to_string()),
         ("subscriber_buffer".to_string(), spec.subscriber_buffer.to_string()),
     ]);
-    let (topic_id, view) = match T::columns() {
+    let (topic_id, view, plot) = match T::columns() {
         Some(columns) => {
             let view = match T::view() {
                 Some((name, every)) => {
@@ -160,28 +173,41 @@ fn tap<T: Recordable>(node: &Node<ipc::Service>, prefix: &str, sink: &mut Bus, t
                 None => None,
             };
             let name = format!("robot.{}Columns", T::schema_name().trim_start_matches("robot.").trim_start_matches("foxglove."));
-            (sink.add_columns_topic(spec.name, &name, &columns, metadata)?, view)
+            let plot = match T::plot() {
+                Some(plot) => {
+                    let resolved = plot.resolve(&columns).map_err(|e| RecordError::Encode { topic: e.topic.into(), reason: e.reason })?;
+                    let meta = BTreeMap::from([
+                        ("source".to_string(), spec.name.to_string()),
+                        ("plot_every_ms".to_string(), (plot.every_ns / 1_000_000).to_string()),
+                    ]);
+                    let id = sink.add_protobuf_topic(plot.topic, &plot.schema_name(), resolved.descriptor_set(), meta)?;
+                    Some((id, resolved, Stamp::ZERO, Vec::with_capacity(64)))
+                }
+                None => None,
+            };
+            (sink.add_columns_topic(spec.name, &name, &columns, metadata)?, view, plot)
         }
-        None => (sink.add_topic(spec.name, T::schema_name(), &T::schema(), metadata)?, None),
+        None => (sink.add_topic(spec.name, T::schema_name(), &T::schema(), metadata)?, None, None),
     };
     let side = match T::side_columns() {
         Some((name, schema)) => Some(sink.add_columns_topic(name, &format!("robot.{}Columns", name.rsplit('/').next().unwrap_or(name)), &schema, BTreeMap::new())?),
         None => None,
     };
     let pending = Vec::with_capacity(ROWS_PER_BATCH + shared_types::channels::TIMING_BATCH);
-    Ok(Box::new(Tap::<T> { subscriber, topic_id, tf: tf.map(|id| (id, Stamp::ZERO)), tf_count: 0, summary, count: 0, view, side, last: None, pending, pending_log_time: Stamp::ZERO }))
+    Ok(Box::new(Tap::<T> { subscriber, topic_id, tf: tf.map(|id| (id, Stamp::ZERO)), tf_count: 0, summary, count: 0, view, side, plot, last: None, pending, pending_log_time: Stamp::ZERO }))
 }
 
 impl Taps {
-    /// Subscribes to every channel under `prefix` and registers its topic on `sink`; with
-    /// `summaries`, also `robot/timing_summary` (a live viewer's plot figures, not recorded).
-    pub fn open(prefix: &str, sink: &mut Bus, summaries: bool) -> Result<Taps, RecordError> {
+    /// Subscribes to every channel under `prefix` and registers its topic on `sink`, with
+    /// `robot/timing_summary` (per timing batch a few plottable figures: how Foxglove plots the
+    /// cycle timing, live and from a file; the full records are `robot/timing`).
+    pub fn open(prefix: &str, sink: &mut Bus) -> Result<Taps, RecordError> {
         let node = NodeBuilder::new()
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<ipc::Service>()
             .map_err(|e| RecordError::Channel { channel: "node".into(), reason: format!("{e:?}") })?;
         let tf_topic = sink.add_topic("tf", "foxglove.FrameTransform", &schemas::frame_transform(), BTreeMap::new())?;
-        let summary = if summaries { Some(sink.add_topic("robot/timing_summary", "robot.TimingSummary", &schemas::timing_summary(), BTreeMap::new())?) } else { None };
+        let summary = Some(sink.add_topic("robot/timing_summary", "robot.TimingSummary", &schemas::timing_summary(), BTreeMap::new())?);
         let taps = vec![
             tap::<Odometry>(&node, prefix, sink, Some(tf_topic), None)?,
             tap::<PoseFix>(&node, prefix, sink, None, None)?,
@@ -236,7 +262,7 @@ mod tests {
     fn every_channel_is_recorded() {
         let mut sink = Bus::new();
         let prefix = format!("rec-unit-{}-{}", std::process::id(), Stamp::now().nanos);
-        let taps = Taps::open(&prefix, &mut sink, false).unwrap();
+        let taps = Taps::open(&prefix, &mut sink).unwrap();
         let mut recorded = taps.topics();
         let mut all: Vec<&str> = shared_types::channels::ALL.iter().map(|s| s.name).collect();
         recorded.sort_unstable();

@@ -2,6 +2,8 @@
 //! writing MCAP traces by hand, reading recordings with the official `mcap` reader.
 #![allow(dead_code, clippy::unwrap_used, clippy::expect_used)]
 
+pub mod protobuf;
+
 use std::collections::BTreeMap;
 use std::io::Read;
 use std::path::{Path, PathBuf};
@@ -156,6 +158,10 @@ pub fn read_all(path: &Path) -> (Vec<Read_>, bool) {
                     // A column batch: one entry per row, decoded with the layout in its schema.
                     let layout = recording::columns::Schema::parse(&m.channel.schema.as_ref().unwrap().data).unwrap();
                     out.extend(layout.decode(&m.data).unwrap().into_iter().map(|row| read(Value::Object(row))));
+                } else if m.channel.message_encoding == "protobuf" {
+                    // A plot topic: decoded with the descriptor set its schema carries.
+                    let schema = m.channel.schema.as_ref().unwrap();
+                    out.push(read(protobuf::decode(&schema.data, &schema.name, &m.data)));
                 } else {
                     out.push(read(serde_json::from_slice(&m.data).unwrap()));
                 }
