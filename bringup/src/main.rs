@@ -9,6 +9,7 @@ mod link;
 mod map_build;
 mod map_record;
 mod monitor;
+mod prefix;
 mod record;
 mod run;
 mod setup;

@@ -41,7 +41,8 @@ pub struct RunArgs {
     /// Give up after this long (s).
     #[arg(long, default_value_t = 1800.0)]
     pub timeout: f64,
-    /// Run prefix of every channel name (default: `run-<pid>`).
+    /// Run prefix of every channel name (default: `run-<pid>-<6 random hex digits>`); refused
+    /// when a running system already uses it.
     #[arg(long)]
     pub prefix: Option<String>,
     /// Print the summary as JSON.
@@ -106,8 +107,11 @@ pub fn run(args: RunArgs) -> Result<Summary> {
         crate::foxglove::check_listen(listen)?;
     }
     let (paths, scenario) = resolve_paths(&args)?;
+    let prefix = args.prefix.clone().unwrap_or_else(crate::prefix::default_prefix);
+    // Before anything subscribes or starts: a second system under a prefix in use would drive
+    // the first one's robot (prefix.rs).
+    crate::prefix::ensure_free(&prefix)?;
     binaries::build_if_under_cargo()?;
-    let prefix = args.prefix.clone().unwrap_or_else(|| format!("run-{}", std::process::id()));
     let log_dir = fresh_log_dir(&prefix)?;
     let goal = scenario.file.goal.pose();
     let start = scenario.start();
