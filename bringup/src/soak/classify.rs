@@ -95,10 +95,32 @@ fn classify(scenario: &Scenario, prev: &TruthRow, row: &TruthRow) -> Collision {
         Some(o) if standing && obstacle_speed(o, t) >= MOVING_MPS => {
             (false, format!("`{}` ({:.2} m/s) drove into the robot standing ({:.3} m/s)", o.name, obstacle_speed(o, t), prev.v.abs()))
         }
+        Some(o) if obstacle_speed(o, t) >= MOVING_MPS => {
+            // Both moved: whoever closed the gap faster did it (a robot braking in a too-close
+            // stop cannot get out of the way of a faster disc coming at it).
+            let (robot_closing, obstacle_closing) = closing_speeds(o, pose_before, prev.v, t);
+            if obstacle_closing > robot_closing.max(STANDING.0) {
+                (false, format!("`{}` came at the robot at {obstacle_closing:.2} m/s while the robot closed at {robot_closing:.3} m/s", o.name))
+            } else {
+                (true, format!("the robot drove into `{}` (closing at {robot_closing:.3} m/s, the obstacle at {obstacle_closing:.2} m/s)", o.name))
+            }
+        }
         _ if standing => (true, "the robot stood, but nothing moved into it".to_string()),
         _ => (true, format!("the robot drove into it at {:.3} m/s", prev.v.abs())),
     };
     Collision { t_s: t, at: [pose.x, pose.y], with, robot_speed_mps: prev.v, robot_fault, why }
+}
+
+/// How fast the robot (at `pose`, forward speed `v`) and the obstacle each moved towards the
+/// other around time `t` (m/s, along the line between the robot and the obstacle's centre).
+fn closing_speeds(o: &sim::world::Obstacle, pose: Pose2, v: f64, t: f64) -> (f64, f64) {
+    let (Some(a), Some(b)) = (o.centre(t - 0.05), o.centre(t + 0.05)) else { return (v.abs(), 0.0) };
+    let (dx, dy) = ((a.0 + b.0) * 0.5 - pose.x, (a.1 + b.1) * 0.5 - pose.y);
+    let d = dx.hypot(dy).max(1e-6);
+    let (ux, uy) = (dx / d, dy / d);
+    let robot = v * (pose.theta.cos() * ux + pose.theta.sin() * uy);
+    let obstacle = -((b.0 - a.0) * ux + (b.1 - a.1) * uy) / 0.1;
+    (robot, obstacle)
 }
 
 /// The obstacle's speed around time `t` (m/s), from its waypoints.
