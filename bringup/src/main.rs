@@ -243,6 +243,18 @@ mod tests {
     }
 
     #[test]
+    fn run_never_uses_the_bare_service_names() {
+        // The global `--prefix` (default "") reaches `robot run`'s own field: never the bare
+        // names two runs would share.
+        let Command::Run(run) = parse(&["robot", "run"]).unwrap().command else { panic!("not run") };
+        assert!(run::run_prefix(&run).starts_with(&format!("run-{}-", std::process::id())), "{:?}", run.prefix);
+        let Command::Run(run) = parse(&["robot", "--prefix", "p", "run"]).unwrap().command else { panic!("not run") };
+        assert_eq!(run::run_prefix(&run), "p");
+        let Command::Run(run) = parse(&["robot", "run", "--prefix", "q"]).unwrap().command else { panic!("not run") };
+        assert_eq!(run::run_prefix(&run), "q");
+    }
+
+    #[test]
     fn run_takes_negative_numbers_and_the_last_config_dir() {
         let Command::Run(run) = parse(&["robot", "run", "--timeout", "-1", "--position-tolerance", "-0.01", "--config-dir", "a", "--config-dir", "b"]).unwrap().command else {
             panic!("not run")

@@ -2,7 +2,8 @@
 //! `<prefix>/sim/…`, and iceoryx2 services are machine-wide (`/dev/shm`, `/tmp/iceoryx2`, shared
 //! by every container or sandbox that shares them). Two systems under one prefix drive each
 //! other's robots: one rt-loop gets both perceptions' pose fixes and paths (seen: 2597 fixes and
-//! 11.3 m driven for a 4.2 m path). A default prefix of the pid alone collides across PID
+//! 11.3 m driven for a 4.2 m path: both runs had the empty prefix, because clap fills `robot
+//! run`'s `--prefix` from the global `--prefix`, default "", see `run::run_prefix`). A default prefix of the pid alone collides across PID
 //! namespaces that share `/dev/shm`, so the default adds random bits, and `robot run` refuses a
 //! prefix under which a live process already has a service.
 
@@ -27,11 +28,13 @@ pub fn live_services(prefix: &str) -> Result<Vec<String>> {
         }
         CallbackProgression::Continue
     });
-    let head = format!("{}/", prefix.trim_matches('/'));
+    let prefix = prefix.trim_matches('/');
+    // The bare names (no prefix) are `robot/…` and `sim/…`.
+    let heads: Vec<String> = if prefix.is_empty() { vec!["robot/".into(), "sim/".into()] } else { vec![format!("{prefix}/")] };
     let mut found = Vec::new();
     let listed = ipc::Service::list(config, |details| {
         let name = details.static_details.name().to_string();
-        if name.starts_with(&head) {
+        if heads.iter().any(|h| name.starts_with(h.as_str())) {
             let live = details.dynamic_details.as_ref().is_some_and(|d| d.nodes.iter().any(|n| matches!(n, NodeState::Alive(_) | NodeState::Inaccessible(_))));
             if live {
                 found.push(name);

@@ -100,6 +100,13 @@ fn wait_for_plan(link: &Link, seen: &mut Seen, timeout: Duration) -> Result<()> 
     Ok(())
 }
 
+/// The run's prefix: `--prefix`, else a fresh default. An empty one counts as none: clap fills
+/// the field from the global `--prefix` (default ""), and "" is the bare service names every
+/// `robot run` used to share, so two runs drove each other's robot.
+pub fn run_prefix(args: &RunArgs) -> String {
+    args.prefix.clone().filter(|p| !p.trim_matches('/').is_empty()).unwrap_or_else(crate::prefix::default_prefix)
+}
+
 /// Runs the scenario; returns the summary (also printed).
 pub fn run(args: RunArgs) -> Result<Summary> {
     stop_signal::install().context("cannot install SIGINT/SIGTERM handlers")?;
@@ -107,7 +114,7 @@ pub fn run(args: RunArgs) -> Result<Summary> {
         crate::foxglove::check_listen(listen)?;
     }
     let (paths, scenario) = resolve_paths(&args)?;
-    let prefix = args.prefix.clone().unwrap_or_else(crate::prefix::default_prefix);
+    let prefix = run_prefix(&args);
     // Before anything subscribes or starts: a second system under a prefix in use would drive
     // the first one's robot (prefix.rs).
     crate::prefix::ensure_free(&prefix)?;
