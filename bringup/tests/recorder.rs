@@ -151,9 +151,9 @@ fn records_every_channel_with_schemas_and_contents() {
         ("robot/status", 3), ("robot/timing", 300), ("robot/scan", 1), ("sim/motor", 1), ("sim/encoder", 1), ("sim/truth", 1),
         // The viewer's odometry pose: every 100 ms of odometry stamps (0, 100, 200 ms).
         ("robot/odometry_pose", 3), ("sim/truth_pose", 1), ("robot/scan_points", 1),
-        // Plottable protobuf twins: odometry every 20 ms of its stamps (0, 20, …, 280 ms), the
+        // Plottable protobuf twins: odometry every 50 ms of its stamps (0, 50, …, 250 ms), the
         // others' one sample; the timing figures once per batch.
-        ("robot/odometry_plot", 15), ("sim/motor_plot", 1), ("sim/encoder_plot", 1), ("sim/truth_plot", 1), ("robot/timing_summary", 3),
+        ("robot/odometry_plot", 6), ("sim/motor_plot", 1), ("sim/encoder_plot", 1), ("sim/truth_plot", 1), ("robot/timing_summary", 3),
     ];
     for (topic, n) in expected {
         assert_eq!(counts.get(topic).copied(), Some(n), "{topic}: {counts:?}");
@@ -225,10 +225,10 @@ fn records_every_channel_with_schemas_and_contents() {
     // The plot twins decode with the descriptor set the file carries (common/protobuf.rs).
     let plots: Vec<_> = on("robot/odometry_plot").collect();
     assert_eq!(schema_of("robot/odometry_plot"), "robot.OdometryPlot");
-    assert_eq!(plots[7].log_time, t0 + 140 * 1_000_000, "the kept sample's own stamp");
-    assert_eq!(plots[7].value["x"].as_f64().unwrap(), f64::from(0.14f32));
-    assert_eq!((plots[7].value["y"].as_f64().unwrap(), &plots[7].value["run_state"]), (0.5, &json!(2)));
-    assert_eq!((plots[7].value["v"].as_f64().unwrap(), plots[7].value["omega"].as_f64().unwrap()), (f64::from(0.2f32), 0.0));
+    assert_eq!(plots[3].log_time, t0 + 150 * 1_000_000, "the kept sample's own stamp");
+    assert_eq!(plots[3].value["x"].as_f64().unwrap(), f64::from(0.15f32));
+    assert_eq!((plots[3].value["y"].as_f64().unwrap(), &plots[3].value["run_state"]), (0.5, &json!(2)));
+    assert_eq!((plots[3].value["v"].as_f64().unwrap(), plots[3].value["omega"].as_f64().unwrap()), (f64::from(0.2f32), 0.0));
     let encoder_plot = &on("sim/encoder_plot").next().unwrap().value;
     assert_eq!((&encoder_plot["left_pulses"], &encoder_plot["right_pulses"]), (&json!(-12), &json!(34)));
     assert_eq!(on("sim/motor_plot").next().unwrap().value["duty_left"], json!(0.25));
@@ -299,9 +299,9 @@ print(json.dumps(counts))
     match counts.get("decoded robot/odometry_plot") {
         Some(decoded) => {
             // Field values as Foxglove's decoder sees them (proto3 leaves zeros out).
-            assert_eq!(decoded.as_array().map(Vec::len), Some(15));
-            assert_eq!(decoded[7]["x"].as_f64(), Some(f64::from(0.14f32)), "{decoded}");
-            assert_eq!(decoded[7]["run_state"], json!(2));
+            assert_eq!(decoded.as_array().map(Vec::len), Some(6));
+            assert_eq!(decoded[3]["x"].as_f64(), Some(f64::from(0.15f32)), "{decoded}");
+            assert_eq!(decoded[3]["run_state"], json!(2));
             let encoder = &counts["decoded sim/encoder_plot"][0];
             assert_eq!((&encoder["left_pulses"], &encoder["right_pulses"]), (&json!(-12), &json!(34)));
         }

@@ -63,9 +63,10 @@ pub trait Recordable: Channel + Copy {
 
 /// Columns of a 1 kHz pose-like channel; `f32` where noted: single precision keeps 1 µm at
 /// 10 m and 0.3 µrad, far below what the sensors resolve, at a third of the file size.
-/// How often the plottable twins of the 1 kHz channels keep a sample (ns): 50 Hz, what fits the
-/// 5 MB budget of the fast thesis run (measured, see `plot.rs`).
-pub const PLOT_EVERY_NS: u64 = 20_000_000;
+/// How often the plottable twins of the 1 kHz channels keep a sample (ns): 20 Hz, like `tf`;
+/// what fits the 5 MB budget of the fast thesis run (measured: at 50 Hz the run was 5.28 MB,
+/// see `plot.rs`).
+pub const PLOT_EVERY_NS: u64 = 50_000_000;
 
 fn f32c(v: f64) -> Cell {
     Cell::F32(v as f32)

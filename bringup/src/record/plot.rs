@@ -4,10 +4,11 @@
 //! cannot read our `robot-columns` batches, which keep every sample losslessly for `robot trace`
 //! and `perception replay`.
 //!
-//! Why decimated: measured on the fast thesis run (85 s), the column channels take 1.9 MB of the
-//! 4.4 MB file; one protobuf message per sample of odometry, duties and encoder counts costs about
-//! 20 bytes after zstd (the 31-byte MCAP message header with a jittery log time dominates), which
-//! at 1 kHz would add about 5 MB and miss the 5 MB budget. So each twin keeps a sample at
+//! Why decimated: measured on the fast thesis run (88 s), the column channels take 2.0 MB of the
+//! file; one protobuf message per kept sample costs 27–42 bytes after zstd (the MCAP message
+//! header with its jittery log and publish times dominates, not the few payload bytes), so at
+//! 1 kHz the twins of odometry, duties and encoder counts alone would add about 9 MB, and at
+//! 50 Hz all four twins added 0.56 MB (5.28 MB in all), over the 5 MB. Each twin keeps a sample at
 //! most every [`Plot::every_ns`] (by its stamp) and names that rate in its channel metadata
 //! (`plot_every_ms`); the full rate stays in the columns. rt-loop's cycle timing is plotted from
 //! `robot/timing_summary` (per 100-cycle batch: max and mean wake latency, max compute time),
