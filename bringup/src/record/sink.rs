@@ -31,6 +31,10 @@ impl McapFile {
         let file = File::create(path).map_err(|e| RecordError::Io { path: path.to_path_buf(), reason: e.to_string() })?;
         let options = McapWriteOptions::new()
             .compression(Some(McapCompression::Zstd))
+            // zstd level 9 instead of the default 3: measured on the fast thesis run's chunks,
+            // 4.80 → 4.53 MB, at about 40 MB/s where the recorder writes 0.15 MB/s (level 12:
+            // 4.50 MB at a third of that speed).
+            .compression_level(9)
             .profile("")
             .library(concat!("robot-recorder/", env!("CARGO_PKG_VERSION"), " (foxglove SDK)"))
             // Chunks close at the 1 s flush at the latest; this bounds them on busy seconds.
