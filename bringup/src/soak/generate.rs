@@ -193,16 +193,19 @@ pub fn generate(dir: &Path, index: usize, seed: u64, map: &SoakMap, robot: &Path
             if !(on_map(ax, ay) && on_map(bx, by) && away(ax, ay) && away(bx, by)) {
                 continue;
             }
-            // Back and forth across the path for 10 minutes, starting at a random phase.
+            // Back and forth across the path for 10 minutes at `speed`, starting at a random
+            // point of a leg. (It used to start at an end and reach the other one after the
+            // random phase: a first leg of up to 2 m/s, faster than anything the robot can avoid.)
             let leg = 2.0 * half / speed;
-            let phase = rng.random_range(0.0..leg);
-            let mut points = Vec::new();
-            let mut t = 0.0;
+            let f = rng.random_range(0.0..1.0);
             let mut at_a = rng.random_bool(0.5);
+            let ((fx, fy), (gx, gy)) = if at_a { ((bx, by), (ax, ay)) } else { ((ax, ay), (bx, by)) };
+            let mut points = vec![format!("[0, {}, {}]", fx + (gx - fx) * f, fy + (gy - fy) * f)];
+            let mut t = leg * (1.0 - f);
             while t < 600.0 {
                 let (x, y) = if at_a { (ax, ay) } else { (bx, by) };
                 points.push(format!("[{t}, {x}, {y}]"));
-                t += if points.len() == 1 { phase.max(0.1) } else { leg };
+                t += leg;
                 at_a = !at_a;
             }
             let _ = write!(text, "\n[[obstacles]]\nname = \"mover{}\"\nshape = \"circle\"\nradius = {radius}\nwaypoints = [{}]\n", m + 1, points.join(", "));
@@ -276,5 +279,29 @@ mod tests {
         assert!((DISTANCE_M.0..=DISTANCE_M.1).contains(&s.distance_to(&g)));
         assert!(scenario.world.footprint_free(s, 0.0) && scenario.world.footprint_free(g, 0.0));
         assert_eq!(scenario.world.obstacles().len(), one.boxes_placed + one.boxes_appearing + one.movers);
+    }
+
+    #[test]
+    fn movers_never_move_faster_than_drawn() {
+        let configs = shared_types::config::repo_configs_dir().join("fast");
+        let map = SoakMap { name: "lab".into(), yaml: configs.join("../../maps/lab.yaml") };
+        let dir = tempfile::tempdir().unwrap();
+        let (robot, perception) = (configs.join("robot.toml"), configs.join("perception.toml"));
+        let mut movers = 0;
+        for index in 0..12 {
+            let one = generate(dir.path(), index, 1, &map, &robot, &perception).unwrap();
+            let scenario = Scenario::load(&one.path).unwrap();
+            movers += one.movers;
+            for o in scenario.world.obstacles() {
+                for k in 0..600 {
+                    let t = f64::from(k) * 0.5;
+                    if let (Some(a), Some(b)) = (o.centre(t), o.centre(t + 0.1)) {
+                        let v = (b.0 - a.0).hypot(b.1 - a.1) / 0.1;
+                        assert!(v <= 0.2 + 1e-6, "{} moves at {v:.2} m/s at {t} s", o.name);
+                    }
+                }
+            }
+        }
+        assert!(movers > 0, "no mover drawn in 12 scenarios");
     }
 }
