@@ -5,48 +5,63 @@
 //! 11.3 m driven for a 4.2 m path: both runs had the empty prefix, because clap fills `robot
 //! run`'s `--prefix` from the global `--prefix`, default "", see `run::run_prefix`). A default prefix of the pid alone collides across PID
 //! namespaces that share `/dev/shm`, so the default adds random bits, and `robot run` refuses a
-//! prefix under which a live process already has a service.
+//! prefix under which a live process already publishes a system's outputs (observers such as a
+//! recorder or `robot foxglove` may well start first).
 
 use anyhow::{bail, Result};
 use iceoryx2::node::NodeState;
 use iceoryx2::prelude::*;
 use iceoryx2::service::Service;
+use shared_types::channel::open;
+use shared_types::channels::{Odometry, PoseFix, Safety, Status, Truth};
+use shared_types::Channel;
 
 /// `run-<pid>-<6 hex digits>`: unique on the machine even where two launchers share a pid.
 pub fn default_prefix() -> String {
     format!("run-{}-{:06x}", std::process::id(), rand::random::<u32>() & 0xff_ffff)
 }
 
-/// The services under `prefix` that a live process (other than this one) holds, after removing
-/// what dead processes left behind (a crashed run's services must not block a new one).
+/// The outputs of a running system: rt-loop's odometry and status, perception's pose fixes and
+/// verdicts, the simulator's truth. A live publisher on one of them under `prefix` is a system;
+/// a subscriber alone (a recorder, a console, `robot foxglove` started first) is not.
+fn publishers(prefix: &str, node: &Node<ipc::Service>) -> Result<Vec<String>> {
+    fn check<T: Channel>(node: &Node<ipc::Service>, prefix: &str, found: &mut Vec<String>) -> Result<()> {
+        let name = T::SPEC.service_name(prefix);
+        let service_name = ServiceName::new(&name).map_err(|e| anyhow::anyhow!("bad service name {name}: {e:?}"))?;
+        let exists = ipc::Service::does_exist(&service_name, Config::global_config(), MessagingPattern::PublishSubscribe).map_err(|e| anyhow::anyhow!("cannot look up {name}: {e:?}"))?;
+        // Opened only when it exists: the check creates nothing.
+        if exists {
+            let service = open::<ipc::Service, T>(node, prefix).map_err(|e| anyhow::anyhow!("{e}"))?;
+            if service.dynamic_config().number_of_publishers() > 0 {
+                found.push(name);
+            }
+        }
+        Ok(())
+    }
+    let mut found = Vec::new();
+    check::<Odometry>(node, prefix, &mut found)?;
+    check::<Status>(node, prefix, &mut found)?;
+    check::<PoseFix>(node, prefix, &mut found)?;
+    check::<Safety>(node, prefix, &mut found)?;
+    check::<Truth>(node, prefix, &mut found)?;
+    Ok(found)
+}
+
+/// The outputs under `prefix` a live process publishes, after removing what dead processes
+/// left behind (a crashed run's services must not block a new one).
 pub fn live_services(prefix: &str) -> Result<Vec<String>> {
     let config = Config::global_config();
-    // Dead nodes' stale resources: cleaned so their services disappear or show no live node.
     let _ = Node::<ipc::Service>::list(config, |state| {
         if let NodeState::Dead(view) = state {
             let _ = view.try_remove_stale_resources();
         }
         CallbackProgression::Continue
     });
-    let prefix = prefix.trim_matches('/');
-    // The bare names (no prefix) are `robot/…` and `sim/…`.
-    let heads: Vec<String> = if prefix.is_empty() { vec!["robot/".into(), "sim/".into()] } else { vec![format!("{prefix}/")] };
-    let mut found = Vec::new();
-    let listed = ipc::Service::list(config, |details| {
-        let name = details.static_details.name().to_string();
-        if heads.iter().any(|h| name.starts_with(h.as_str())) {
-            let live = details.dynamic_details.as_ref().is_some_and(|d| d.nodes.iter().any(|n| matches!(n, NodeState::Alive(_) | NodeState::Inaccessible(_))));
-            if live {
-                found.push(name);
-            }
-        }
-        CallbackProgression::Continue
-    });
-    if let Err(e) = listed {
-        bail!("cannot list the iceoryx2 services to check prefix {prefix}: {e:?}");
-    }
-    found.sort();
-    Ok(found)
+    let node = NodeBuilder::new()
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .map_err(|e| anyhow::anyhow!("iceoryx2 node: {e:?}"))?;
+    publishers(prefix, &node)
 }
 
 /// Refuses a prefix another live system uses, naming its services.
@@ -55,7 +70,7 @@ pub fn ensure_free(prefix: &str) -> Result<()> {
     if !live.is_empty() {
         let shown: Vec<&str> = live.iter().take(4).map(String::as_str).collect();
         bail!(
-            "prefix {prefix} is in use by another running system ({} live service(s): {}{}); two systems under one prefix drive each other's robot: stop it or pick another --prefix",
+            "prefix {prefix} is in use by another running system ({} publisher(s): {}{}); two systems under one prefix drive each other's robot: stop it or pick another --prefix",
             live.len(),
             shown.join(", "),
             if live.len() > shown.len() { ", …" } else { "" }
