@@ -41,6 +41,31 @@ struct TruthRow {
     scenario_time_s: f64,
 }
 
+/// One `robot/safety` verdict (JSON).
+#[derive(Deserialize)]
+struct SafetyRow {
+    scan_stamp: u64,
+    publish_stamp: u64,
+}
+
+/// A verdict for a scan older than this at the contact (ns) means the robot drove without a
+/// current too-close check: its fault whatever the obstacle did (seen in soak seed 1 run 1:
+/// perception re-published the verdict of one scan for 0.87 s with fresh publish stamps).
+const STALE_VERDICT_NS: u64 = 300_000_000;
+
+/// Marks `c` the robot's fault when the newest too-close verdict published before the contact
+/// was for a scan older than [`STALE_VERDICT_NS`] while the robot moved.
+fn stale_verdict(mut c: Collision, row: &TruthRow, verdicts: &[SafetyRow]) -> Collision {
+    let contact = row.last_collision_stamp;
+    let Some(newest) = verdicts.iter().filter(|v| v.publish_stamp <= contact).max_by_key(|v| v.publish_stamp) else { return c };
+    let age = contact.saturating_sub(newest.scan_stamp);
+    if age > STALE_VERDICT_NS && c.robot_speed_mps.abs() >= STANDING.0 {
+        c.robot_fault = true;
+        c.why = format!("{}; but the newest too-close verdict was for a scan {} ms old: the robot moved without a current check (perception stalled)", c.why, age / 1_000_000);
+    }
+    c
+}
+
 /// Below this the robot counts as standing (m/s, rad/s): under a tenth of the fast run's
 /// 0.225 m/s, what is left of a stop while it brakes.
 const STANDING: (f64, f64) = (0.02, 0.1);
@@ -51,9 +76,12 @@ const MOVING_MPS: f64 = 0.05;
 pub fn collisions(recording: &Path, scenario: &Scenario) -> Result<Vec<Collision>> {
     let file = recording::McapFile::open(recording)?;
     let mut rows: Vec<TruthRow> = Vec::new();
+    let mut verdicts: Vec<SafetyRow> = Vec::new();
     file.for_each_message(|m| {
         if m.topic == "sim/truth" {
             rows.extend(m.records::<TruthRow>()?);
+        } else if m.topic == "robot/safety" {
+            verdicts.push(m.decode::<SafetyRow>()?);
         }
         Ok(())
     })
@@ -63,10 +91,10 @@ pub fn collisions(recording: &Path, scenario: &Scenario) -> Result<Vec<Collision
     for row in &rows {
         if let Some(prev) = before {
             if row.collisions > prev.collisions {
-                out.push(classify(scenario, prev, row));
+                out.push(stale_verdict(classify(scenario, prev, row), row, &verdicts));
             }
         } else if row.collisions > 0 {
-            out.push(classify(scenario, row, row));
+            out.push(stale_verdict(classify(scenario, row, row), row, &verdicts));
         }
         before = Some(row);
     }
@@ -128,5 +156,31 @@ fn obstacle_speed(o: &sim::world::Obstacle, t: f64) -> f64 {
     match (o.centre(t - 0.05), o.centre(t + 0.05)) {
         (Some(a), Some(b)) => (b.0 - a.0).hypot(b.1 - a.1) / 0.1,
         _ => 0.0,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    fn row(contact_ns: u64) -> TruthRow {
+        TruthRow { stamp: contact_ns + 5_000_000, x: 0.0, y: 0.0, theta: 0.0, v: 0.1, omega: 0.0, collisions: 1, last_collision_stamp: contact_ns, scenario_time_s: 20.0 }
+    }
+
+    #[test]
+    fn a_contact_under_a_stale_too_close_verdict_is_the_robots_fault() {
+        let not_robot = || Collision { t_s: 20.0, at: [0.0, 0.0], with: "obstacle `m`".into(), robot_speed_mps: 0.1, robot_fault: false, why: "`m` came at the robot".into() };
+        let t = 10_000_000_000;
+        // The same scan's verdict re-published up to the contact: 600 ms old.
+        let stale = [SafetyRow { scan_stamp: t - 600_000_000, publish_stamp: t - 10_000_000 }];
+        let c = stale_verdict(not_robot(), &row(t), &stale);
+        assert!(c.robot_fault && c.why.contains("600 ms old"), "{c:?}");
+        // A current verdict (80 ms) leaves the verdict as it was.
+        let fresh = [SafetyRow { scan_stamp: t - 80_000_000, publish_stamp: t - 10_000_000 }, SafetyRow { scan_stamp: t, publish_stamp: t + 50_000_000 }];
+        assert!(!stale_verdict(not_robot(), &row(t), &fresh).robot_fault);
+        // A standing robot is not blamed for it.
+        let standing = Collision { robot_speed_mps: 0.0, ..not_robot() };
+        assert!(!stale_verdict(standing, &row(t), &stale).robot_fault);
     }
 }
