@@ -9,6 +9,7 @@ mod link;
 mod map_build;
 mod map_record;
 mod monitor;
+mod prefix;
 mod record;
 mod run;
 mod setup;
@@ -239,6 +240,18 @@ mod tests {
         let Command::Pose { x, y, theta } = parse(&["robot", "--prefix", "p", "pose", "-14.5", "-24.5", "-1.25"]).unwrap().command else { panic!("not pose") };
         assert_eq!((x, y, theta), (-14.5, -24.5, -1.25));
         assert!(parse(&["robot", "goal", "1", "-x", "0"]).is_err(), "a flag is still not a number");
+    }
+
+    #[test]
+    fn run_never_uses_the_bare_service_names() {
+        // The global `--prefix` (default "") reaches `robot run`'s own field: never the bare
+        // names two runs would share.
+        let Command::Run(run) = parse(&["robot", "run"]).unwrap().command else { panic!("not run") };
+        assert!(run::run_prefix(&run).starts_with(&format!("run-{}-", std::process::id())), "{:?}", run.prefix);
+        let Command::Run(run) = parse(&["robot", "--prefix", "p", "run"]).unwrap().command else { panic!("not run") };
+        assert_eq!(run::run_prefix(&run), "p");
+        let Command::Run(run) = parse(&["robot", "run", "--prefix", "q"]).unwrap().command else { panic!("not run") };
+        assert_eq!(run::run_prefix(&run), "q");
     }
 
     #[test]
