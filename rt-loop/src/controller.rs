@@ -90,6 +90,8 @@ pub struct Controller {
     teleop: Teleop,
     /// Perception's newest too-close verdict (Manual refuses forward motion under it).
     too_close: bool,
+    /// Scan stamp of the newest too-close verdict (moving needs it fresh: reason `blind`).
+    verdict_scan: Stamp,
     counters: Counters,
     output: Output,
     /// Dead reckoning (issue 18): distance the model drove since `dr_anchor` (the newest fix or
@@ -137,6 +139,7 @@ impl Controller {
             encoder: None,
             teleop: Teleop::new(cfg.manual.deadman_s),
             too_close: false,
+            verdict_scan: Stamp::ZERO,
             counters: Counters::default(),
             output: Output { duty_left: 0.5, duty_right: 0.5, v: 0.0, omega: 0.0 },
             since_fix_m: 0.0,
@@ -267,8 +270,12 @@ impl Controller {
         }
         self.heartbeat = self.heartbeat.max(msg.publish_stamp);
         self.too_close = msg.too_close;
+        self.verdict_scan = self.verdict_scan.max(msg.scan_stamp);
         let event = if msg.too_close {
             Event::TooClose
+        } else if self.blind(now) {
+            // A heartbeat re-sending an old scan's "clear" does not clear anything.
+            Event::Blind
         } else if msg.flags & safety_flags::LOST != 0 {
             Event::Lost
         } else if msg.flags & safety_flags::NO_PATH != 0 {
@@ -319,6 +326,12 @@ impl Controller {
         if self.heartbeat.is_zero() || now.nanos_since(self.heartbeat) > heartbeat_limit {
             self.machine.handle(Event::HeartbeatLost);
         }
+        // Perception alive is not the laser seeing: moving needs a verdict about a recent scan
+        // (a stalled lidar, or one verdict re-sent as the heartbeat, once let the robot
+        // accelerate into a moving obstacle in a soak run).
+        if self.drives() && self.blind(now) {
+            self.machine.handle(Event::Blind);
+        }
         let fix_or_start = self.last_fix.max(self.driving_since);
         if fix_or_start != self.dr_anchor {
             self.dr_anchor = fix_or_start;
@@ -334,6 +347,11 @@ impl Controller {
         if stale && !self.dead_reckoning {
             self.machine.handle(Event::PoseFixLost);
         }
+    }
+
+    /// Whether the newest too-close verdict is about a scan older than `verdict_max_age_s`.
+    fn blind(&self, now: Stamp) -> bool {
+        self.verdict_scan.is_zero() || now.nanos_since(self.verdict_scan) > Stamp::from_secs_f64(self.safety.verdict_max_age_s).nanos
     }
 
     /// Speed factor of this cycle: `dead_reckoning_speed_factor` while dead reckoning, else 1.

@@ -34,6 +34,8 @@ pub enum Event {
     Lost,
     /// Perception says the stop zone is clear (and a path exists).
     Clear,
+    /// The newest too-close verdict is about a scan older than `[safety] verdict_max_age_s`.
+    Blind,
     /// Perception's heartbeat is older than the limit.
     HeartbeatLost,
     /// No pose fix for longer than the limit while driving.
@@ -111,6 +113,14 @@ impl Machine {
                 self.resume = S::Aligning;
                 (S::Blocked, reason::LOST)
             }
+            // Blind: stand like for an obstacle, and resume when a fresh verdict says clear.
+            (_, E::Blind) if driving => {
+                self.resume = self.state;
+                self.stops = self.stops.saturating_add(1);
+                (S::Blocked, reason::BLIND)
+            }
+            // By hand there is no path to resume: back to rest, as after the deadman.
+            (S::Manual, E::Blind) => (S::Waiting, reason::BLIND),
             (S::Blocked, E::Clear) => (self.resume, reason::NONE),
             (S::Aligning | S::Following | S::FinalTurn | S::Blocked | S::Manual, E::Stop) => (S::Waiting, reason::OPERATOR_STOP),
             // Manual needs perception's too-close verdicts like any motion.
@@ -172,6 +182,10 @@ mod tests {
         (S::Following, E::NoPath, S::Blocked, reason::NO_PATH),
         (S::FinalTurn, E::NoPath, S::Blocked, reason::NO_PATH),
         (S::Blocked, E::Clear, S::Following, reason::NONE),
+        (S::Aligning, E::Blind, S::Blocked, reason::BLIND),
+        (S::Following, E::Blind, S::Blocked, reason::BLIND),
+        (S::FinalTurn, E::Blind, S::Blocked, reason::BLIND),
+        (S::Manual, E::Blind, S::Waiting, reason::BLIND),
         (S::Aligning, E::Lost, S::Blocked, reason::LOST),
         (S::Following, E::Lost, S::Blocked, reason::LOST),
         (S::FinalTurn, E::Lost, S::Blocked, reason::LOST),
@@ -253,7 +267,7 @@ mod tests {
         let all_events = [
             E::Start { has_path: true }, E::Start { has_path: false }, E::Stop, E::Reset, E::NewPlan, E::Aligned,
             E::GoalReached, E::FinalAligned, E::TooClose, E::NoPath, E::Lost, E::Clear, E::HeartbeatLost, E::PoseFixLost,
-            E::InvalidInput, E::MotorError, E::Teleop, E::Deadman,
+            E::InvalidInput, E::MotorError, E::Teleop, E::Deadman, E::Blind,
         ];
         for from in all_states {
             for event in all_events {

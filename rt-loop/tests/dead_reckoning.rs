@@ -133,3 +133,42 @@ fn zero_distance_faults_at_the_timeout_as_before() {
 fn is_neutral(out: Output) -> bool {
     out.duty_left == 0.5 && out.duty_right == 0.5
 }
+
+/// Blind (soak seed 1 run 1): perception re-sent one scan's "clear" as its heartbeat, with fresh
+/// publish stamps, while the robot drove on. Moving needs a verdict about a recent scan: the
+/// robot stands within `verdict_max_age_s` (no dead reckoning while blind), and a fresh verdict
+/// resumes the run.
+#[test]
+fn an_old_scans_verdict_resent_as_heartbeat_stands_the_robot() {
+    let mut r = Rig::following(1.0);
+    let (cfg, _) = configs();
+    let old_scan = r.now;
+    let blind_since = r.now;
+    let mut k = 0u64;
+    while r.c.state() == RunState::Following && k < 2000 {
+        if k.is_multiple_of(50) {
+            let now = r.now;
+            r.c.safety(now, &Safety { scan_stamp: old_scan, publish_stamp: now, nearest_m: 0.5, ..Default::default() });
+        }
+        r.now = r.now.add_nanos(1_000_000);
+        r.c.step(r.now, DT);
+        k += 1;
+    }
+    let after = r.now.secs_since(blind_since);
+    assert_eq!((r.c.state(), r.c.reason()), (RunState::Blocked, reason::BLIND), "after {after:.3} s of one old verdict");
+    assert!(after <= cfg.safety.verdict_max_age_s + 0.002, "stood after {after:.3} s");
+    assert!(is_neutral(r.c.output()), "neutral in the cycle it went blind");
+    assert_eq!(r.c.status_flags(), 0, "blind is not dead reckoning");
+    // Old "clear" heartbeats keep it standing; a fresh verdict resumes the phase.
+    for _ in 0..500 {
+        let now = r.now;
+        r.c.safety(now, &Safety { scan_stamp: old_scan, publish_stamp: now, nearest_m: 0.5, ..Default::default() });
+        r.now = r.now.add_nanos(1_000_000);
+        assert!(is_neutral(r.c.step(r.now, DT)));
+    }
+    assert_eq!(r.c.state(), RunState::Blocked);
+    r.heartbeat();
+    r.now = r.now.add_nanos(1_000_000);
+    r.c.step(r.now, DT);
+    assert_eq!((r.c.state(), r.c.reason()), (RunState::Following, reason::NONE));
+}

@@ -27,6 +27,10 @@ pub mod reason {
     pub const LOST: u32 = 8;
     /// No teleop command within the deadman time while in `Manual` (issue 12).
     pub const DEADMAN: u32 = 9;
+    /// Perception's newest too-close verdict is about a scan older than
+    /// `[safety] verdict_max_age_s`: the way ahead is not known to be clear, so the robot stands
+    /// until a fresh verdict comes (a stalled lidar or perception re-sending an old verdict).
+    pub const BLIND: u32 = 10;
 
     /// The code as a word, for summaries, messages and the console ("unknown" for a code this
     /// build does not know).
@@ -42,6 +46,7 @@ pub mod reason {
             NO_PATH => "no_path",
             LOST => "lost",
             DEADMAN => "deadman",
+            BLIND => "blind",
             _ => "unknown",
         }
     }

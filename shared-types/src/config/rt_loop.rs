@@ -128,6 +128,16 @@ pub struct Safety {
     /// Speed factor (0…1] on the trajectory and the commanded speeds while dead reckoning.
     #[serde(default = "default_dead_reckoning_speed_factor")]
     pub dead_reckoning_speed_factor: f64,
+    /// Moving needs a too-close verdict about a scan at most this old (s; above the scan
+    /// period): older, the robot stands (Blocked, reason `blind`; in Manual: Waiting) until a
+    /// fresh one comes. Perception re-sends its last verdict as the heartbeat when no scan
+    /// comes, so the heartbeat alone does not show that the robot still sees.
+    #[serde(default = "default_verdict_max_age_s")]
+    pub verdict_max_age_s: f64,
+}
+
+fn default_verdict_max_age_s() -> f64 {
+    0.3
 }
 
 fn default_dead_reckoning_speed_factor() -> f64 {
@@ -244,6 +254,7 @@ impl Validate for RtLoopConfig {
         p.positive("safety.max_fix_jump_m", s.max_fix_jump_m);
         p.non_negative("safety.dead_reckoning_max_m", s.dead_reckoning_max_m);
         p.in_range("safety.dead_reckoning_speed_factor", s.dead_reckoning_speed_factor, 0.05, 1.0);
+        p.positive("safety.verdict_max_age_s", s.verdict_max_age_s);
         // Longer than a second of driving blind is not a deadman any more.
         p.in_range("manual.deadman_s", self.manual.deadman_s, 0.01, 1.0);
         if !(1..=99).contains(&self.realtime.priority) {
