@@ -60,6 +60,14 @@ pub enum ReplayError {
         /// The config loader's reason.
         reason: String,
     },
+    /// The map attached to the recording does not load.
+    #[error("{}: attached map: {reason}", path.display())]
+    AttachedMap {
+        /// The recording.
+        path: PathBuf,
+        /// What is wrong.
+        reason: String,
+    },
     /// The pipeline could not be built from the configs and map.
     #[error("cannot set up the scan pipeline: {0}")]
     Pipeline(#[from] PipelineError),
@@ -205,7 +213,8 @@ impl Recording {
 
     /// The config the run used, as attached under `name` (`configs/perception.toml`), read as if
     /// it lay at `as_if_at`, so that its relative paths (the map) resolve from there. `None` when
-    /// the recording has no such attachment.
+    /// the recording has no such attachment. When the recording carries its map (`map/*.yaml`),
+    /// `map.yaml` need not resolve: that attached map is the one the run used.
     pub fn attached_config<T>(&self, name: &str, as_if_at: &Path) -> Result<Option<T>, ReplayError>
     where
         T: serde::de::DeserializeOwned + shared_types::config::Validate,
@@ -213,7 +222,33 @@ impl Recording {
         let Some(data) = self.attachment(name) else { return Ok(None) };
         let bad = |reason: String| ReplayError::AttachedConfig { path: self.path.clone(), name: name.to_string(), reason };
         let text = std::str::from_utf8(data).map_err(|e| bad(e.to_string()))?;
-        shared_types::config::parse(as_if_at, text).map(Some).map_err(|e| bad(e.to_string()))
+        let ignored: &[&str] = if self.has_attached_map() { &["map.yaml"] } else { &[] };
+        shared_types::config::parse_ignoring(as_if_at, text, ignored).map(Some).map_err(|e| bad(e.to_string()))
+    }
+
+    /// The map the run's perception used, as the recorder attached it (`map/<name>.yaml` and
+    /// its image): right even when it was not the config's (`robot run --perception-map`) and
+    /// wherever the replay runs. `None` for a recording without one (older or trimmed files).
+    pub fn attached_map(&self) -> Result<Option<OccupancyGrid>, ReplayError> {
+        let bad = |reason: String| ReplayError::AttachedMap { path: self.path.clone(), reason };
+        let files: Vec<_> = self.attachments.iter().filter_map(|(name, data)| Some((name.strip_prefix("map/")?, data))).collect();
+        let Some((yaml, _)) = files.iter().find(|(name, _)| name.ends_with(".yaml") || name.ends_with(".yml")) else {
+            return Ok(None);
+        };
+        // The map loader reads files (the YAML names its image relative to itself): the
+        // attached files go to a private directory, removed when this returns.
+        let dir = tempfile::tempdir().map_err(|e| bad(format!("cannot make a directory for it: {e}")))?;
+        for (name, data) in &files {
+            let Some(file) = Path::new(name).file_name() else { return Err(bad(format!("attachment `map/{name}` has no file name"))) };
+            std::fs::write(dir.path().join(file), data).map_err(|e| bad(format!("cannot write {}: {e}", dir.path().join(file).display())))?;
+        }
+        let (_, grid) = shared_types::map::load_map(&dir.path().join(yaml)).map_err(|e| bad(format!("map/{yaml}: {e}")))?;
+        Ok(Some(grid))
+    }
+
+    /// Whether the recorder attached the map perception ran on (`map/<name>.yaml`).
+    pub fn has_attached_map(&self) -> bool {
+        self.attachments.iter().any(|(name, _)| name.starts_with("map/") && (name.ends_with(".yaml") || name.ends_with(".yml")))
     }
 }
 

@@ -154,3 +154,26 @@ fn bad_files_are_errors_naming_the_file_and_the_fault() {
     let e = load(&dir.path().join("absent.mcap")).unwrap_err();
     assert!(matches!(e, ReplayError::Read(RecordingError::Io { .. })) && e.to_string().contains("absent.mcap"), "{e}");
 }
+
+/// A recording carries the map perception ran on (`map/*.yaml` + image, as `robot run --record`
+/// attaches it): replay uses that one — right after `--perception-map`, and wherever the replay
+/// runs — and the attached config's own map path then need not resolve.
+#[test]
+fn the_attached_map_is_the_one_replayed_on() {
+    let mut recording = load(&data(TRACE)).unwrap();
+    let nowhere = Path::new("/nonexistent-config-dir/perception.toml");
+    assert!(recording.attached_config::<PerceptionConfig>("configs/perception.toml", nowhere).is_err(), "without an attached map the config's map must resolve");
+    assert!(recording.attached_map().unwrap().is_none());
+    let maps = Path::new(env!("CARGO_MANIFEST_DIR")).join("../maps");
+    for file in ["lab-5cm.yaml", "lab-5cm.pgm"] {
+        recording.attachments.push((format!("map/{file}"), std::fs::read(maps.join(file)).unwrap()));
+    }
+    let grid = recording.attached_map().unwrap().expect("the attached map");
+    assert_eq!(grid.resolution, 0.05, "the attached 5 cm map, not the config's 1 cm lab");
+    let config: Option<PerceptionConfig> = recording.attached_config("configs/perception.toml", nowhere).unwrap();
+    assert!(config.is_some());
+    // A damaged attached map is an error naming the recording and the attachment.
+    recording.attachments.retain(|(name, _)| !name.ends_with(".pgm"));
+    let err = recording.attached_map().unwrap_err().to_string();
+    assert!(err.contains(TRACE) && err.contains("map/lab-5cm.yaml"), "{err}");
+}

@@ -61,8 +61,10 @@ pub fn run(args: Args) -> Result<()> {
     }
     let (config_path, config): (PathBuf, PerceptionConfig) = pick(&recording, args.config.as_deref(), args.config_dir.as_deref(), "perception.toml")?;
     let (_, robot): (PathBuf, RobotConfig) = pick(&recording, args.robot.as_deref(), args.config_dir.as_deref(), "robot.toml")?;
-    let base_dir = config_path.parent().unwrap_or(Path::new("."));
-    let (_, grid) = load_map(&config.map_yaml(base_dir))?;
+    let grid = match recording.attached_map()? {
+        Some(grid) => grid,
+        None => load_map(&config.map_yaml(config_path.parent().unwrap_or(Path::new("."))))?.1,
+    };
     let report = replay(&recording, &grid, &config, &robot)?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);

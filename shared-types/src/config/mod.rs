@@ -120,7 +120,8 @@ pub fn parse<T: DeserializeOwned + Validate>(path: &Path, text: &str) -> Result<
     parse_ignoring(path, text, &[])
 }
 
-fn parse_ignoring<T: DeserializeOwned + Validate>(path: &Path, text: &str, ignored: &[&str]) -> Result<T, ConfigError> {
+/// Like [`parse`], but problems of the keys in `ignored` do not count (see [`load_ignoring`]).
+pub fn parse_ignoring<T: DeserializeOwned + Validate>(path: &Path, text: &str, ignored: &[&str]) -> Result<T, ConfigError> {
     let value: T = toml::from_str(text).map_err(|e| {
         let span = e.span();
         ConfigError {
