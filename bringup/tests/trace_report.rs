@@ -207,6 +207,25 @@ fn the_text_report_names_the_figures() {
     assert!(text.contains("late-wake bursts (≥ 5 cycles > 200 µs): 1"), "{text}");
 }
 
+/// `robot trace report … | head`: a reader that closes the pipe early ends the report quietly
+/// (Rust's `println!` panics on a closed pipe).
+#[test]
+fn a_reader_closing_the_pipe_early_is_not_a_panic() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("anomalies.mcap");
+    let messages: Vec<_> = anomalous_trace().chunks(100).map(batch).collect();
+    write_mcap(&path, &messages);
+    // A pipe whose read end is closed before the report is written: every write fails EPIPE
+    // (Rust ignores SIGPIPE, so the process sees the error, as under `| head`).
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let child = common::robot().args(["trace", "report", path.to_str().unwrap()]).stdout(writer).stderr(std::process::Stdio::piped()).spawn().unwrap();
+    let out = common::wait_with_watchdog(child, std::time::Duration::from_secs(60));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert!(out.status.success(), "{stderr}");
+}
+
 fn assert_clean_error(out: &std::process::Output, names: &[&str]) {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "a clear error, not a panic: {stderr}");

@@ -6,6 +6,7 @@ mod load;
 mod report;
 mod svg;
 
+use std::fmt::Write as _;
 use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
@@ -67,12 +68,16 @@ fn report_command(args: &ReportArgs) -> Result<()> {
     if let Some(path) = &args.svg {
         std::fs::write(path, svg::render(&report, &trace.cycles)).with_context(|| format!("cannot write {}", path.display()))?;
     }
-    if args.json {
-        println!("{}", serde_json::to_string_pretty(&report).context("cannot encode the report")?);
-    } else {
-        print_text(&report);
+    let mut text = if args.json { serde_json::to_string_pretty(&report).context("cannot encode the report")? } else { text(&report).context("cannot format the report")? };
+    if !text.ends_with('\n') {
+        text.push('\n');
     }
-    Ok(())
+    // `robot trace report … | head`: a reader that stops early is not an error.
+    use std::io::Write as _;
+    match std::io::stdout().lock().write_all(text.as_bytes()) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(e).context("cannot write the report"),
+        _ => Ok(()),
+    }
 }
 
 fn us(v: Option<i64>) -> String {
@@ -83,40 +88,43 @@ fn ms(v: Option<i64>) -> String {
     v.map(|v| format!("{:.1}", v as f64 * 1e-6)).unwrap_or_else(|| "–".into())
 }
 
-fn row(name: &str, s: &Summary, unit: &str, f: fn(Option<i64>) -> String) {
-    println!("  {name:<26} {:>8} {:>10} {:>10} {:>10} {:>10}  {unit}", s.count, f(s.p50_ns), f(s.p99_ns), f(s.p999_ns), f(s.max_ns));
+fn row(out: &mut String, name: &str, s: &Summary, unit: &str, f: fn(Option<i64>) -> String) -> std::fmt::Result {
+    writeln!(out, "  {name:<26} {:>8} {:>10} {:>10} {:>10} {:>10}  {unit}", s.count, f(s.p50_ns), f(s.p99_ns), f(s.p999_ns), f(s.max_ns))
 }
 
-fn print_text(r: &Report) {
-    println!("{}: {} messages, {} cycles over {:.2} s (period {}, {} lost)", r.file, r.messages, r.cycles, r.duration_s,
-        r.period_ns.map(|p| format!("{} µs", p as f64 * 1e-3)).unwrap_or_else(|| "?".into()), r.cycles_lost);
-    println!("  {:<26} {:>8} {:>10} {:>10} {:>10} {:>10}", "", "count", "p50", "p99", "p99.9", "max");
-    row("wake latency", &r.wake_latency_ns, "µs", us);
-    row("compute time", &r.compute_ns, "µs", us);
-    row("scan → pose fix", &r.scan_to_fix_ns, "ms", ms);
-    row("pose fix → applied", &r.fix_to_applied_ns, "ms", ms);
-    row("pose fix age at use", &r.fix_age_at_use_ns, "ms", ms);
-    row("pose fix age (every cycle)", &r.fix_age_ns, "ms", ms);
+/// The text report (into a string: a closed pipe is then one write error, not a panic).
+fn text(r: &Report) -> Result<String, std::fmt::Error> {
+    let mut out = String::new();
+    writeln!(out, "{}: {} messages, {} cycles over {:.2} s (period {}, {} lost)", r.file, r.messages, r.cycles, r.duration_s,
+        r.period_ns.map(|p| format!("{} µs", p as f64 * 1e-3)).unwrap_or_else(|| "?".into()), r.cycles_lost)?;
+    writeln!(out, "  {:<26} {:>8} {:>10} {:>10} {:>10} {:>10}", "", "count", "p50", "p99", "p99.9", "max")?;
+    row(&mut out, "wake latency", &r.wake_latency_ns, "µs", us)?;
+    row(&mut out, "compute time", &r.compute_ns, "µs", us)?;
+    row(&mut out, "scan → pose fix", &r.scan_to_fix_ns, "ms", ms)?;
+    row(&mut out, "pose fix → applied", &r.fix_to_applied_ns, "ms", ms)?;
+    row(&mut out, "pose fix age at use", &r.fix_age_at_use_ns, "ms", ms)?;
+    row(&mut out, "pose fix age (every cycle)", &r.fix_age_ns, "ms", ms)?;
     let p = &r.perception;
-    row("perception decode", &p.decode_ns, "ms", ms);
-    row("perception filters", &p.filter_ns, "ms", ms);
-    row("perception ICP", &p.icp_ns, "ms", ms);
-    row("perception plan", &p.plan_ns, "ms", ms);
-    row("scan → scan record", &p.scan_to_publish_ns, "ms", ms);
+    row(&mut out, "perception decode", &p.decode_ns, "ms", ms)?;
+    row(&mut out, "perception filters", &p.filter_ns, "ms", ms)?;
+    row(&mut out, "perception ICP", &p.icp_ns, "ms", ms)?;
+    row(&mut out, "perception plan", &p.plan_ns, "ms", ms)?;
+    row(&mut out, "scan → scan record", &p.scan_to_publish_ns, "ms", ms)?;
     let a = &r.anomalies;
-    println!("deadline misses: {} ({} deadlines skipped)", r.deadline_misses, r.deadlines_skipped);
+    writeln!(out, "deadline misses: {} ({} deadlines skipped)", r.deadline_misses, r.deadlines_skipped)?;
     let max_step = r.max_step_ns.map(|s| format!(", longest step {:.3} ms", s as f64 * 1e-6)).unwrap_or_default();
-    println!("long steps (measured time after skipped deadlines): {} ({} bounded){max_step}", r.long_steps, r.bounded_steps);
+    writeln!(out, "long steps (measured time after skipped deadlines): {} ({} bounded){max_step}", r.long_steps, r.bounded_steps)?;
     for m in a.missed_deadlines.iter().take(20) {
         let why = if m.woke_after_next_deadline { "woke after the next deadline" } else { "computed past the next deadline" };
-        println!("  cycle {} at t = {:.4} s, {:.1} µs past the next deadline ({why})", m.cycle, m.t_s, m.late_by_ns as f64 * 1e-3);
+        writeln!(out, "  cycle {} at t = {:.4} s, {:.1} µs past the next deadline ({why})", m.cycle, m.t_s, m.late_by_ns as f64 * 1e-3)?;
     }
-    println!("stale pose fixes (> {:.2} s): {}", a.thresholds.stale_fix_ns as f64 * 1e-9, a.stale_fix_count);
+    writeln!(out, "stale pose fixes (> {:.2} s): {}", a.thresholds.stale_fix_ns as f64 * 1e-9, a.stale_fix_count)?;
     for e in a.stale_fixes.iter().take(20) {
-        println!("  t = {:.3} … {:.3} s ({} cycles), oldest {:.3} s", e.start_t_s, e.end_t_s, e.cycles, e.max_ns as f64 * 1e-9);
+        writeln!(out, "  t = {:.3} … {:.3} s ({} cycles), oldest {:.3} s", e.start_t_s, e.end_t_s, e.cycles, e.max_ns as f64 * 1e-9)?;
     }
-    println!("late-wake bursts (≥ {} cycles > {:.0} µs): {}", a.thresholds.burst_min_cycles, a.thresholds.late_wake_ns as f64 * 1e-3, a.late_wake_burst_count);
+    writeln!(out, "late-wake bursts (≥ {} cycles > {:.0} µs): {}", a.thresholds.burst_min_cycles, a.thresholds.late_wake_ns as f64 * 1e-3, a.late_wake_burst_count)?;
     for e in a.late_wake_bursts.iter().take(20) {
-        println!("  t = {:.4} … {:.4} s ({} cycles), worst {:.1} µs", e.start_t_s, e.end_t_s, e.cycles, e.max_ns as f64 * 1e-3);
+        writeln!(out, "  t = {:.4} … {:.4} s ({} cycles), worst {:.1} µs", e.start_t_s, e.end_t_s, e.cycles, e.max_ns as f64 * 1e-3)?;
     }
+    Ok(out)
 }
