@@ -38,7 +38,8 @@ pub struct RunArgs {
     /// … and its heading this close to the goal's (degrees; thesis: 1°).
     #[arg(long, default_value_t = 1.0)]
     pub heading_tolerance: f64,
-    /// Give up after this long (s).
+    /// Give up after this long (s), counted from the launch: the wait for the first path and
+    /// the drive share it.
     #[arg(long, default_value_t = 1800.0)]
     pub timeout: f64,
     /// Run prefix of every channel name (default: `run-<pid>-<6 random hex digits>`); refused
@@ -149,6 +150,9 @@ pub fn run(args: RunArgs) -> Result<Summary> {
     };
     // The plant must be the robot the controllers are configured for; the pty link is the run's
     // own so that parallel runs never share a lidar.
+    // One deadline for the whole run: waiting for a path and driving used to have one each, so
+    // a run on a poor map could take twice `--timeout`.
+    let deadline = Instant::now() + Duration::from_secs_f64(args.timeout);
     let lidar_link = log_dir.join("lidar");
     let sim_args = os(&[&"--scenario", &paths.scenario, &"--robot", &paths.robot, &"--prefix", &prefix, &"--lidar-link", &lidar_link]);
     let mut sim = ChildProc::spawn("sim", &binaries::sibling("sim")?, sim_args, &log_dir)?;
@@ -179,7 +183,7 @@ pub fn run(args: RunArgs) -> Result<Summary> {
         link.send(CommandKind::SetInitialPose, start)?;
     }
     link.send(CommandKind::SetGoal, goal)?;
-    wait_for_plan(&link, &mut seen, Duration::from_secs_f64(args.timeout))?;
+    wait_for_plan(&link, &mut seen, deadline.saturating_duration_since(Instant::now()))?;
     // Start needs the plan loaded in rt-loop, not just published.
     let deadline = Instant::now() + Duration::from_secs(5);
     while seen.status.is_none_or(|s| s.plan_id == 0) && Instant::now() < deadline {
@@ -253,7 +257,7 @@ pub fn run(args: RunArgs) -> Result<Summary> {
             }
             _ => fault_since = None,
         }
-        if started.elapsed().as_secs_f64() > args.timeout {
+        if Instant::now() > deadline {
             break "timeout".to_string();
         }
         if last_progress.elapsed() > Duration::from_millis(if tty { 200 } else { 5000 }) {
