@@ -33,6 +33,8 @@ pub struct Seen {
     pub last_state: Option<(RunState, u32)>,
     pub too_close_stops: u32,
     pub no_path_stops: u32,
+    /// Entries into Blocked for a verdict about an old scan (reason `blind`).
+    pub blind_stops: u32,
     /// Entries into Blocked because perception was lost (issue 13).
     pub lost_stops: u32,
     /// Reset pose fixes perception published (global relocalisations).
@@ -68,6 +70,7 @@ impl Seen {
             last_state: None,
             too_close_stops: 0,
             no_path_stops: 0,
+            blind_stops: 0,
             lost_stops: 0,
             relocalisations: 0,
             faults: Vec::new(),
@@ -99,6 +102,7 @@ impl Seen {
                     (RunState::Blocked, reason::TOO_CLOSE) => self.too_close_stops += 1,
                     (RunState::Blocked, reason::NO_PATH) => self.no_path_stops += 1,
                     (RunState::Blocked, reason::LOST) => self.lost_stops += 1,
+                    (RunState::Blocked, reason::BLIND) => self.blind_stops += 1,
                     (RunState::Fault, r) if self.last_state.is_none_or(|(st, _)| st != RunState::Fault) => {
                         self.faults.push(reason_name(r).to_string());
                     }

@@ -360,6 +360,7 @@ fn summarise(paths: &Paths, outcome: String, seen: &Seen, goal: Pose2, (tol_m, t
         stops: status.stops,
         too_close_stops: seen.too_close_stops,
         no_path_stops: seen.no_path_stops,
+        blind_stops: seen.blind_stops,
         lost: seen.lost_stops,
         relocalisations: seen.relocalisations,
         dead_reckoning_episodes: seen.dead_reckoning_episodes,

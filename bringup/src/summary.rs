@@ -41,12 +41,15 @@ pub struct Summary {
     pub last_collision: Option<[f64; 3]>,
     /// New plans after the first.
     pub replans: u64,
-    /// Times rt-loop entered Blocked (its own counter: too close and no path together).
+    /// Times rt-loop entered Blocked (its own counter: too close, no path and blind together).
     pub stops: u32,
     /// Of those, stops for something inside the stop zone.
     pub too_close_stops: u32,
     /// Of those, stops because perception had no path to the goal.
     pub no_path_stops: u32,
+    /// Of those, stops because the newest too-close verdict was about an old scan (reason
+    /// `blind`: the lidar or perception stalled while the robot moved).
+    pub blind_stops: u32,
     /// Times rt-loop stood because perception was lost (Blocked, reason `lost`; issue 13).
     pub lost: u32,
     /// Global relocalisations: pose fixes perception published as a reset, seen after the
@@ -121,7 +124,7 @@ impl Summary {
         );
         println!("  min clearance        {:.3} m footprint, {:.3} m centre to walls", self.min_clearance_m, self.min_center_clearance_m);
         println!("  collisions           {}", self.collisions);
-        println!("  replans / stops      {} / {} ({} too close, {} no path)", self.replans, self.stops, self.too_close_stops, self.no_path_stops);
+        println!("  replans / stops      {} / {} ({} too close, {} no path, {} blind)", self.replans, self.stops, self.too_close_stops, self.no_path_stops, self.blind_stops);
         println!("  lost / relocalised   {} / {}", self.lost, self.relocalisations);
         println!("  dead reckoning       {} time(s), longest {:.2} m", self.dead_reckoning_episodes, self.dead_reckoning_m_max);
         if let Some(why) = &self.no_path_reason {

@@ -155,7 +155,7 @@ fn person_on_the_path_stops_the_robot_until_it_leaves() {
     );
     assert!(stop.stamp < next_verdict, "the duties went neutral only after a later scan");
     assert!(count(&r, "stops") >= 1);
-    assert_eq!(count(&r, "too_close_stops") + count(&r, "no_path_stops"), count(&r, "stops"), "the split does not add up");
+    assert_eq!(count(&r, "too_close_stops") + count(&r, "no_path_stops") + count(&r, "blind_stops"), count(&r, "stops"), "the split does not add up");
     // It resumed: the robot drove again after the last stopping verdict.
     let last = seen.safety.iter().rev().find(|s| stopping(s)).map(|s| s.publish_stamp).unwrap_or_default();
     assert!(seen.truth.iter().any(|t| t.stamp > last && t.v > 0.02), "the robot never drove again");
