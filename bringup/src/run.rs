@@ -152,7 +152,7 @@ pub fn run(args: RunArgs) -> Result<Summary> {
     // own so that parallel runs never share a lidar.
     // One deadline for the whole run: waiting for a path and driving used to have one each, so
     // a run on a poor map could take twice `--timeout`.
-    let deadline = Instant::now() + Duration::from_secs_f64(args.timeout);
+    let run_deadline = Instant::now() + Duration::from_secs_f64(args.timeout);
     let lidar_link = log_dir.join("lidar");
     let sim_args = os(&[&"--scenario", &paths.scenario, &"--robot", &paths.robot, &"--prefix", &prefix, &"--lidar-link", &lidar_link]);
     let mut sim = ChildProc::spawn("sim", &binaries::sibling("sim")?, sim_args, &log_dir)?;
@@ -183,7 +183,7 @@ pub fn run(args: RunArgs) -> Result<Summary> {
         link.send(CommandKind::SetInitialPose, start)?;
     }
     link.send(CommandKind::SetGoal, goal)?;
-    wait_for_plan(&link, &mut seen, deadline.saturating_duration_since(Instant::now()))?;
+    wait_for_plan(&link, &mut seen, run_deadline.saturating_duration_since(Instant::now()))?;
     // Start needs the plan loaded in rt-loop, not just published.
     let deadline = Instant::now() + Duration::from_secs(5);
     while seen.status.is_none_or(|s| s.plan_id == 0) && Instant::now() < deadline {
@@ -257,7 +257,7 @@ pub fn run(args: RunArgs) -> Result<Summary> {
             }
             _ => fault_since = None,
         }
-        if Instant::now() > deadline {
+        if Instant::now() > run_deadline {
             break "timeout".to_string();
         }
         if last_progress.elapsed() > Duration::from_millis(if tty { 200 } else { 5000 }) {
