@@ -270,7 +270,11 @@ impl Controller {
         }
         self.heartbeat = self.heartbeat.max(msg.publish_stamp);
         self.too_close = msg.too_close;
-        self.verdict_scan = self.verdict_scan.max(msg.scan_stamp);
+        // Only a plausible scan stamp can make the verdict fresh: one from the future would
+        // otherwise keep every later verdict "fresh" (zero: perception has seen no scan yet).
+        if valid_stamp(msg.scan_stamp, now) {
+            self.verdict_scan = self.verdict_scan.max(msg.scan_stamp);
+        }
         let event = if msg.too_close {
             Event::TooClose
         } else if self.blind(now) {

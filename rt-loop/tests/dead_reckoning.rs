@@ -167,6 +167,12 @@ fn an_old_scans_verdict_resent_as_heartbeat_stands_the_robot() {
         assert!(is_neutral(r.c.step(r.now, DT)));
     }
     assert_eq!(r.c.state(), RunState::Blocked);
+    // A verdict stamped far in the future does not count as fresh.
+    let now = r.now;
+    r.c.safety(now, &Safety { scan_stamp: now.add_secs_f64(3600.0), publish_stamp: now, nearest_m: 0.5, ..Default::default() });
+    r.now = r.now.add_nanos(1_000_000);
+    assert!(is_neutral(r.c.step(r.now, DT)));
+    assert_eq!((r.c.state(), r.c.reason()), (RunState::Blocked, reason::BLIND));
     r.heartbeat();
     r.now = r.now.add_nanos(1_000_000);
     r.c.step(r.now, DT);
