@@ -74,3 +74,22 @@ pub fn unique_prefix(tag: &str) -> String {
     let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.subsec_nanos()).unwrap_or(0);
     format!("t{}-{tag}-{nanos}", std::process::id())
 }
+
+/// `robot run ARGS --json` from the repo root with a hard timeout (the process binaries built
+/// first, so the launcher finds them): its output and its JSON summary (`Null` when it printed
+/// none).
+pub fn robot_run(args: &[&str], timeout: std::time::Duration) -> (std::process::Output, serde_json::Value) {
+    let mut command = std::process::Command::new(bin("robot"));
+    command.current_dir(repo()).arg("run").args(args).arg("--json");
+    for name in ["sim", "perception", "rt-loop"] {
+        bin(name);
+    }
+    let out = run_with_timeout(command, timeout);
+    let summary = serde_json::from_slice(&out.stdout).unwrap_or(serde_json::Value::Null);
+    (out, summary)
+}
+
+/// The number `key` of a run summary; fails the test, showing the summary, when there is none.
+pub fn summary_f64(summary: &serde_json::Value, key: &str) -> f64 {
+    summary[key].as_f64().unwrap_or_else(|| panic!("summary has no number `{key}`: {summary:#}"))
+}

@@ -4,25 +4,10 @@
 //! Run each alone: `cargo test -p system-tests --test e2e_real_maps -- NAME --exact`.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed step is a failed test
 
-use std::process::Command;
 use std::time::Duration;
 
-use system_tests::{bin, repo, run_with_timeout, unique_prefix};
+use system_tests::{robot_run, summary_f64 as f, unique_prefix};
 
-fn robot_run(args: &[&str], timeout: Duration) -> (std::process::Output, serde_json::Value) {
-    let mut command = Command::new(bin("robot"));
-    command.current_dir(repo()).arg("run").args(args).arg("--json");
-    for name in ["sim", "perception", "rt-loop"] {
-        bin(name);
-    }
-    let out = run_with_timeout(command, timeout);
-    let summary = serde_json::from_slice(&out.stdout).unwrap_or(serde_json::Value::Null);
-    (out, summary)
-}
-
-fn f(summary: &serde_json::Value, key: &str) -> f64 {
-    summary[key].as_f64().unwrap_or_else(|| panic!("summary has no number `{key}`: {summary:#}"))
-}
 
 /// The verdicts both runs share: done, success (the launcher's own 2 cm / 1° on the true pose),
 /// no collision, no fault.

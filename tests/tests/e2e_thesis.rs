@@ -2,26 +2,10 @@
 //! loop in real time over iceoryx2 and a pty (issue: bring-up, tests 1 and 7).
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed step is a failed test
 
-use std::process::Command;
 use std::time::Duration;
 
-use system_tests::{bin, repo, run_with_timeout, unique_prefix};
+use system_tests::{repo, robot_run, summary_f64 as f, unique_prefix};
 
-fn robot_run(args: &[&str], timeout: Duration) -> (std::process::Output, serde_json::Value) {
-    let mut command = Command::new(bin("robot"));
-    command.current_dir(repo()).arg("run").args(args).arg("--json");
-    // Make sure every process binary exists before the launcher looks for them.
-    for name in ["sim", "perception", "rt-loop"] {
-        bin(name);
-    }
-    let out = run_with_timeout(command, timeout);
-    let summary = serde_json::from_slice(&out.stdout).unwrap_or(serde_json::Value::Null);
-    (out, summary)
-}
-
-fn f(summary: &serde_json::Value, key: &str) -> f64 {
-    summary[key].as_f64().unwrap_or_else(|| panic!("summary has no number `{key}`: {summary:#}"))
-}
 
 /// Test 1: thesis A → B at 10× the thesis's limits.
 #[test]

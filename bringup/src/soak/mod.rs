@@ -135,56 +135,44 @@ pub fn soak(args: &SoakArgs) -> Result<bool> {
             console: None,
             no_initial_pose: false,
         };
-        let summary = match run(run_args) {
-            Ok(summary) => summary,
+        let result = match run(run_args) {
+            Ok(summary) => {
+                let scenario = sim::scenario::Scenario::load(&generated.path)?;
+                let collisions = if summary.collisions > 0 { classify::collisions(&recording, &scenario)? } else { Vec::new() };
+                let kept = if summary.success {
+                    let _ = std::fs::remove_file(&recording);
+                    let _ = std::fs::remove_file(&generated.path);
+                    Vec::new()
+                } else {
+                    vec![generated.path.clone(), recording]
+                };
+                SoakRun {
+                    run: index + 1,
+                    scenario: generated,
+                    success: summary.success,
+                    outcome: summary.outcome.clone(),
+                    failure: summary.failure.clone(),
+                    final_position_error_m: summary.final_position_error_m,
+                    final_heading_error_deg: summary.final_heading_error_deg,
+                    time_s: summary.time_s,
+                    collisions,
+                    kept,
+                }
+            }
             // A run that ends in an error (no path ever published, a child that would not
             // start) is a failed run of the soak, kept for replay, not the end of the soak.
-            Err(e) => {
-                let result = SoakRun {
-                    run: index + 1,
-                    scenario: generated.clone(),
-                    success: false,
-                    outcome: "error".into(),
-                    failure: Some(format!("{e:#}")),
-                    final_position_error_m: f64::NAN,
-                    final_heading_error_deg: f64::NAN,
-                    time_s: f64::NAN,
-                    collisions: Vec::new(),
-                    kept: vec![generated.path.clone(), recording],
-                };
-                let line = run_line(&result, args.runs);
-                if args.json {
-                    eprintln!("{line}");
-                } else {
-                    println!("{line}");
-                }
-                runs.push(result);
-                if shared_types::stop_signal::requested() {
-                    break;
-                }
-                continue;
-            }
-        };
-        let scenario = sim::scenario::Scenario::load(&generated.path)?;
-        let collisions = if summary.collisions > 0 { classify::collisions(&recording, &scenario)? } else { Vec::new() };
-        let kept = if summary.success {
-            let _ = std::fs::remove_file(&recording);
-            let _ = std::fs::remove_file(&generated.path);
-            Vec::new()
-        } else {
-            vec![generated.path.clone(), recording]
-        };
-        let result = SoakRun {
-            run: index + 1,
-            scenario: generated,
-            success: summary.success,
-            outcome: summary.outcome.clone(),
-            failure: summary.failure.clone(),
-            final_position_error_m: summary.final_position_error_m,
-            final_heading_error_deg: summary.final_heading_error_deg,
-            time_s: summary.time_s,
-            collisions,
-            kept,
+            Err(e) => SoakRun {
+                run: index + 1,
+                scenario: generated.clone(),
+                success: false,
+                outcome: "error".into(),
+                failure: Some(format!("{e:#}")),
+                final_position_error_m: f64::NAN,
+                final_heading_error_deg: f64::NAN,
+                time_s: f64::NAN,
+                collisions: Vec::new(),
+                kept: vec![generated.path.clone(), recording],
+            },
         };
         let line = run_line(&result, args.runs);
         if args.json {
