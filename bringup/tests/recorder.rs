@@ -246,12 +246,19 @@ fn records_every_channel_with_schemas_and_contents() {
     python_reader_check(&path, &python_expected);
 }
 
-/// The Python `mcap` package as a second official reader; skipped (with a note) where it is not
-/// installed (`pip install mcap`).
 fn on_topic<'a>(messages: &'a [common::Read_], topic: &'static str) -> impl Iterator<Item = &'a common::Read_> {
     messages.iter().filter(move |m| m.topic == topic)
 }
 
+/// Under `CI=true` a missing tool fails the test (`.ci/run` installs it); elsewhere it is skipped
+/// with a note.
+fn skip_unless_ci(note: &str) {
+    assert!(std::env::var("CI").as_deref() != Ok("true"), "{note}: missing on CI (.ci/run installs it)");
+    eprintln!("note: {note}; skipping");
+}
+
+/// The Python `mcap` package as a second official reader, and Foxglove's protobuf decoder
+/// (`pip install mcap mcap-protobuf-support`; `.ci/run` installs both).
 fn python_reader_check(path: &std::path::Path, expected: &[(&str, usize)]) {
     let script = r#"
 import json, sys
@@ -287,7 +294,7 @@ print(json.dumps(counts))
 "#;
     let probe = std::process::Command::new("python3").args(["-c", "import mcap"]).output();
     if !probe.is_ok_and(|o| o.status.success()) {
-        eprintln!("note: python3 with the `mcap` package not found; skipping the Python reader check (pip install mcap)");
+        skip_unless_ci("python3 with the `mcap` package not found (pip install mcap): the Python reader check");
         return;
     }
     let out = std::process::Command::new("python3").args(["-c", script, path.to_str().unwrap()]).output().unwrap();
@@ -305,7 +312,7 @@ print(json.dumps(counts))
             let encoder = &counts["decoded sim/encoder_plot"][0];
             assert_eq!((&encoder["left_pulses"], &encoder["right_pulses"]), (&json!(-12), &json!(34)));
         }
-        None => eprintln!("note: python `mcap-protobuf-support` not found; skipping Foxglove's protobuf decoder check (pip install mcap-protobuf-support)"),
+        None => skip_unless_ci("python `mcap-protobuf-support` not found (pip install mcap-protobuf-support): Foxglove's protobuf decoder check"),
     }
 }
 
