@@ -125,6 +125,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             }
         };
         if args.trace {
+            let verdict = if verdict.starts_with("success") {
+                verdict
+            } else {
+                let d = global.diagnose(*truth, &scan.ranges, &geometry).with_context(|| format!("scan {i}"))?;
+                format!("{verdict}; at the truth: {} points ({} searched), score {:.3}, standing space {}, beams {:.3}", d.points, d.search_points, d.score, d.free, d.beams.agreement())
+            };
             eprintln!("scan {i}: truth ({:.2}, {:.2}, {:.1}°) {verdict} [{:.1} ms, {} scored]", truth.x, truth.y, truth.theta.to_degrees(), wall_ms[i], scored[i]);
         }
     }

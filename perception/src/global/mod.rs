@@ -23,8 +23,6 @@ use crate::localize::{filtered_points, map_cloud, IcpResult, LocalizeError, Loca
 
 /// The distance field is exact up to this (m).
 const FIELD_CAP_M: f64 = 0.5;
-/// At most this many look-alike candidates are refined to tell them apart.
-const MAX_CONTENDERS: usize = 4;
 
 /// Tuning of the global search. Defaults are set from the lab and Nav2 depot maps (issue 13).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -201,6 +199,21 @@ pub struct GlobalOutcome {
     pub stats: Option<SearchStats>,
 }
 
+/// The search's view of one pose ([`GlobalLocalizer::diagnose`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Diagnosis {
+    /// Filtered points of the scan.
+    pub points: usize,
+    /// Points left for the search after thinning.
+    pub search_points: usize,
+    /// The search's score at the pose (0…1).
+    pub score: f64,
+    /// The robot may stand there (the search only returns such poses).
+    pub free: bool,
+    /// The beams at the pose.
+    pub beams: BeamCheck,
+}
+
 /// Input global localisation cannot work with at all.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum GlobalError {
@@ -254,26 +267,25 @@ impl GlobalLocalizer {
         }
         let sparse = one_per_cell(&points_in_base, g.search_spacing_m.max(self.matcher.grid().resolution()));
         let distinct = Distinct { count: g.candidates, within: g.candidate_within, radius_m: g.distinct_radius_m, angle_rad: g.distinct_angle_rad };
+        let search_start = std::time::Instant::now();
         let (matches, stats) = self.matcher.distinct_best(&sparse, window, g.min_score, &distinct)?;
         if matches.is_empty() {
             return Ok(GlobalOutcome { result: Err(NotLocalized::NoMatch { min_score: g.min_score }), stats: Some(stats) });
         }
+        let beams_start = std::time::Instant::now();
         let mut candidates: Vec<Candidate> = matches.iter().map(|m| Candidate { search: *m, beams: self.beams(m.pose, ranges, geometry) }).collect();
         candidates.sort_by(|a, b| b.agreement().total_cmp(&a.agreement()));
         let best = candidates[0];
-        tracing::debug!("candidates: {:?}", candidates.iter().map(|c| (c.search.pose.x, c.search.pose.y, c.search.score, c.agreement(), separation(&best.beams, &c.beams))).collect::<Vec<_>>());
+        for c in &candidates {
+            tracing::trace!(x = c.search.pose.x, y = c.search.pose.y, theta = c.search.pose.theta, score = c.search.score, agreement = c.agreement(), sigmas = separation(&best.beams, &c.beams), "global candidate");
+        }
         if best.agreement() < g.min_agreement {
             return Ok(GlobalOutcome { result: Err(NotLocalized::BeamsDisagree { best, min_agreement: g.min_agreement }), stats: Some(stats) });
         }
-        let contenders: Vec<Candidate> = candidates.iter().copied().filter(|c| separation(&best.beams, &c.beams) < g.ambiguity_sigmas).take(MAX_CONTENDERS).collect();
-        if contenders.len() == 1 {
-            let result = self.refine(points_in_base, best.search, ranges, geometry, candidates.len())?;
-            return Ok(GlobalOutcome { result, stats: Some(stats) });
-        }
-        let result = match self.settle(&points_in_base, &contenders, ranges, geometry) {
-            Ok(winner) => self.refine(points_in_base, winner, ranges, geometry, candidates.len())?,
-            Err(why) => Err(why),
-        };
+        let refine_start = std::time::Instant::now();
+        let result = self.settle(&points_in_base, &candidates, ranges, geometry);
+        let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3;
+        tracing::trace!(target: "perception::global::timing", search_ms = ms(beams_start - search_start), beams_ms = ms(refine_start - beams_start), refine_ms = ms(refine_start.elapsed()), "global timing");
         Ok(GlobalOutcome { result, stats: Some(stats) })
     }
 
@@ -290,6 +302,16 @@ impl GlobalLocalizer {
     /// how a tracked pose compares with a global fix on the same scan.
     pub fn beams_at(&self, pose: Pose2, ranges: &[f64], geometry: &ScanGeometry) -> BeamCheck {
         self.beams(pose, ranges, geometry)
+    }
+
+    /// What the search sees of the scan `ranges` at `pose` (`map_from_base`): the points it
+    /// scores, their score there, whether the robot may stand there, and the beams. Benchmarks
+    /// ask this at the truth to tell a search that missed from a refinement that failed.
+    pub fn diagnose(&self, pose: Pose2, ranges: &[f64], geometry: &ScanGeometry) -> Result<Diagnosis, GlobalError> {
+        let points = filtered_points(ranges, geometry, &self.base_from_laser, &self.params.filters)?;
+        let sparse = one_per_cell(&points, self.global.search_spacing_m.max(self.matcher.grid().resolution()));
+        let (ix, iy) = self.matcher.grid().cell_of(pose.x, pose.y);
+        Ok(Diagnosis { points: points.len(), search_points: sparse.len(), score: self.matcher.score(&sparse, pose), free: self.matcher.grid().is_free(ix, iy), beams: self.beams(pose, ranges, geometry) })
     }
 
     /// The ambiguity threshold: disagreeing-beam counts this many standard deviations apart are

@@ -6,19 +6,37 @@
 use shared_types::geometry::wrap_angle;
 use shared_types::Pose2;
 
-use super::{Candidate, GlobalError, GlobalFix, GlobalLocalizer, NotLocalized};
+use super::{separation, Candidate, GlobalFix, GlobalLocalizer, NotLocalized};
 use crate::correlative::{Match, SubCell};
 use crate::localize::{refine, MatchOutcome, ScanGeometry};
 
 /// Points farther than this from a wall do not pull the sub-cell refinement (m).
 const FIELD_INLIER_M: f64 = 0.15;
+/// At most this many look-alike candidates (beams within the ambiguity margin of the best) are
+/// refined to tell them apart …
+const MAX_CONTENDERS: usize = 4;
+/// … and, when the gate rejects all of them, further candidates are refined one at a time up to
+/// this many in all: at the search's cell and angle step the true place's beams can trail a
+/// look-alike's by more than the margin (depot: 0.897 against 0.952 at 0.7° off), and refined
+/// it is the clear winner.
+const MAX_REFINED: usize = 6;
 
-/// The accepted refinements of one search match, best (lowest cost) first.
-struct Polished {
+/// The refinements of one search match, the accepted ones best (lowest cost) first.
+pub(super) struct Polished {
     sub_cell: SubCell,
     accepted: Vec<MatchOutcome>,
     /// The refinement from the sub-cell start, kept to report why when none was accepted.
     first: MatchOutcome,
+    /// The lowest cost of any refinement, accepted or not: how well the scan fits here at best.
+    best_cost: f64,
+}
+
+/// A refined contender: its beams at the refined pose (at the search's pose if the gate rejected
+/// every refinement), and its refinements.
+struct Settled {
+    candidate: Candidate,
+    origin: Match,
+    polished: Polished,
 }
 
 impl GlobalLocalizer {
@@ -32,74 +50,108 @@ impl GlobalLocalizer {
         let cell = self.map.resolution;
         let starts = [(0.0, 0.0), (cell, 0.0), (-cell, 0.0), (0.0, cell), (0.0, -cell)].map(|(dx, dy)| Pose2::new(search.x + dx, search.y + dy, search.theta));
         let first = refine(self.refiner.map(), points_in_base, sub_cell.pose, &p.icp, p.metric, &p.gate);
+        tracing::trace!(x = first.pose.x, y = first.pose.y, theta = first.pose.theta, cost = first.cost, rms_m = first.icp.rms_m, rejection = ?first.rejection, "global refinement sub-cell");
+        let mut best_cost = first.cost;
         let mut accepted: Vec<MatchOutcome> = Some(first).into_iter().filter(MatchOutcome::accepted).collect();
         for start in starts {
             let outcome = refine(self.refiner.map(), points_in_base, start, &p.icp, p.metric, &p.gate);
+            tracing::trace!(x = outcome.pose.x, y = outcome.pose.y, theta = outcome.pose.theta, cost = outcome.cost, rms_m = outcome.icp.rms_m, rejection = ?outcome.rejection, "global refinement start");
+            best_cost = best_cost.min(outcome.cost);
             if outcome.accepted() {
                 accepted.push(outcome);
             }
         }
         accepted.sort_by(|a, b| a.cost.total_cmp(&b.cost));
-        Polished { sub_cell, accepted, first }
+        Polished { sub_cell, accepted, first, best_cost }
     }
 
-    /// Refines the claimed search match `best`: the lowest-cost accepted refinement, which every
-    /// other accepted one must agree with (a pose that depends on its start is a local minimum,
-    /// not the place) and which must land where the search said.
-    pub(super) fn refine(&mut self, points_in_base: Vec<[f64; 2]>, best: Match, ranges: &[f64], geometry: &ScanGeometry, candidates: usize) -> Result<Result<GlobalFix, NotLocalized>, GlobalError> {
-        let polished = self.polish(&points_in_base, best.pose);
+    /// The gate's own test for two ICP solutions (issue 18, `Gate::ambiguity_cost_ratio`): a
+    /// solution whose cost is at least this multiple of another's explains the scan clearly worse.
+    fn cost_ratio(&self) -> f64 {
+        self.refiner.params().gate.ambiguity_cost_ratio
+    }
+
+    /// Claims the search match `best` with its refinements: the lowest-cost accepted refinement,
+    /// which every other accepted one that fits about as well must agree with (a pose that depends
+    /// on its start is a local minimum, not the place) and which must land where the search said.
+    /// An accepted refinement elsewhere with a cost of at least the gate's ambiguity ratio times
+    /// the chosen one's is a worse local minimum (a wall one cell off), not a rival.
+    fn claim(&self, best: Match, polished: Polished, ranges: &[f64], geometry: &ScanGeometry, candidates: usize) -> Result<GlobalFix, NotLocalized> {
         let Some(chosen) = polished.accepted.first() else {
             let first = polished.first;
             let why = first.rejection.map(|r| r.to_string()).unwrap_or_default();
-            return Ok(Err(NotLocalized::RefinementRejected { best, refined: Some(Box::new(first.icp)), why }));
+            return Err(NotLocalized::RefinementRejected { best, refined: Some(Box::new(first.icp)), why });
         };
-        if let Some(other) = polished.accepted.iter().find(|o| o.pose.distance_to(&chosen.pose) > self.global.refine_consistency_m) {
-            return Ok(Err(NotLocalized::RefinementInconsistent { best, refined: chosen.pose, other: other.pose }));
+        let rival = |o: &&MatchOutcome| o.pose.distance_to(&chosen.pose) > self.global.refine_consistency_m && o.cost < self.cost_ratio() * chosen.cost;
+        if let Some(other) = polished.accepted.iter().find(rival) {
+            return Err(NotLocalized::RefinementInconsistent { best, refined: chosen.pose, other: other.pose });
         }
         let refined = chosen.icp;
         let moved_m = refined.pose.distance_to(&best.pose);
         let turned_rad = wrap_angle(refined.pose.theta - best.pose.theta).abs();
         if moved_m > self.global.agreement_m || turned_rad > self.global.agreement_rad {
-            return Ok(Err(NotLocalized::RefinementDisagrees { best, moved_m, turned_rad }));
+            return Err(NotLocalized::RefinementDisagrees { best, moved_m, turned_rad });
         }
         let beams = self.beams(refined.pose, ranges, geometry);
         if beams.agreement() < self.global.min_fix_agreement {
             let best = Candidate { search: Match { pose: refined.pose, score: best.score }, beams };
-            return Ok(Err(NotLocalized::BeamsDisagree { best, min_agreement: self.global.min_fix_agreement }));
+            return Err(NotLocalized::BeamsDisagree { best, min_agreement: self.global.min_fix_agreement });
         }
-        Ok(Ok(GlobalFix { pose: refined.pose, search: best, sub_cell: polished.sub_cell, beams, refined, candidates }))
+        Ok(GlobalFix { pose: refined.pose, search: best, sub_cell: polished.sub_cell, beams, refined, candidates })
     }
 
-    /// Several distinct candidates whose beams, at the search's cell and angle step, are not told
-    /// apart: each is refined and its beams checked again at the refined pose, where the true
-    /// place sharpens and a twin does not. The winner is the refined candidate with the best
-    /// beams, if no other distinct contender comes within the ambiguity margin of it; a contender
-    /// whose refinement the gate rejects keeps its search-pose beams, so a true place the ICP
-    /// could not settle still makes a look-alike ambiguous. Returns the winner's search match.
-    pub(super) fn settle(&self, points_in_base: &[[f64; 2]], contenders: &[Candidate], ranges: &[f64], geometry: &ScanGeometry) -> Result<Match, NotLocalized> {
-        let g = self.global;
-        let mut settled: Vec<(Candidate, Option<Match>)> = contenders
-            .iter()
-            .map(|c| match self.polish(points_in_base, c.search.pose).accepted.first() {
-                Some(outcome) => (Candidate { search: Match { pose: outcome.pose, score: c.search.score }, beams: self.beams(outcome.pose, ranges, geometry) }, Some(c.search)),
-                None => (*c, None),
-            })
-            .collect();
-        settled.sort_by(|a, b| b.0.agreement().total_cmp(&a.0.agreement()));
-        let Some((winner, origin)) = settled.iter().find_map(|(c, origin)| origin.map(|o| (*c, o))) else {
-            return Err(NotLocalized::RefinementRejected { best: contenders[0].search, refined: None, why: format!("the gate rejected all {} look-alike candidates", contenders.len()) });
+    fn settle_one(&self, points_in_base: &[[f64; 2]], c: &Candidate, ranges: &[f64], geometry: &ScanGeometry) -> Settled {
+        let polished = self.polish(points_in_base, c.search.pose);
+        let candidate = match polished.accepted.first() {
+            Some(outcome) => Candidate { search: Match { pose: outcome.pose, score: c.search.score }, beams: self.beams(outcome.pose, ranges, geometry) },
+            None => *c,
         };
-        if winner.agreement() < g.min_agreement {
-            return Err(NotLocalized::BeamsDisagree { best: winner, min_agreement: g.min_agreement });
-        }
-        let distinct = |c: &Candidate| c.search.pose.distance_to(&winner.search.pose) > g.distinct_radius_m || wrap_angle(c.search.pose.theta - winner.search.pose.theta).abs() > g.distinct_angle_rad;
-        if let Some((alternative, _)) = settled.iter().find(|(c, _)| distinct(c) && separation_below(&winner, c, g.ambiguity_sigmas)) {
-            return Err(NotLocalized::Ambiguous { best: winner, alternative: *alternative });
-        }
-        Ok(origin)
+        Settled { candidate, origin: c.search, polished }
     }
-}
 
-fn separation_below(best: &Candidate, other: &Candidate, sigmas: f64) -> bool {
-    super::separation(&best.beams, &other.beams) < sigmas
+    /// Decides among `candidates` (sorted by beam agreement, best first): the look-alikes, whose
+    /// beams at the search's cell and angle step are not told apart from the best's, are each
+    /// refined and their beams checked again at the refined pose, where the true place sharpens
+    /// and a twin does not (if the gate rejects them all, the next candidates are refined, up to
+    /// [`MAX_REFINED`]). The winner is the refined candidate with the best beams, claimed if no
+    /// distinct candidate comes within the ambiguity margin of it. A distinct candidate the gate
+    /// accepted too must come close on both counts: its beams, and its best ICP cost below the
+    /// gate's ambiguity ratio times the winner's (beams of a 5.6 m scan in a large hall are
+    /// mostly "no return" and agree at a mirrored place too; the residuals of the scan's points
+    /// do not). A candidate whose refinements the gate rejected keeps its search-pose beams and
+    /// is judged by them alone: a true place the ICP could not settle still makes a look-alike
+    /// ambiguous (depot scan 52 of seed 11: the search missed the truth, and two wrong places,
+    /// one gated, agreed 1.000 and 0.987).
+    pub(super) fn settle(&self, points_in_base: &[[f64; 2]], candidates: &[Candidate], ranges: &[f64], geometry: &ScanGeometry) -> Result<GlobalFix, NotLocalized> {
+        let g = self.global;
+        let best = candidates[0];
+        let contenders = candidates.iter().filter(|c| separation(&best.beams, &c.beams) < g.ambiguity_sigmas).take(MAX_CONTENDERS).count().max(1);
+        let mut settled: Vec<Settled> = candidates[..contenders].iter().map(|c| self.settle_one(points_in_base, c, ranges, geometry)).collect();
+        for c in candidates[contenders..].iter().take(MAX_REFINED.saturating_sub(contenders)) {
+            if settled.iter().any(|s| !s.polished.accepted.is_empty()) || c.agreement() < g.min_agreement {
+                break;
+            }
+            settled.push(self.settle_one(points_in_base, c, ranges, geometry));
+        }
+        if settled.len() == 1 {
+            let only = settled.remove(0);
+            return self.claim(only.origin, only.polished, ranges, geometry, candidates.len());
+        }
+        settled.sort_by(|a, b| b.candidate.agreement().total_cmp(&a.candidate.agreement()));
+        let Some(at) = settled.iter().position(|s| !s.polished.accepted.is_empty()) else {
+            return Err(NotLocalized::RefinementRejected { best: best.search, refined: None, why: format!("the gate rejected all {} look-alike candidates", settled.len()) });
+        };
+        let winner = settled.swap_remove(at);
+        if winner.candidate.agreement() < g.min_agreement {
+            return Err(NotLocalized::BeamsDisagree { best: winner.candidate, min_agreement: g.min_agreement });
+        }
+        // The winner's claimed cost, not its best attempt's: the stricter comparison.
+        let (w, cost) = (winner.candidate, winner.polished.accepted.first().map_or(f64::INFINITY, |o| o.cost));
+        let distinct = |c: &Candidate| c.search.pose.distance_to(&w.search.pose) > g.distinct_radius_m || wrap_angle(c.search.pose.theta - w.search.pose.theta).abs() > g.distinct_angle_rad;
+        let rival = |s: &&Settled| distinct(&s.candidate) && separation(&w.beams, &s.candidate.beams) < g.ambiguity_sigmas && (s.polished.accepted.is_empty() || s.polished.best_cost < self.cost_ratio() * cost);
+        if let Some(alternative) = settled.iter().find(rival) {
+            return Err(NotLocalized::Ambiguous { best: w, alternative: alternative.candidate });
+        }
+        self.claim(winner.origin, winner.polished, ranges, geometry, candidates.len())
+    }
 }
