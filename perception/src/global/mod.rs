@@ -75,7 +75,7 @@ impl Default for GlobalParams {
             depth: 7,
             min_score: 0.5,
             candidates: 16,
-            candidate_within: 0.8,
+            candidate_within: 0.88,
             min_agreement: 0.8,
             min_fix_agreement: 0.95,
             ambiguity_sigmas: 3.0,
@@ -100,7 +100,7 @@ pub enum NotLocalized {
     TooFewPoints {
         /// Filtered points of the scan.
         points: usize,
-        /// [`GlobalParams::min_points`].
+        /// [`GlobalParams::min_points`], or the refinement gate's `min_inliers` if larger.
         needed: usize,
     },
     /// No pose of the map explains the scan well enough.
@@ -262,8 +262,11 @@ impl GlobalLocalizer {
     pub fn localize_in(&mut self, ranges: &[f64], geometry: &ScanGeometry, window: &SearchWindow) -> Result<GlobalOutcome, GlobalError> {
         let g = self.global;
         let points_in_base = filtered_points(ranges, geometry, &self.base_from_laser, &self.params.filters)?;
-        if points_in_base.len() < g.min_points {
-            return Ok(GlobalOutcome { result: Err(NotLocalized::TooFewPoints { points: points_in_base.len(), needed: g.min_points }), stats: None });
+        // The refinement's gate needs `min_inliers` matched points: a scan with fewer can only be
+        // refused after the whole search, so it is refused now, with the number.
+        let needed = g.min_points.max(self.params.gate.min_inliers);
+        if points_in_base.len() < needed {
+            return Ok(GlobalOutcome { result: Err(NotLocalized::TooFewPoints { points: points_in_base.len(), needed }), stats: None });
         }
         let sparse = one_per_cell(&points_in_base, g.search_spacing_m.max(self.matcher.grid().resolution()));
         let distinct = Distinct { count: g.candidates, within: g.candidate_within, radius_m: g.distinct_radius_m, angle_rad: g.distinct_angle_rad };
