@@ -4,10 +4,10 @@
 
 mod global_common;
 
-use global_common::{dataset, geometry, perception_config, robot_config};
+use global_common::{dataset, geometry, perception_config, raycast, rectangle, robot_config};
 use perception::correlative::CorrelativeError;
 use perception::global::{GlobalError, GlobalLocalizer, GlobalParams, NotLocalized};
-use perception::localize::LocalizeParams;
+use perception::localize::{LocalizeParams, ScanGeometry};
 use shared_types::geometry::wrap_angle;
 use shared_types::map::{load_map, OccupancyGrid, FREE};
 use shared_types::Pose2;
@@ -76,7 +76,9 @@ fn bad_input_cannot_localise_with_a_reason() {
     ranges[100..110].copy_from_slice(&scan.ranges[100..110]);
     let outcome = global.localize(&ranges, &geometry(&scan)).unwrap();
     let why = outcome.result.unwrap_err();
-    assert!(matches!(why, NotLocalized::TooFewPoints { needed: 40, .. }), "{why:?}");
+    // The refinement's gate needs its `min_inliers` matched points, so fewer are refused up front.
+    let needed = 40.max(LocalizeParams::from(&perception_config()).gate.min_inliers);
+    assert!(matches!(why, NotLocalized::TooFewPoints { needed: n, .. } if n == needed), "{why:?}");
     assert!(why.to_string().starts_with("cannot localise: the scan has"), "{why}");
 
     let mut bad = scan.clone();
@@ -101,5 +103,30 @@ fn a_scan_from_another_map_is_not_claimed() {
     for (i, (_, scan)) in dataset("maps/lab.yaml", 3, 21).iter().enumerate() {
         let result = global.localize(&scan.ranges, &geometry(scan)).unwrap().result;
         assert!(result.is_err(), "lab scan {i} claimed on the depot: {result:?}");
+    }
+}
+
+/// A walled rectangle looks the same turned by 180° about its centre: both places refine and pass
+/// the gate with the same residuals, so neither the beams nor the ICP cost tell them apart and the
+/// scan is ambiguous, never claimed (the cost comparison only resolves look-alikes that fit worse).
+#[test]
+fn a_rotationally_symmetric_room_is_ambiguous() {
+    let (w, h) = (6.0, 4.0);
+    let grid = rectangle(0.05, w, h);
+    let mut global = localizer(&grid);
+    let base_from_laser = robot_config().laser.base_from_laser();
+    let geometry = ScanGeometry { start_angle: -120f64.to_radians(), angle_increment: 240f64.to_radians() / 681.0, max_range: 5.6 };
+    for truth in [Pose2::new(1.6, 1.3, 0.4), Pose2::new(4.2, 2.9, -2.0)] {
+        let laser = truth.compose(&base_from_laser);
+        let ranges: Vec<f64> = (0..682).map(|i| raycast(&grid, laser.x, laser.y, laser.theta + geometry.angle(i), 5.6).unwrap_or(0.0)).collect();
+        let twin = Pose2::new(w - truth.x, h - truth.y, wrap_angle(truth.theta + std::f64::consts::PI));
+        let near = |p: &Pose2, q: &Pose2| p.distance_to(q) < 0.2 && wrap_angle(p.theta - q.theta).abs() < 0.1;
+        match global.localize(&ranges, &geometry).unwrap().result {
+            Err(NotLocalized::Ambiguous { best, alternative }) => {
+                let (b, a) = (best.search.pose, alternative.search.pose);
+                assert!((near(&b, &truth) && near(&a, &twin)) || (near(&b, &twin) && near(&a, &truth)), "{truth:?}: ambiguous between {b:?} and {a:?}, not the twins");
+            }
+            other => panic!("{truth:?} (twin {twin:?}): expected ambiguous, got {other:?}"),
+        }
     }
 }

@@ -3,7 +3,8 @@
 //! pairwise distinct poses (different places or headings, not neighbours); each is checked beam by
 //! beam against the map ([`beams`]), since in a warehouse of straight shelves many places put
 //! the points near walls. A pose is claimed only when the best candidate's beams agree and no
-//! distinct candidate's beams agree nearly as well; the claim is refined by the ICP of
+//! distinct candidate's beams agree nearly as well (among refined look-alikes the gate accepted,
+//! one whose ICP cost is clearly higher is no rival, `refinement.rs`); the claim is refined by the ICP of
 //! [`crate::localize`], whose quality gate must accept it and which must land where the search
 //! said (a refinement that wanders off means the search's peak was not the scan's place).
 //! Everything else is "cannot localise" or "ambiguous", with the reason; a doubtful pose is never
