@@ -38,6 +38,8 @@ pub struct ScanResult {
     pub icp: Option<IcpResult>,
     /// Accepted match: the pose to publish as a fix.
     pub pose_fix: Option<Pose2>,
+    /// Why there is no fix, when a match was attempted and missed the gate.
+    pub miss: Option<crate::localize::Miss>,
     /// The pose the scan was placed with (fix or guess).
     pub pose_in_map: Pose2,
     /// Filtered points, in `map` by `pose_in_map`.
@@ -183,6 +185,7 @@ impl Pipeline {
                 out.icp = outcome.icp;
                 out.pose_in_map = outcome.pose_in_map;
                 out.pose_fix = outcome.localized.then_some(outcome.pose_in_map);
+                out.miss = outcome.miss;
                 out.points_in_map = outcome.points_in_base.iter().map(|p| to_map(&outcome.pose_in_map, p)).collect();
                 out.obstacles_in_map = if outcome.localized { outcome.obstacles_in_map } else { Vec::new() };
             }

@@ -164,10 +164,36 @@ pub enum Decision {
     Lost(String),
 }
 
+/// What one tracked scan said about the pose, for the LOST rule (issue 18).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Tracked {
+    /// It passed the quality gate: a fix.
+    Fix,
+    /// It missed the gate for lack of evidence (too few points, a degenerate or uncertain
+    /// geometry, a nearby look-alike): it neither confirms nor contradicts the pose. rt-loop's
+    /// bounded dead reckoning carries the robot over such stretches; LOST would stand it.
+    Doubtful,
+    /// It missed the gate because it contradicts the map at the match (residuals above the noise,
+    /// too few of its points near the map): counts toward LOST.
+    Contradicts,
+}
+
+impl Tracked {
+    /// The verdict of a pipeline result: `fix` present, or else the kind of `miss`.
+    pub fn of(fix: bool, miss: Option<&crate::localize::Miss>) -> Tracked {
+        match (fix, miss) {
+            (true, _) => Tracked::Fix,
+            (false, Some(m)) if !m.contradicts_map() => Tracked::Doubtful,
+            (false, _) => Tracked::Contradicts,
+        }
+    }
+}
+
 /// Tuning of [`Recovery`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RecoveryParams {
-    /// This many tracked scans in a row failing the quality gate: lost.
+    /// This many tracked scans contradicting the map ([`Tracked::Contradicts`]) with no fix
+    /// between them: lost. Doubtful scans between them neither count nor reset the count.
     pub misses_to_lost: u32,
     /// While tracking, every this many scans one goes to the search as a check.
     pub check_every: u32,
@@ -208,6 +234,7 @@ pub struct Recovery {
     mode: Mode,
     params: RecoveryParams,
     misses: u32,
+    doubtful: u32,
     good_in_a_row: u32,
     scans: u32,
     ambiguous: bool,
@@ -225,6 +252,7 @@ impl Recovery {
             mode: Mode::Searching { lost: false, since: Stamp::ZERO },
             params,
             misses: 0,
+            doubtful: 0,
             good_in_a_row: 0,
             scans: 0,
             ambiguous: false,
@@ -244,6 +272,7 @@ impl Recovery {
     pub fn operator_pose(&mut self) {
         self.mode = Mode::Tracking;
         self.misses = 0;
+        self.doubtful = 0;
         self.good_in_a_row = 0;
         self.ambiguous = false;
         self.hinted = true;
@@ -283,8 +312,9 @@ impl Recovery {
                 }
                 Some(window)
             }
-            // A miss goes to the search at once: it may fit much better somewhere else.
-            Mode::Tracking if self.scans >= self.params.check_every || self.misses > 0 => {
+            // A miss goes to the search at once: it may fit much better somewhere else (a
+            // doubtful one too: a kidnap onto open floor shows as doubt, not contradiction).
+            Mode::Tracking if self.scans >= self.params.check_every || self.misses > 0 || self.doubtful > 0 => {
                 self.scans = 0;
                 Some(None)
             }
@@ -292,14 +322,19 @@ impl Recovery {
         }
     }
 
-    /// A scan the pipeline matched (`localized`: it passed the quality gate) at `scan_stamp`;
+    /// A scan the pipeline matched from the tracked guess at `scan_stamp`, with its verdict;
     /// `inliers`: the fraction of its points the best match placed near the map, if ICP ran.
-    pub fn tracked(&mut self, localized: bool, inliers: Option<f64>, scan_stamp: Stamp) -> Decision {
+    pub fn tracked(&mut self, verdict: Tracked, inliers: Option<f64>, scan_stamp: Stamp) -> Decision {
+        let localized = verdict == Tracked::Fix;
         match self.mode {
             Mode::Tracking => {
                 self.scans += 1;
                 let trusted = self.good_in_a_row >= self.params.well_tracked;
-                self.misses = if localized { 0 } else { self.misses + 1 };
+                match verdict {
+                    Tracked::Fix => (self.misses, self.doubtful) = (0, 0),
+                    Tracked::Doubtful => self.doubtful += 1,
+                    Tracked::Contradicts => self.misses += 1,
+                }
                 self.good_in_a_row = if localized { self.good_in_a_row.saturating_add(1) } else { 0 };
                 let terrible = inliers.is_some_and(|r| r < self.params.lost_at_once_inliers);
                 if !localized && trusted && terrible {
@@ -308,7 +343,7 @@ impl Recovery {
                     return Decision::Lost(format!("the scan fits terribly ({fit:.0} % of its points near the map) right after a good track: moved"));
                 }
                 if self.misses >= self.params.misses_to_lost {
-                    let why = format!("{} scans in a row failed the quality gate", self.misses);
+                    let why = format!("{} scans contradicted the map with no fix between them", self.misses);
                     self.lose(scan_stamp);
                     return Decision::Lost(why);
                 }
@@ -317,6 +352,7 @@ impl Recovery {
             Mode::Confirming { .. } if localized => {
                 self.mode = Mode::Tracking;
                 self.misses = 0;
+                self.doubtful = 0;
                 self.good_in_a_row = 1;
                 self.scans = 0;
                 Decision::Keep
@@ -333,6 +369,7 @@ impl Recovery {
     fn lose(&mut self, scan_stamp: Stamp) {
         self.mode = Mode::Searching { lost: true, since: scan_stamp };
         self.misses = 0;
+        self.doubtful = 0;
         self.good_in_a_row = 0;
         self.ambiguous = false;
         self.lost_events += 1;

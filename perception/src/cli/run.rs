@@ -30,7 +30,7 @@ use shared_types::{stop_signal, Pose2, Stamp};
 mod run_global;
 use perception::global::{GlobalLocalizer, GlobalParams};
 use perception::localize::LocalizeParams;
-use perception::relocalise::{Decision, Mode, Recovery, RecoveryParams, Relocaliser};
+use perception::relocalise::{Decision, Mode, Recovery, RecoveryParams, Relocaliser, Tracked};
 use run_global::{unposed, Global};
 
 /// Arguments of `perception run`.
@@ -277,9 +277,11 @@ pub fn run(args: Args) -> Result<()> {
                 if pipeline.localized() || confirming {
                     let inliers = result.icp.map(|icp| icp.inlier_ratio);
                     if result.pose_fix.is_none() {
-                        tracing::debug!("scan {:?} missed the gate from {guess:?} ({:?} of its points near the map)", scan.scan_stamp, inliers);
+                        let why = result.miss.map(|m| m.to_string()).unwrap_or_default();
+                        tracing::debug!("scan {:?} missed the gate from {guess:?} ({:?} of its points near the map): {why}", scan.scan_stamp, inliers);
                     }
-                    if let Decision::Lost(why) = global.recovery.tracked(result.pose_fix.is_some(), inliers, scan.scan_stamp) {
+                    let verdict = Tracked::of(result.pose_fix.is_some(), result.miss.as_ref());
+                    if let Decision::Lost(why) = global.recovery.tracked(verdict, inliers, scan.scan_stamp) {
                         tracing::warn!("lost: {why}; relocalising globally");
                         pipeline.reset_localization();
                         result.pose_fix = None;

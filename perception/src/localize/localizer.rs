@@ -6,7 +6,7 @@ use shared_types::config::PerceptionConfig;
 use shared_types::Pose2;
 
 use super::points::is_valid_range;
-use super::refine::{refine, Gate, MatchOutcome};
+use super::refine::{refine, Gate, MatchOutcome, Rejection};
 use super::{extract_obstacles, median_filter, reduction_filter, scan_to_points, unknown_object_filter};
 use super::{Cloud, DistanceGrid, IcpResult, LocalizeError, Metric, ScanGeometry, SearchWindow};
 
@@ -76,6 +76,40 @@ impl From<&PerceptionConfig> for LocalizeParams {
     }
 }
 
+/// Why a scan gave no pose fix, in the two kinds the LOST rule tells apart (issue 18).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Miss {
+    /// Fewer than 3 points were left to match.
+    NoPoints,
+    /// The quality gate rejected the match.
+    Rejected(Rejection),
+    /// The gate accepted the match, but the map explains less than `[icp] min_inlier_ratio` of
+    /// the whole scan (the fraction explained).
+    Unexplained(f64),
+}
+
+impl Miss {
+    /// The scan contradicts the map at the match (see [`Rejection::contradicts_map`]); otherwise
+    /// it only lacks the evidence to pin the pose.
+    pub fn contradicts_map(&self) -> bool {
+        match self {
+            Miss::NoPoints => false,
+            Miss::Rejected(r) => r.contradicts_map(),
+            Miss::Unexplained(_) => true,
+        }
+    }
+}
+
+impl std::fmt::Display for Miss {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Miss::NoPoints => write!(f, "fewer than 3 points to match"),
+            Miss::Rejected(r) => write!(f, "{r}"),
+            Miss::Unexplained(e) => write!(f, "the map explains only {:.0} % of the scan", e * 1e2),
+        }
+    }
+}
+
 /// What one scan gave.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ScanOutcome {
@@ -91,6 +125,8 @@ pub struct ScanOutcome {
     pub pose_in_map: Pose2,
     /// The match was accepted (a pose fix may be sent).
     pub localized: bool,
+    /// Why not, when not `localized`.
+    pub miss: Option<Miss>,
     /// Points farther than the extraction distance from the map, placed by `pose_in_map`, in `map`.
     pub obstacles_in_map: Vec<[f64; 2]>,
 }
@@ -210,11 +246,16 @@ impl Localizer {
         }
         if matched_in_base.len() < 3 {
             let obstacles_in_map = extract_obstacles(&points_in_base, &guess, &self.map, self.params.obstacles.extraction_distance_m);
-            return Ok(ScanOutcome { points_in_base, matched_in_base, icp: None, refined: None, pose_in_map: guess, localized: false, obstacles_in_map });
+            return Ok(ScanOutcome { points_in_base, matched_in_base, icp: None, refined: None, pose_in_map: guess, localized: false, miss: Some(Miss::NoPoints), obstacles_in_map });
         }
         let best = self.best_match(&matched_in_base, &points_in_base, guess);
         // The config's inlier ratio also bounds the share of the whole scan the map must explain.
         let localized = best.accepted() && best.explained >= self.params.icp.min_inlier_ratio;
+        let miss = match best.refined.rejection {
+            Some(r) => Some(Miss::Rejected(r)),
+            None if !localized => Some(Miss::Unexplained(best.explained)),
+            None => None,
+        };
         let extraction2 = self.params.obstacles.extraction_distance_m.powi(2);
         if best.source_is_all {
             matched_in_base.clone_from(&points_in_base);
@@ -239,6 +280,6 @@ impl Localizer {
                 .collect();
             self.previous_in_map = Cloud::without_normals(placed, "previous scan").ok();
         }
-        Ok(ScanOutcome { points_in_base, matched_in_base, icp, refined, pose_in_map, localized, obstacles_in_map })
+        Ok(ScanOutcome { points_in_base, matched_in_base, icp, refined, pose_in_map, localized, miss, obstacles_in_map })
     }
 }

@@ -31,7 +31,7 @@ pub mod too_close;
 
 pub use cloud::{Closest, Cloud};
 pub use icp::{icp, IcpResult, Metric};
-pub use localizer::{filtered_points, LocalizeParams, Localizer, ScanOutcome};
+pub use localizer::{filtered_points, LocalizeParams, Localizer, Miss, ScanOutcome};
 pub use map_cloud::{map_cloud, map_edge_points};
 pub use median::median_filter;
 pub use obstacles::{extract_obstacles, unknown_object_filter};

@@ -134,6 +134,18 @@ pub enum Rejection {
     },
 }
 
+impl Rejection {
+    /// The scan fits the map badly where it matched (residuals above the noise, too few of its
+    /// points near the map): evidence against the pose, which counts toward LOST. The other
+    /// rejections say the scan pins the pose too weakly (too few points, a degenerate or
+    /// uncertain geometry, a nearby look-alike, ICP unsettled or sliding): no evidence either
+    /// way, which is what bounded dead reckoning is for (issue 18: open floor beyond the 5.6 m
+    /// range leaves a few points on one wall).
+    pub fn contradicts_map(&self) -> bool {
+        matches!(self, Rejection::Residuals { .. } | Rejection::FewInliers { .. })
+    }
+}
+
 impl std::fmt::Display for Rejection {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
