@@ -235,6 +235,8 @@ pub struct Recovery {
     params: RecoveryParams,
     misses: u32,
     doubtful: u32,
+    /// A doubtful scan since the last fix went to the search already.
+    doubt_checked: bool,
     good_in_a_row: u32,
     scans: u32,
     ambiguous: bool,
@@ -253,6 +255,7 @@ impl Recovery {
             params,
             misses: 0,
             doubtful: 0,
+            doubt_checked: false,
             good_in_a_row: 0,
             scans: 0,
             ambiguous: false,
@@ -273,6 +276,7 @@ impl Recovery {
         self.mode = Mode::Tracking;
         self.misses = 0;
         self.doubtful = 0;
+        self.doubt_checked = false;
         self.good_in_a_row = 0;
         self.ambiguous = false;
         self.hinted = true;
@@ -312,10 +316,13 @@ impl Recovery {
                 }
                 Some(window)
             }
-            // A miss goes to the search at once: it may fit much better somewhere else (a
-            // doubtful one too: a kidnap onto open floor shows as doubt, not contradiction).
-            Mode::Tracking if self.scans >= self.params.check_every || self.misses > 0 || self.doubtful > 0 => {
+            // A miss goes to the search at once: it may fit much better somewhere else. So does
+            // the first doubtful scan after a fix (a kidnap onto open floor shows as doubt), the
+            // later ones of a doubtful stretch every `check_every`-th: a search per scan would
+            // take a core from the tracker and rt-loop on a 2-core robot PC for the whole stretch.
+            Mode::Tracking if self.scans >= self.params.check_every || self.misses > 0 || (self.doubtful > 0 && !self.doubt_checked) => {
                 self.scans = 0;
+                self.doubt_checked |= self.doubtful > 0;
                 Some(None)
             }
             Mode::Tracking | Mode::Confirming { .. } => None,
@@ -331,7 +338,7 @@ impl Recovery {
                 self.scans += 1;
                 let trusted = self.good_in_a_row >= self.params.well_tracked;
                 match verdict {
-                    Tracked::Fix => (self.misses, self.doubtful) = (0, 0),
+                    Tracked::Fix => (self.misses, self.doubtful, self.doubt_checked) = (0, 0, false),
                     Tracked::Doubtful => self.doubtful += 1,
                     Tracked::Contradicts => self.misses += 1,
                 }
@@ -353,6 +360,7 @@ impl Recovery {
                 self.mode = Mode::Tracking;
                 self.misses = 0;
                 self.doubtful = 0;
+                self.doubt_checked = false;
                 self.good_in_a_row = 1;
                 self.scans = 0;
                 Decision::Keep
@@ -370,6 +378,7 @@ impl Recovery {
         self.mode = Mode::Searching { lost: true, since: scan_stamp };
         self.misses = 0;
         self.doubtful = 0;
+        self.doubt_checked = false;
         self.good_in_a_row = 0;
         self.ambiguous = false;
         self.lost_events += 1;

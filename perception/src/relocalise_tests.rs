@@ -137,11 +137,14 @@ fn doubtful_misses_never_make_it_lost_but_go_to_the_search() {
     // miss the gate for lack of evidence, and rt-loop's bounded dead reckoning carries the robot.
     let mut r = Recovery::new(RecoveryParams::default());
     r.operator_pose();
-    for k in 0..50 {
+    assert_eq!(r.tracked(Tracked::Doubtful, Some(0.9), stamp(0)), Decision::Keep);
+    assert_eq!(r.wants_search(None), Some(None), "the first doubtful scan is checked by the search");
+    assert_eq!(r.wants_search(None), None, "the next ones only every check_every-th");
+    for k in 1..50 {
         assert_eq!(r.tracked(Tracked::Doubtful, Some(0.9), stamp(100 * k)), Decision::Keep);
     }
     assert_eq!((r.mode(), r.flags(), r.lost_events), (Mode::Tracking, 0, 0));
-    assert_eq!(r.wants_search(None), Some(None), "a doubtful scan is checked by the search");
+    assert_eq!(r.wants_search(None), Some(None), "a long doubtful stretch is still checked");
     // Contradictions count across the doubtful scans between them; only a fix resets them.
     assert_eq!(r.tracked(Tracked::Contradicts, Some(0.9), stamp(6000)), Decision::Keep);
     assert_eq!(r.tracked(Tracked::Doubtful, Some(0.9), stamp(6100)), Decision::Keep);

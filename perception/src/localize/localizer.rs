@@ -20,8 +20,6 @@ const RETRY_BELOW_INLIER_RATIO: f64 = 0.9;
 /// extraction distance of the map). A correct match explains ~1.0 in the empty lab and ~0.8 with
 /// a fifth of the beams on unknown boxes.
 const RETRY_BELOW_EXPLAINED: f64 = 0.7;
-/// The turn of the retried guesses (rad): half the 15° a bad odometry guess can be off.
-const RETRY_TURN_RAD: f64 = 0.13;
 
 /// One registration and what it leaves unexplained.
 struct Candidate {
@@ -177,8 +175,7 @@ impl Localizer {
         self.previous_in_map = None;
     }
 
-    fn candidate(&self, source: &[[f64; 2]], all: &[[f64; 2]], guess: Pose2, turn: f64) -> Candidate {
-        let start = Pose2::new(guess.x, guess.y, guess.theta + turn);
+    fn candidate(&self, source: &[[f64; 2]], all: &[[f64; 2]], start: Pose2) -> Candidate {
         let refined = refine(&self.map, source, start, &self.params.icp, self.params.metric, &self.params.gate);
         let obstacles = extract_obstacles(all, &refined.pose, &self.map, self.params.obstacles.extraction_distance_m);
         let explained = 1.0 - obstacles.len() as f64 / all.len().max(1) as f64;
@@ -186,38 +183,30 @@ impl Localizer {
     }
 
     /// ICP from the guess on the filtered points; when that match is doubtful, again on all
-    /// points from the guess and from the guess turned by ±[`RETRY_TURN_RAD`], keeping the best.
+    /// points from the best pose of a correlative search around the guess, keeping the better.
     /// The obstacle filter trusts the guess: with the guess 0.6 m off along the lab table it
-    /// removes exactly the points that contradict the wrong fit. A heading error moves far walls
-    /// out of the first correspondence limit; a start nearer the true heading sees the room.
+    /// removes exactly the points that contradict the wrong fit, hence all points for the retry.
+    /// The search's ±16° replaced ICP retries from the guess turned by ±7.5°: a heading error
+    /// moves far walls out of ICP's first correspondence limit, the search does not need one
+    /// (issue 18: at 0.3 m / 15° off it put 186 of the 200 depot scans in ICP's basin where the
+    /// turned retries got 78, and costs less than the three retries did).
     fn best_match(&self, filtered: &[[f64; 2]], all: &[[f64; 2]], guess: Pose2) -> Candidate {
-        let mut best = self.candidate(filtered, all, guess, 0.0);
-        if best.good() {
+        let best = self.candidate(filtered, all, guess);
+        // No retry can match more points than the scan has.
+        if best.good() || all.len() < self.params.gate.min_inliers {
             return best;
         }
-        // The guess may be outside ICP's basin: start again from the best pose of a correlative
-        // search around it, on the whole scan (the obstacle filter trusted the guess).
-        if let Some(aligned) = self.field.align(all, guess, self.params.window) {
-            let c = self.candidate(all, all, aligned.pose, 0.0);
-            if c.beats(&best) {
-                best = c;
+        match self.field.align(all, guess, self.params.window) {
+            Some(aligned) => {
+                let c = self.candidate(all, all, aligned.pose);
+                if c.beats(&best) {
+                    c
+                } else {
+                    best
+                }
             }
-            if best.good() {
-                return best;
-            }
+            None => best,
         }
-        let turns: &[f64] = if best.source_is_all { &[RETRY_TURN_RAD, -RETRY_TURN_RAD] } else { &[0.0, RETRY_TURN_RAD, -RETRY_TURN_RAD] };
-        for &turn in turns {
-            let c = self.candidate(all, all, guess, turn);
-            if c.beats(&best) {
-                best = c;
-            }
-            // Good enough: the turned starts are for heading errors the unturned one missed.
-            if best.good() {
-                break;
-            }
-        }
-        best
     }
 
     /// One scan: `ranges` (m, raw, error codes included) with their `geometry`, and the initial

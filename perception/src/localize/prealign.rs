@@ -21,12 +21,16 @@ const CAP_M: f64 = 0.1;
 /// lookup errs by less than ICP's basin, coarse enough that a 30 m × 15 m map stays ~1.4 MB.
 const MIN_CELL_M: f64 = 0.01;
 const MAX_CELL_M: f64 = 0.025;
-/// Translation step of the coarse level (m, rounded to whole cells) and its rotation step (rad).
+/// Pooling radius of the coarse level (m, rounded to whole cells; its lattice step is twice
+/// this) and the coarse rotation step (rad).
 const COARSE_STEP_M: f64 = 0.025;
 const COARSE_STEP_RAD: f64 = 0.0175;
-/// The fine level searches ± one coarse step around the coarse best, in cells and in quarters
-/// of the coarse rotation step.
+/// The fine level searches ± one coarse step around each of the best coarse poses, in cells and
+/// in quarters of the coarse rotation step …
 const FINE_TURNS: i32 = 4;
+/// … around this many of them (the best coarse turns): a lower bound ranks the true turn among
+/// the first few, not always first.
+const FINE_CANDIDATES: usize = 3;
 /// At most this many scan points score a pose (every k-th of the scan): the search only has to
 /// land within ICP's basin, which ~100 points spread over the scan decide as well as 400.
 const MAX_POINTS: usize = 120;
@@ -43,10 +47,10 @@ pub struct SearchWindow {
 }
 
 impl Default for SearchWindow {
-    /// ±0.2 m, ±8°: a guess 10 cm and 5° off (the benchmark's `--perturb 0.1,5`) with margin,
-    /// and the heading error the turned retries of [`super::Localizer`] covered before.
+    /// ±0.35 m, ±16°: a guess 30 cm and 15° off (the benchmark's `--perturb 0.3,15`) with
+    /// margin; it replaced the turned ICP retries of [`super::Localizer`] (issue 18, speed).
     fn default() -> SearchWindow {
-        SearchWindow { half_xy_m: 0.2, half_theta_rad: 8f64.to_radians() }
+        SearchWindow { half_xy_m: 0.35, half_theta_rad: 16f64.to_radians() }
     }
 }
 
@@ -59,6 +63,11 @@ pub struct DistanceGrid {
     /// `map` coordinates of cell (0, 0)'s lower-left corner.
     min: [f64; 2],
     cost: Vec<u16>,
+    /// `cost`'s minimum over the (2 `pool` + 1)² cells around each cell: a lower bound of the
+    /// cost of a point anywhere within `pool` cells, for the coarse lattice.
+    pooled: Vec<u16>,
+    /// Pooling radius (cells): the exact level's coarse step, ~2.5 cm.
+    pool: i64,
 }
 
 impl std::fmt::Debug for DistanceGrid {
@@ -120,8 +129,10 @@ impl DistanceGrid {
             }
         }
         let scale = f64::from(u16::MAX) / (CAP_M * CAP_M);
-        let cost = d2.iter().map(|&v| (v.min(CAP_M * CAP_M) * scale).round() as u16).collect();
-        DistanceGrid { width, height, cell_m, min, cost }
+        let cost: Vec<u16> = d2.iter().map(|&v| (v.min(CAP_M * CAP_M) * scale).round() as u16).collect();
+        let pool = ((COARSE_STEP_M / cell_m).round() as i64).max(1);
+        let pooled = min_pool(&cost, width, height, pool as usize);
+        DistanceGrid { width, height, cell_m, min, cost, pooled, pool }
     }
 
     /// The cell size (m).
@@ -139,34 +150,39 @@ impl DistanceGrid {
     }
 
     /// The pose of lowest cost within `window` of `guess` for `points_in_base`: a coarse lattice
-    /// (2.5 cm, 1°), then ± one coarse step around its best at the field's cell and a quarter of
-    /// the rotation step. `None` with fewer than 3 points. Allocates (a few small vectors).
+    /// (5 cm, 1°) scored on the min-pooled field, whose score bounds every shift of its 5 cm
+    /// block from below, so a coarse step twice as wide as the exact one loses nothing that
+    /// the block holds; then, around the [`FINE_CANDIDATES`] best coarse poses, the exact field
+    /// at its cell and a quarter of the rotation step. `None` with fewer than 3 points.
+    /// Allocates (a few small vectors).
     pub fn align(&self, points_in_base: &[[f64; 2]], guess: Pose2, window: SearchWindow) -> Option<Aligned> {
         if points_in_base.len() < 3 || !guess.is_finite() {
             return None;
         }
         let stride = points_in_base.len().div_ceil(MAX_POINTS);
         let points: Vec<[f64; 2]> = points_in_base.iter().step_by(stride).copied().collect();
-        let step = ((COARSE_STEP_M / self.cell_m).round() as i64).max(1);
-        let reach = ((window.half_xy_m / self.cell_m).ceil() as i64 / step) * step;
+        let step = 2 * self.pool;
+        let reach = ((window.half_xy_m / self.cell_m).ceil() as i64 + step - 1) / step * step;
         let turns = (window.half_theta_rad / COARSE_STEP_RAD).ceil() as i32;
         let mut scratch = Vec::with_capacity(points.len());
-        let mut best = (u64::MAX, 0.0, 0i64, 0i64);
+        // The best pooled (lower-bound) score per coarse turn; the few best turns are refined.
+        let mut coarse: Vec<(u64, f64, i64, i64)> = Vec::with_capacity(2 * turns as usize + 1);
         for t in -turns..=turns {
             let turn = f64::from(t) * COARSE_STEP_RAD;
             self.place(&points, guess, turn, &mut scratch);
-            let (score, dx, dy) = self.best_shift(&scratch, reach, step, (0, 0));
-            if score < best.0 {
-                best = (score, turn, dx, dy);
-            }
+            let (score, dx, dy) = self.best_shift(&self.pooled, &scratch, reach, step, (0, 0));
+            coarse.push((score, turn, dx, dy));
         }
-        let (_, coarse_turn, cdx, cdy) = best;
-        for t in -FINE_TURNS..=FINE_TURNS {
-            let turn = coarse_turn + f64::from(t) * COARSE_STEP_RAD / f64::from(FINE_TURNS);
-            self.place(&points, guess, turn, &mut scratch);
-            let (score, dx, dy) = self.best_shift(&scratch, step, 1, (cdx, cdy));
-            if score < best.0 {
-                best = (score, turn, dx, dy);
+        coarse.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.abs().total_cmp(&b.1.abs())));
+        let mut best = (u64::MAX, 0.0, 0i64, 0i64);
+        for &(_, coarse_turn, cdx, cdy) in coarse.iter().take(FINE_CANDIDATES) {
+            for t in -FINE_TURNS..=FINE_TURNS {
+                let turn = coarse_turn + f64::from(t) * COARSE_STEP_RAD / f64::from(FINE_TURNS);
+                self.place(&points, guess, turn, &mut scratch);
+                let (score, dx, dy) = self.best_shift(&self.cost, &scratch, step, 1, (cdx, cdy));
+                if score < best.0 {
+                    best = (score, turn, dx, dy);
+                }
             }
         }
         let (score, turn, dx, dy) = best;
@@ -174,7 +190,7 @@ impl DistanceGrid {
         let pose = Pose2::new(guess.x + dx as f64 * self.cell_m, guess.y + dy as f64 * self.cell_m, shared_types::geometry::wrap_angle(guess.theta + turn));
         let unit = CAP_M * CAP_M / f64::from(u16::MAX) / points.len() as f64;
         self.place(&points, guess, 0.0, &mut scratch);
-        let guess_cost = self.cells_cost(&scratch, 0, 0) as f64 * unit;
+        let guess_cost = Self::cells_cost(&self.cost, self.width, self.height, &scratch, 0, 0) as f64 * unit;
         Some(Aligned { pose, cost: score as f64 * unit, guess_cost })
     }
 
@@ -190,13 +206,13 @@ impl DistanceGrid {
     }
 
     /// The lowest summed cost over the shifts `centre ± reach` in steps of `step` cells.
-    fn best_shift(&self, cells: &[(i64, i64)], reach: i64, step: i64, centre: (i64, i64)) -> (u64, i64, i64) {
+    fn best_shift(&self, field: &[u16], cells: &[(i64, i64)], reach: i64, step: i64, centre: (i64, i64)) -> (u64, i64, i64) {
         let mut best = (u64::MAX, centre.0, centre.1);
         let mut dy = centre.1 - reach;
         while dy <= centre.1 + reach {
             let mut dx = centre.0 - reach;
             while dx <= centre.0 + reach {
-                let score = self.cells_cost(cells, dx, dy);
+                let score = Self::cells_cost(field, self.width, self.height, cells, dx, dy);
                 // Ties go to the shift nearest the guess: the lattice order would otherwise pick
                 // the lower-left of a flat valley.
                 if score < best.0 || (score == best.0 && dx * dx + dy * dy < best.1 * best.1 + best.2 * best.2) {
@@ -209,8 +225,8 @@ impl DistanceGrid {
         best
     }
 
-    fn cells_cost(&self, cells: &[(i64, i64)], dx: i64, dy: i64) -> u64 {
-        let (w, h) = (self.width as i64, self.height as i64);
+    fn cells_cost(field: &[u16], width: usize, height: usize, cells: &[(i64, i64)], dx: i64, dy: i64) -> u64 {
+        let (w, h) = (width as i64, height as i64);
         cells
             .iter()
             .map(|&(x, y)| {
@@ -218,9 +234,29 @@ impl DistanceGrid {
                 if x < 0 || y < 0 || x >= w || y >= h {
                     u64::from(u16::MAX)
                 } else {
-                    u64::from(self.cost[(y * w + x) as usize])
+                    u64::from(field[(y * w + x) as usize])
                 }
             })
             .sum()
     }
+}
+
+/// Minimum of `field` over the (2r + 1)² cells around each cell (separable: rows, then columns).
+fn min_pool(field: &[u16], width: usize, height: usize, r: usize) -> Vec<u16> {
+    let mut rows = vec![u16::MAX; field.len()];
+    for y in 0..height {
+        let row = &field[y * width..(y + 1) * width];
+        for x in 0..width {
+            let (a, b) = (x.saturating_sub(r), (x + r).min(width - 1));
+            rows[y * width + x] = row[a..=b].iter().copied().min().unwrap_or(u16::MAX);
+        }
+    }
+    let mut out = vec![u16::MAX; field.len()];
+    for y in 0..height {
+        let (a, b) = (y.saturating_sub(r), (y + r).min(height - 1));
+        for x in 0..width {
+            out[y * width + x] = (a..=b).map(|k| rows[k * width + x]).min().unwrap_or(u16::MAX);
+        }
+    }
+    out
 }
