@@ -158,7 +158,7 @@ fn a_miss_is_doubtful_only_for_lack_of_evidence() {
     use crate::localize::{Miss, Rejection};
     assert_eq!(Tracked::of(true, None), Tracked::Fix);
     assert_eq!(Tracked::of(false, None), Tracked::Contradicts, "no reason given: the safe side");
-    let doubtful = [Miss::NoPoints, Miss::Rejected(Rejection::TooFewPoints { inliers: 12 }), Miss::Rejected(Rejection::Degenerate { eigen_ratio: 1e-4 }), Miss::Rejected(Rejection::Ambiguous { other: Pose2::default() })];
+    let doubtful = [Miss::NoPoints, Miss::Rejected(Rejection::TooFewPoints { inliers: 12 }), Miss::Rejected(Rejection::Degenerate { eigen_ratio: 1e-4 }), Miss::Rejected(Rejection::Ambiguous { other: Pose2::default() }), Miss::Weak { rejection: Rejection::Residuals { rms_m: 0.02 }, inliers: 47 }];
     for m in doubtful {
         assert_eq!(Tracked::of(false, Some(&m)), Tracked::Doubtful, "{m}");
     }

@@ -81,6 +81,15 @@ pub enum Miss {
     NoPoints,
     /// The quality gate rejected the match.
     Rejected(Rejection),
+    /// The gate rejected the match for its residuals, but fewer points matched than the gate
+    /// needs: no evidence either way (the depot's open floor: RMS 15–25 mm on 46–48 points, all
+    /// near the map, between scans rejected for their 46–49 points).
+    Weak {
+        /// Why the gate rejected it.
+        rejection: Rejection,
+        /// Points matched.
+        inliers: usize,
+    },
     /// The gate accepted the match, but the map explains less than `[icp] min_inlier_ratio` of
     /// the whole scan (the fraction explained).
     Unexplained(f64),
@@ -93,6 +102,7 @@ impl Miss {
         match self {
             Miss::NoPoints => false,
             Miss::Rejected(r) => r.contradicts_map(),
+            Miss::Weak { .. } => false,
             Miss::Unexplained(_) => true,
         }
     }
@@ -103,6 +113,7 @@ impl std::fmt::Display for Miss {
         match self {
             Miss::NoPoints => write!(f, "fewer than 3 points to match"),
             Miss::Rejected(r) => write!(f, "{r}"),
+            Miss::Weak { rejection, inliers } => write!(f, "{rejection} (on only {inliers} matched points)"),
             Miss::Unexplained(e) => write!(f, "the map explains only {:.0} % of the scan", e * 1e2),
         }
     }
@@ -240,7 +251,9 @@ impl Localizer {
         let best = self.best_match(&matched_in_base, &points_in_base, guess);
         // The config's inlier ratio also bounds the share of the whole scan the map must explain.
         let localized = best.accepted() && best.explained >= self.params.icp.min_inlier_ratio;
+        let inliers = best.refined.icp.inliers;
         let miss = match best.refined.rejection {
+            Some(rejection @ Rejection::Residuals { .. }) if inliers < self.params.gate.min_inliers => Some(Miss::Weak { rejection, inliers }),
             Some(r) => Some(Miss::Rejected(r)),
             None if !localized => Some(Miss::Unexplained(best.explained)),
             None => None,
