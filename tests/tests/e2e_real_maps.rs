@@ -37,14 +37,16 @@ fn thesis_run_on_the_5cm_lab_map() {
 }
 
 /// (b) The Nav2 depot map itself, (2, 2, 0) → (12, 8, 0): arrives without a replan (nothing in
-/// that world is unknown: a replan means walls were taken for obstacles).
+/// that world is unknown: a replan means walls were taken for obstacles) and without going LOST:
+/// its open floor gives scans of 45–49 points the gate rejects, which must leave the robot to
+/// rt-loop's bounded dead reckoning, not stand it (issue 18).
 #[test]
-#[ignore = "issue 18, not passing yet: measured 16 Dec 2026 (debug, loaded machine) it drove 6.0 m of 11.8 with 0 replans, then two heartbeat_lost faults (perception stalled > 0.3 s), LOST (`not yet localised`) at 5.7 m from the goal and a heartbeat_lost fault for 60 s"]
 fn depot_drive_on_the_nav2_map() {
     let prefix = unique_prefix("depot");
     let (out, s) = robot_run(&["configs/scenarios/depot_a_to_b.toml", "--config-dir", "configs/fast", "--timeout", "400", "--prefix", &prefix], Duration::from_secs(600));
     arrived(&out, &s);
     assert_eq!(s["replans"], 0, "walls taken for obstacles");
+    assert!(f(&s, "dead_reckoning_episodes") >= 1.0, "the open floor was meant to need dead reckoning");
     assert!(f(&s, "planned_path_length_m") > 10.0, "planned {} m", f(&s, "planned_path_length_m"));
     assert!(f(&s, "driven_distance_m") > 10.0, "drove {} m", f(&s, "driven_distance_m"));
 }
