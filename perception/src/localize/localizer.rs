@@ -6,7 +6,7 @@ use shared_types::config::PerceptionConfig;
 use shared_types::Pose2;
 
 use super::points::is_valid_range;
-use super::refine::{refine, Gate, MatchOutcome};
+use super::refine::{refine, Gate, MatchOutcome, Rejection};
 use super::{extract_obstacles, median_filter, reduction_filter, scan_to_points, unknown_object_filter};
 use super::{Cloud, DistanceGrid, IcpResult, LocalizeError, Metric, ScanGeometry, SearchWindow};
 
@@ -20,8 +20,6 @@ const RETRY_BELOW_INLIER_RATIO: f64 = 0.9;
 /// extraction distance of the map). A correct match explains ~1.0 in the empty lab and ~0.8 with
 /// a fifth of the beams on unknown boxes.
 const RETRY_BELOW_EXPLAINED: f64 = 0.7;
-/// The turn of the retried guesses (rad): half the 15° a bad odometry guess can be off.
-const RETRY_TURN_RAD: f64 = 0.13;
 
 /// One registration and what it leaves unexplained.
 struct Candidate {
@@ -76,6 +74,51 @@ impl From<&PerceptionConfig> for LocalizeParams {
     }
 }
 
+/// Why a scan gave no pose fix, in the two kinds the LOST rule tells apart (issue 18).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Miss {
+    /// Fewer than 3 points were left to match.
+    NoPoints,
+    /// The quality gate rejected the match.
+    Rejected(Rejection),
+    /// The gate rejected the match for its residuals, but fewer points matched than the gate
+    /// needs: no evidence either way (the depot's open floor: RMS 15–25 mm on 46–48 points, all
+    /// near the map, between scans rejected for their 46–49 points).
+    Weak {
+        /// Why the gate rejected it.
+        rejection: Rejection,
+        /// Points matched.
+        inliers: usize,
+    },
+    /// The gate accepted the match, but the map explains less than `[icp] min_inlier_ratio` of
+    /// the whole scan (the fraction explained).
+    Unexplained(f64),
+}
+
+impl Miss {
+    /// The scan contradicts the map at the match (see [`Rejection::contradicts_map`]); otherwise
+    /// it only lacks the evidence to pin the pose.
+    pub fn contradicts_map(&self) -> bool {
+        match self {
+            Miss::NoPoints => false,
+            Miss::Rejected(r) => r.contradicts_map(),
+            Miss::Weak { .. } => false,
+            Miss::Unexplained(_) => true,
+        }
+    }
+}
+
+impl std::fmt::Display for Miss {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Miss::NoPoints => write!(f, "fewer than 3 points to match"),
+            Miss::Rejected(r) => write!(f, "{r}"),
+            Miss::Weak { rejection, inliers } => write!(f, "{rejection} (on only {inliers} matched points)"),
+            Miss::Unexplained(e) => write!(f, "the map explains only {:.0} % of the scan", e * 1e2),
+        }
+    }
+}
+
 /// What one scan gave.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ScanOutcome {
@@ -91,6 +134,8 @@ pub struct ScanOutcome {
     pub pose_in_map: Pose2,
     /// The match was accepted (a pose fix may be sent).
     pub localized: bool,
+    /// Why not, when not `localized`.
+    pub miss: Option<Miss>,
     /// Points farther than the extraction distance from the map, placed by `pose_in_map`, in `map`.
     pub obstacles_in_map: Vec<[f64; 2]>,
 }
@@ -141,8 +186,7 @@ impl Localizer {
         self.previous_in_map = None;
     }
 
-    fn candidate(&self, source: &[[f64; 2]], all: &[[f64; 2]], guess: Pose2, turn: f64) -> Candidate {
-        let start = Pose2::new(guess.x, guess.y, guess.theta + turn);
+    fn candidate(&self, source: &[[f64; 2]], all: &[[f64; 2]], start: Pose2) -> Candidate {
         let refined = refine(&self.map, source, start, &self.params.icp, self.params.metric, &self.params.gate);
         let obstacles = extract_obstacles(all, &refined.pose, &self.map, self.params.obstacles.extraction_distance_m);
         let explained = 1.0 - obstacles.len() as f64 / all.len().max(1) as f64;
@@ -150,38 +194,30 @@ impl Localizer {
     }
 
     /// ICP from the guess on the filtered points; when that match is doubtful, again on all
-    /// points from the guess and from the guess turned by ±[`RETRY_TURN_RAD`], keeping the best.
+    /// points from the best pose of a correlative search around the guess, keeping the better.
     /// The obstacle filter trusts the guess: with the guess 0.6 m off along the lab table it
-    /// removes exactly the points that contradict the wrong fit. A heading error moves far walls
-    /// out of the first correspondence limit; a start nearer the true heading sees the room.
+    /// removes exactly the points that contradict the wrong fit, hence all points for the retry.
+    /// The search's ±16° replaced ICP retries from the guess turned by ±7.5°: a heading error
+    /// moves far walls out of ICP's first correspondence limit, the search does not need one
+    /// (issue 18: at 0.3 m / 15° off it put 186 of the 200 depot scans in ICP's basin where the
+    /// turned retries got 78, and costs less than the three retries did).
     fn best_match(&self, filtered: &[[f64; 2]], all: &[[f64; 2]], guess: Pose2) -> Candidate {
-        let mut best = self.candidate(filtered, all, guess, 0.0);
-        if best.good() {
+        let best = self.candidate(filtered, all, guess);
+        // No retry can match more points than the scan has.
+        if best.good() || all.len() < self.params.gate.min_inliers {
             return best;
         }
-        // The guess may be outside ICP's basin: start again from the best pose of a correlative
-        // search around it, on the whole scan (the obstacle filter trusted the guess).
-        if let Some(aligned) = self.field.align(all, guess, self.params.window) {
-            let c = self.candidate(all, all, aligned.pose, 0.0);
-            if c.beats(&best) {
-                best = c;
+        match self.field.align(all, guess, self.params.window) {
+            Some(aligned) => {
+                let c = self.candidate(all, all, aligned.pose);
+                if c.beats(&best) {
+                    c
+                } else {
+                    best
+                }
             }
-            if best.good() {
-                return best;
-            }
+            None => best,
         }
-        let turns: &[f64] = if best.source_is_all { &[RETRY_TURN_RAD, -RETRY_TURN_RAD] } else { &[0.0, RETRY_TURN_RAD, -RETRY_TURN_RAD] };
-        for &turn in turns {
-            let c = self.candidate(all, all, guess, turn);
-            if c.beats(&best) {
-                best = c;
-            }
-            // Good enough: the turned starts are for heading errors the unturned one missed.
-            if best.good() {
-                break;
-            }
-        }
-        best
     }
 
     /// One scan: `ranges` (m, raw, error codes included) with their `geometry`, and the initial
@@ -210,11 +246,18 @@ impl Localizer {
         }
         if matched_in_base.len() < 3 {
             let obstacles_in_map = extract_obstacles(&points_in_base, &guess, &self.map, self.params.obstacles.extraction_distance_m);
-            return Ok(ScanOutcome { points_in_base, matched_in_base, icp: None, refined: None, pose_in_map: guess, localized: false, obstacles_in_map });
+            return Ok(ScanOutcome { points_in_base, matched_in_base, icp: None, refined: None, pose_in_map: guess, localized: false, miss: Some(Miss::NoPoints), obstacles_in_map });
         }
         let best = self.best_match(&matched_in_base, &points_in_base, guess);
         // The config's inlier ratio also bounds the share of the whole scan the map must explain.
         let localized = best.accepted() && best.explained >= self.params.icp.min_inlier_ratio;
+        let inliers = best.refined.icp.inliers;
+        let miss = match best.refined.rejection {
+            Some(rejection @ Rejection::Residuals { .. }) if inliers < self.params.gate.min_inliers => Some(Miss::Weak { rejection, inliers }),
+            Some(r) => Some(Miss::Rejected(r)),
+            None if !localized => Some(Miss::Unexplained(best.explained)),
+            None => None,
+        };
         let extraction2 = self.params.obstacles.extraction_distance_m.powi(2);
         if best.source_is_all {
             matched_in_base.clone_from(&points_in_base);
@@ -239,6 +282,6 @@ impl Localizer {
                 .collect();
             self.previous_in_map = Cloud::without_normals(placed, "previous scan").ok();
         }
-        Ok(ScanOutcome { points_in_base, matched_in_base, icp, refined, pose_in_map, localized, obstacles_in_map })
+        Ok(ScanOutcome { points_in_base, matched_in_base, icp, refined, pose_in_map, localized, miss, obstacles_in_map })
     }
 }
