@@ -126,3 +126,45 @@ fn tracks_a_drifting_sensor_clock() {
         emulator.stop().unwrap();
     });
 }
+
+/// Like the simulator's world source, which waits until the plant has passed the sweep's last
+/// step before it casts: the reply leaves ~71 ms after step 0, as a real URG's does (it sends
+/// after the sweep). The stamp must still be step 44 of the sweep, not the reply's arrival.
+struct SweepTime<S>(S);
+
+impl<S: sim::emulator::RangeSource> sim::emulator::RangeSource for SweepTime<S> {
+    fn fill(&mut self, scan_start: shared_types::Stamp, ranges_mm: &mut [u16; sim::emulator::STEPS]) -> bool {
+        let last = scan_start.add_secs_f64(725.0 * 60.0 / (600.0 * 1024.0));
+        while shared_types::Stamp::now() < last {
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        self.0.fill(scan_start, ranges_mm)
+    }
+}
+
+#[test]
+fn stamps_a_sweep_at_its_first_step_when_the_reply_follows_the_sweep() {
+    with_timeout(60, || {
+        let dir = tempfile::tempdir().unwrap();
+        let link = dir.path().join("lidar");
+        let config = EmulatorConfig::new(&link); // 100 ms scans, as the URG-04LX
+        let starts = Arc::new(Mutex::new(Vec::new()));
+        let source = SweepTime(Recording { inner: PatternSource::new(), starts: Arc::clone(&starts) });
+        let emulator = Emulator::start(config, Box::new(source)).unwrap();
+        let mut driver_config = lidar_config(&link);
+        driver_config.stall_periods = 20;
+        let mut driver = LidarDriver::new(driver_config);
+        let mut errors = Vec::new();
+        for _ in 0..60 {
+            let scan = driver.poll(Duration::from_secs(3)).expect("scan");
+            let k = check_pattern(scan) as usize;
+            let truth = starts.lock().unwrap()[k].add_secs_f64(44.0 * 60.0 / (600.0 * 1024.0));
+            errors.push(scan.scan_stamp.secs_since(truth));
+        }
+        let worst = errors.iter().fold(0.0f64, |m, e| m.max(e.abs()));
+        let mean = errors.iter().sum::<f64>() / errors.len() as f64;
+        println!("reply after the sweep: scan_stamp − truth mean {:.3} ms, worst |…| {:.3} ms", mean * 1e3, worst * 1e3);
+        assert!(worst < 0.005, "stamps off by up to {worst} s (mean {mean} s)");
+        emulator.stop().unwrap();
+    });
+}
