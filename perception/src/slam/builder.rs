@@ -5,6 +5,7 @@ use shared_types::geometry::wrap_angle;
 use shared_types::Pose2;
 
 use super::bnb::{self, Window};
+use super::deskew;
 use super::field::{Field, Pyramid};
 use super::graph::{self, Edge};
 use super::scan_match;
@@ -96,8 +97,15 @@ pub fn build(scans: &[ScanInput], config: &SlamConfig, source: &str, progress: &
     let mut new_closures = 0usize;
     let mut last_optimised_node = 0usize;
 
+    let mut deskewed: Vec<[f64; 2]> = Vec::new();
     for (i, scan) in scans.iter().enumerate() {
-        let points = filter(&scan.points, config.voxel, config.match_range);
+        // The sweep de-skewed by the front end's previous motion (constant velocity).
+        let mut velocity = match i {
+            0 | 1 => Pose2::default(),
+            _ => deskew::twist(&frontend[i - 2], scans[i - 2].stamp, &frontend[i - 1], scans[i - 1].stamp),
+        };
+        deskew::deskew(scan, &velocity, &mut deskewed);
+        let mut points = filter(&deskewed, config.voxel, config.match_range);
         // Front end: predict by odometry, refine against the older active submap.
         let pose = match frontend.last() {
             None => scan.odom,
@@ -106,7 +114,15 @@ pub fn build(scans: &[ScanInput], config: &SlamConfig, source: &str, progress: &
                 let target = active.first().filter(|a| a.inserted > 0);
                 match target {
                     Some(sub) if points.len() >= MIN_POINTS => {
-                        let refined = scan_match::refine(&sub.field, &points, prediction, config.prior_weights, 20);
+                        let mut refined = scan_match::refine(&sub.field, &points, prediction, config.prior_weights, 20);
+                        if !scan.beam_times.is_empty() && refined.score >= config.min_frontend_score {
+                            // Once more with the sweep de-skewed by the motion just measured
+                            // (previous pose → this refined one).
+                            velocity = deskew::twist(prev, scans[i - 1].stamp, &refined.pose, scan.stamp);
+                            deskew::deskew(scan, &velocity, &mut deskewed);
+                            points = filter(&deskewed, config.voxel, config.match_range);
+                            refined = scan_match::refine(&sub.field, &points, prediction, config.prior_weights, 20);
+                        }
                         if refined.score >= config.min_frontend_score {
                             refined.pose
                         } else {
@@ -129,7 +145,7 @@ pub fn build(scans: &[ScanInput], config: &SlamConfig, source: &str, progress: &
         if active.last().is_none_or(|a| a.inserted >= config.submap_scans) {
             active.push(Active { first_scan: i, inserted: 0, field: Field::new(config.submap_resolution, config.hit_sigma) });
         }
-        let hits = transform(&pose, &filter(&scan.points, config.submap_resolution, config.match_range));
+        let hits = transform(&pose, &filter(&deskewed, config.submap_resolution, config.match_range));
         for sub in active.iter_mut() {
             sub.field.insert(&hits);
             sub.inserted += 1;

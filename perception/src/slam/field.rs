@@ -1,6 +1,10 @@
 //! The likelihood field of a submap: each cell holds max over hits of exp(−d²/2σ²), the
 //! probability-like score Cartographer's scan matchers maximise (Hess et al., ICRA 2016, §IV),
 //! computed by splatting each hit (so inserting a scan costs O(points), not a distance transform).
+//! The distance is from each cell's centre to the hit itself, not to the centre of the hit's
+//! cell: snapped hits made the field's peaks sit up to half a cell off the walls, and on 2.5 cm
+//! submaps a robot standing still was matched 2–11 mm and 0.2° off its true pose (issue 12,
+//! the simulated lab drive against the simulator's true poses).
 //! The grid grows as scans reach beyond it.
 
 /// A growable grid of scores in [0, 1] in its submap's frame (m).
@@ -16,7 +20,10 @@ pub struct Field {
     pub height: usize,
     /// Row-major scores.
     pub cells: Vec<f32>,
-    kernel: Vec<(i64, i64, f32)>,
+    /// Cell offsets a hit can reach (within 3σ of the hit's cell, plus one for its place in it).
+    kernel: Vec<(i64, i64)>,
+    /// 1 / (2σ²) (1/m²).
+    inv_two_sigma2: f64,
 }
 
 /// Cells added around the grid when it must grow, so growing is rare.
@@ -25,18 +32,19 @@ const GROW_MARGIN: usize = 64;
 impl Field {
     /// An empty field; `sigma` (m) is the blur of each hit.
     pub fn new(resolution: f64, sigma: f64) -> Field {
-        let radius = (3.0 * sigma / resolution).ceil() as i64;
+        // exp(−d²/2σ²) > 0.01 within d < 3.03σ; a hit lies up to half a cell diagonal from its
+        // cell's centre.
+        let reach = 3.03 * sigma / resolution + std::f64::consts::FRAC_1_SQRT_2;
+        let radius = reach.ceil() as i64;
         let mut kernel = Vec::new();
         for dy in -radius..=radius {
             for dx in -radius..=radius {
-                let d2 = ((dx * dx + dy * dy) as f64) * resolution * resolution;
-                let v = (-d2 / (2.0 * sigma * sigma)).exp();
-                if v > 0.01 {
-                    kernel.push((dx, dy, v as f32));
+                if ((dx * dx + dy * dy) as f64).sqrt() <= reach {
+                    kernel.push((dx, dy));
                 }
             }
         }
-        Field { resolution, origin: [0.0, 0.0], width: 0, height: 0, cells: Vec::new(), kernel }
+        Field { resolution, origin: [0.0, 0.0], width: 0, height: 0, cells: Vec::new(), kernel, inv_two_sigma2: 1.0 / (2.0 * sigma * sigma) }
     }
 
     /// Cell of a point (may be off the grid).
@@ -99,11 +107,17 @@ impl Field {
             }
         }
         self.cover(min, max);
+        let r = self.resolution;
         for p in hits {
             let (cx, cy) = self.cell_of(p[0], p[1]);
-            for &(dx, dy, v) in &self.kernel {
+            for &(dx, dy) in &self.kernel {
                 let (ix, iy) = (cx + dx, cy + dy);
                 if ix >= 0 && iy >= 0 && (ix as usize) < self.width && (iy as usize) < self.height {
+                    let (ex, ey) = (self.origin[0] + (ix as f64 + 0.5) * r - p[0], self.origin[1] + (iy as f64 + 0.5) * r - p[1]);
+                    let v = (-(ex * ex + ey * ey) * self.inv_two_sigma2).exp() as f32;
+                    if v <= 0.01 {
+                        continue;
+                    }
                     let c = &mut self.cells[iy as usize * self.width + ix as usize];
                     if v > *c {
                         *c = v;
@@ -208,6 +222,7 @@ mod tests {
         assert!(f.sample(5.0, 0.0).0 < 1e-6);
         let p = Pyramid::new(&f, 4);
         let (cx, cy) = f.cell_of(10.0, -5.0);
-        assert_eq!(p.at(3, cx - 7, cy - 7), 255);
+        // The hit on a corner is r/√2 from the four cells around it: exp(−(r²/2)/2σ²) = 0.78.
+        assert_eq!(p.at(3, cx - 7, cy - 7), (255.0 * (-0.25f64).exp()).round() as u8);
     }
 }

@@ -84,7 +84,7 @@ pub fn scans_from_entries(entries: &[Entry], default_mount: Pose2) -> (Vec<ScanI
             },
         };
         let points = hits(scan, &mount, &mut stats);
-        out.push(ScanInput { stamp: scan.timestamp, odom: odom_pose, points, base_from_laser: mount });
+        out.push(ScanInput { stamp: scan.timestamp, odom: odom_pose, points, beam_times: Vec::new(), base_from_laser: mount });
     }
     (out, stats)
 }

@@ -59,42 +59,24 @@ pub fn scans_from_recording(path: &Path, default_mount: Pose2) -> Result<(Vec<Sc
         })
         .collect();
     let mut scans = Vec::with_capacity(kept.len());
-    for (i, s) in kept.iter().enumerate() {
-        let twist = twist(&kept, i);
-        let mut points = Vec::with_capacity(s.ranges_mm.len());
+    for s in &kept {
+        let (mut points, mut beam_times) = (Vec::with_capacity(s.ranges_mm.len()), Vec::with_capacity(s.ranges_mm.len()));
         for (k, &mm) in s.ranges_mm.iter().enumerate() {
             if mm < MIN_RANGE_MM {
                 stats.invalid_beams += 1;
                 continue;
             }
             let (r, a) = (f64::from(mm) * 1e-3, s.angle_min + k as f64 * s.angle_increment);
-            // Motion compensation: the beam was measured `after` s past the stamp, from where
-            // the base had moved by then (constant velocity over the sweep); at 0.4 rad/s
-            // the last beam of a 240° sweep is 1.5° off otherwise, and the front end turned
-            // such skewed scans into a 2–3 cm sideways error while turning in place.
-            let after = (k as f64 * s.angle_increment).abs() / std::f64::consts::TAU * REVOLUTION_S;
-            let moved = Pose2::new(twist.x * after, twist.y * after, twist.theta * after);
-            let (x, y) = moved.compose(&mount).transform_point(r * a.cos(), r * a.sin());
+            let (x, y) = mount.transform_point(r * a.cos(), r * a.sin());
             points.push([x, y]);
+            // The stamp is the first beam's time (the driver's step 44); beam k follows it by
+            // its share of the 100 ms revolution. The builder moves each point by the motion
+            // up to then (`slam::deskew`): at 0.4 rad/s the last beam of a 240° sweep is 1.5°
+            // off otherwise, and the front end turned such skewed scans into a 2–3 cm
+            // sideways error while turning in place.
+            beam_times.push((k as f64 * s.angle_increment).abs() / std::f64::consts::TAU * REVOLUTION_S);
         }
-        scans.push(ScanInput { stamp: s.scan_stamp as f64 * 1e-9, odom: s.guess_in_map, points, base_from_laser: mount });
+        scans.push(ScanInput { stamp: s.scan_stamp as f64 * 1e-9, odom: s.guess_in_map, points, beam_times, base_from_laser: mount });
     }
     Ok((scans, stats))
-}
-
-/// Velocity of `base` in its own frame at scan `i` (m/s, m/s, rad/s), from its pose to the
-/// next scan's (the previous one's for the last scan); zero when the stamps do not advance.
-fn twist(scans: &[&replay::RecordedScan], i: usize) -> Pose2 {
-    let (a, b) = match (i.checked_sub(1), scans.get(i + 1)) {
-        (_, Some(next)) => (scans[i], *next),
-        (Some(prev), None) => (scans[prev], scans[i]),
-        (None, None) => return Pose2::default(),
-    };
-    let dt = b.scan_stamp.saturating_sub(a.scan_stamp) as f64 * 1e-9;
-    // Scans more than a second apart (a gap in the log) say nothing about the sweep's motion.
-    if !(dt > 0.0 && dt < 1.0) {
-        return Pose2::default();
-    }
-    let rel = a.guess_in_map.inverse().compose(&b.guess_in_map);
-    Pose2::new(rel.x / dt, rel.y / dt, shared_types::geometry::wrap_angle(rel.theta) / dt)
 }

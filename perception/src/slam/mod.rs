@@ -12,6 +12,7 @@
 pub mod bnb;
 pub mod compare;
 mod builder;
+pub mod deskew;
 pub mod field;
 pub mod graph;
 pub mod input;
@@ -33,8 +34,12 @@ pub struct ScanInput {
     pub stamp: f64,
     /// Odometry pose of `base` at the stamp (odometry frame).
     pub odom: Pose2,
-    /// Hit points in `base` (m), already filtered to valid ranges.
+    /// Hit points in `base` at the stamp (m), already filtered to valid ranges, as measured:
+    /// not yet moved for the motion during the sweep (see [`deskew`]).
     pub points: Vec<[f64; 2]>,
+    /// Per point, when its beam was measured after the stamp (s); empty for a log whose scans
+    /// carry no beam timing (CARMEN): such scans are used as they are.
+    pub beam_times: Vec<f64>,
     /// Where the laser sits in `base` (ray origin for the grid).
     pub base_from_laser: Pose2,
 }

@@ -110,6 +110,7 @@ mod tests {
         let guess = Pose2::new(0.04, -0.03, 0.02);
         let out = refine(&field, &pts, guess, (0.0, 0.0), 30);
         assert!(out.pose.distance_to(&at_truth) < 0.01 && (out.pose.theta - at_truth.theta).abs() < 0.005, "{:?} vs {at_truth:?}", out.pose);
-        assert!(out.score > 0.9);
+        // Every point lies on a cell corner, r/√2 from the centres the field is kept at: exp(−(r²/2)/2σ²) = 0.78.
+        assert!(out.score > 0.75, "{}", out.score);
     }
 }

@@ -122,7 +122,8 @@ pub fn run_log(log: &Path, config: &SlamConfig, default_mount: Pose2, progress: 
         return Err(SessionError::NoScans { file, laser_lines: input.laser_lines, bad_lines: bad_lines.len(), first_bad });
     }
     let result = build(&scans, config, &file, progress)?;
-    let grid = occupancy::grid(&scans, &result.poses, config.resolution, config.match_range)
+    // The grid from the sweeps de-skewed by the optimised trajectory's own motion.
+    let grid = occupancy::grid(&super::deskew::with_poses(&scans, &result.poses), &result.poses, config.resolution, config.match_range)
         .ok_or(SessionError::GridTooLarge { file, max: occupancy::MAX_CELLS, resolution: config.resolution })?;
     let stamps: Vec<f64> = scans.iter().map(|s| s.stamp).collect();
     let log_duration_s = stamps.last().copied().unwrap_or(0.0) - stamps.first().copied().unwrap_or(0.0);

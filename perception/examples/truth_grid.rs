@@ -1,0 +1,87 @@
+//! Diagnostic (issue 12): the grid of a simulated recording drawn from the simulator's true
+//! poses (`sim/truth`), each beam from the true pose at its own time (scan stamp + its place in
+//! the sweep + SHIFT), compared with the true map. Separates pose error from grid error, and
+//! tests what the scan stamp means: with the right meaning SHIFT = 0 is best.
+//!
+//! `cargo run -p perception --example truth_grid -- DRIVE.mcap TRUE.yaml RESOLUTION SHIFT_S [per-beam|stamp]`
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a diagnostic: a failure is a message
+
+use std::path::Path;
+
+use perception::slam::{compare, occupancy, ScanInput};
+use shared_types::config::RobotConfig;
+use shared_types::Pose2;
+
+#[derive(serde::Deserialize)]
+struct TruthRow {
+    stamp: u64,
+    x: f64,
+    y: f64,
+    theta: f64,
+}
+
+fn at(truth: &[(u64, Pose2)], t: u64) -> Pose2 {
+    let i = truth.partition_point(|e| e.0 < t).clamp(1, truth.len() - 1);
+    let ((t0, a), (t1, b)) = (truth[i - 1], truth[i]);
+    let w = if t1 > t0 { (t as f64 - t0 as f64) / (t1 as f64 - t0 as f64) } else { 0.0 };
+    let dth = shared_types::geometry::wrap_angle(b.theta - a.theta);
+    Pose2::new(a.x + w * (b.x - a.x), a.y + w * (b.y - a.y), a.theta + w * dth)
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let (mcap, true_map, resolution, shift_s) = (Path::new(&args[1]), Path::new(&args[2]), args[3].parse::<f64>().unwrap(), args[4].parse::<f64>().unwrap());
+    let per_beam = args.get(5).is_none_or(|m| m == "per-beam");
+    let select = args.get(6).cloned().unwrap_or_else(|| "all".into());
+    let rec = perception::replay::load(mcap).unwrap();
+    let mut truth = Vec::new();
+    recording::McapFile::open(mcap)
+        .unwrap()
+        .for_each_message(|m| {
+            if m.topic == "sim/truth" {
+                for r in m.records::<TruthRow>()? {
+                    truth.push((r.stamp, Pose2::new(r.x, r.y, r.theta)));
+                }
+            }
+            Ok(())
+        })
+        .unwrap();
+    truth.sort_by_key(|e| e.0);
+    if let Ok(out) = std::env::var("TRUTH_TXT") {
+        let text: String = truth.iter().map(|(t, p)| format!("{:.9} {} {} {}\n", *t as f64 * 1e-9, p.x, p.y, p.theta)).collect();
+        std::fs::write(out, text).unwrap();
+    }
+    assert!(truth.len() > 2, "no sim/truth in {}", mcap.display());
+    let robot: RobotConfig = rec.attached_config("configs/robot.toml", &mcap.with_file_name("robot.toml")).unwrap().expect("robot.toml attached");
+    let dx: f64 = std::env::var("MOUNT_DX").ok().and_then(|v| v.parse().ok()).unwrap_or(0.0);
+    let mount = Pose2::new(dx, 0.0, 0.0).compose(&robot.laser.base_from_laser());
+    eprintln!("mount {mount:?}");
+    let shift = (shift_s * 1e9) as i64;
+    let (mut scans, mut poses) = (Vec::new(), Vec::new());
+    for s in rec.scans.iter().filter(|s| s.scan_stamp > truth[0].0 + 1_000_000_000) {
+        let stamp = (s.scan_stamp as i64 + shift) as u64;
+        let base = at(&truth, stamp);
+        let ahead = at(&truth, stamp + 100_000_000);
+        let (dd, dth) = (ahead.distance_to(&base) / 0.1, shared_types::geometry::wrap_angle(ahead.theta - base.theta).abs() / 0.1);
+        let kind = if dth > 0.1 { "turn" } else if dd > 0.03 { "straight" } else { "still" };
+        if !(select == "all" || select == kind) {
+            continue;
+        }
+        let mut points = Vec::new();
+        for (k, &mm) in s.ranges_mm.iter().enumerate() {
+            if mm < 20 {
+                continue;
+            }
+            let (r, a) = (f64::from(mm) * 1e-3, s.angle_min + k as f64 * s.angle_increment);
+            let beam_base = if per_beam { at(&truth, stamp + (k as f64 * 0.1 / 1024.0 * 1e9) as u64) } else { base };
+            let (x, y) = base.inverse().compose(&beam_base).compose(&mount).transform_point(r * a.cos(), r * a.sin());
+            points.push([x, y]);
+        }
+        scans.push(ScanInput { stamp: stamp as f64 * 1e-9, odom: base, points, base_from_laser: mount });
+        poses.push(base);
+    }
+    let grid = occupancy::grid(&scans, &poses, resolution, 5.6).unwrap();
+    let (_, true_grid) = shared_types::map::load_map(true_map).unwrap();
+    let c = compare::compare(&grid, &true_grid, Pose2::default(), 2.0);
+    println!("shift {shift_s:+.3} s, {}: {} scans, {}", if per_beam { "per-beam" } else { "stamp" }, scans.len(), serde_json::to_string(&c).unwrap());
+}
