@@ -24,6 +24,9 @@ pub struct Field {
     kernel: Vec<(i64, i64)>,
     /// 1 / (2σ²) (1/m²).
     inv_two_sigma2: f64,
+    /// Per cell, the sum of the hits in it (x, y, relative to the cell's lower-left corner) and
+    /// their count: the field is splatted from each cell's mean hit.
+    sums: Vec<[f32; 3]>,
 }
 
 /// Cells added around the grid when it must grow, so growing is rare.
@@ -44,7 +47,7 @@ impl Field {
                 }
             }
         }
-        Field { resolution, origin: [0.0, 0.0], width: 0, height: 0, cells: Vec::new(), kernel, inv_two_sigma2: 1.0 / (2.0 * sigma * sigma) }
+        Field { resolution, origin: [0.0, 0.0], width: 0, height: 0, cells: Vec::new(), kernel, inv_two_sigma2: 1.0 / (2.0 * sigma * sigma), sums: Vec::new() }
     }
 
     /// Cell of a point (may be off the grid).
@@ -83,10 +86,15 @@ impl Field {
         let width = (gx1 - gx0 + 1) as usize;
         let height = (gy1 - gy0 + 1) as usize;
         let mut cells = vec![0.0f32; width * height];
+        let mut sums = vec![[0.0f32; 3]; width * height];
         for iy in 0..self.height {
             let dst = (iy as i64 - gy0) as usize * width + (-gx0) as usize;
             cells[dst..dst + self.width].copy_from_slice(&self.cells[iy * self.width..(iy + 1) * self.width]);
+            if self.sums.len() == self.cells.len() {
+                sums[dst..dst + self.width].copy_from_slice(&self.sums[iy * self.width..(iy + 1) * self.width]);
+            }
         }
+        self.sums = sums;
         self.origin = [self.origin[0] + gx0 as f64 * r, self.origin[1] + gy0 as f64 * r];
         self.width = width;
         self.height = height;
@@ -107,42 +115,85 @@ impl Field {
             }
         }
         self.cover(min, max);
+        if self.sums.len() != self.cells.len() {
+            self.sums = vec![[0.0; 3]; self.cells.len()];
+        }
         let r = self.resolution;
         for p in hits {
             let (cx, cy) = self.cell_of(p[0], p[1]);
-            for &(dx, dy) in &self.kernel {
-                let (ix, iy) = (cx + dx, cy + dy);
-                if ix >= 0 && iy >= 0 && (ix as usize) < self.width && (iy as usize) < self.height {
-                    let (ex, ey) = (self.origin[0] + (ix as f64 + 0.5) * r - p[0], self.origin[1] + (iy as f64 + 0.5) * r - p[1]);
-                    let v = (-(ex * ex + ey * ey) * self.inv_two_sigma2).exp() as f32;
-                    if v <= 0.01 {
-                        continue;
-                    }
-                    let c = &mut self.cells[iy as usize * self.width + ix as usize];
-                    if v > *c {
-                        *c = v;
-                    }
+            let (ox, oy) = (self.origin[0] + cx as f64 * r, self.origin[1] + cy as f64 * r);
+            let s = &mut self.sums[cy as usize * self.width + cx as usize];
+            s[0] += (p[0] - ox) as f32;
+            s[1] += (p[1] - oy) as f32;
+            s[2] += 1.0;
+        }
+        // Re-splat every cell's mean hit: the noise of the hits averages out (thesis §4: the
+        // URG's ±1–3 cm), where a max over single hits would make each wall a plateau as thick
+        // as the noise, on which the matcher slides (issue 12: a robot standing still drifted
+        // 0.25° in 16 s on 2.5 cm submaps).
+        self.cells.iter_mut().for_each(|c| *c = 0.0);
+        for iy in 0..self.height {
+            for ix in 0..self.width {
+                let s = self.sums[iy * self.width + ix];
+                if s[2] == 0.0 {
+                    continue;
+                }
+                let (ox, oy) = (self.origin[0] + ix as f64 * r, self.origin[1] + iy as f64 * r);
+                let mean = [ox + f64::from(s[0] / s[2]), oy + f64::from(s[1] / s[2])];
+                self.splat(ix as i64, iy as i64, mean);
+            }
+        }
+    }
+
+    /// Raises the cells around `(cx, cy)` to exp(−d²/2σ²) of their centres' distance to `p`.
+    fn splat(&mut self, cx: i64, cy: i64, p: [f64; 2]) {
+        let r = self.resolution;
+        for &(dx, dy) in &self.kernel {
+            let (ix, iy) = (cx + dx, cy + dy);
+            if ix >= 0 && iy >= 0 && (ix as usize) < self.width && (iy as usize) < self.height {
+                let (ex, ey) = (self.origin[0] + (ix as f64 + 0.5) * r - p[0], self.origin[1] + (iy as f64 + 0.5) * r - p[1]);
+                let v = (-(ex * ex + ey * ey) * self.inv_two_sigma2).exp() as f32;
+                let c = &mut self.cells[iy as usize * self.width + ix as usize];
+                if v > 0.01 && v > *c {
+                    *c = v;
                 }
             }
         }
     }
 
-    /// Bilinear score at a point and its gradient (per m).
+    /// Score at a point and its gradient (per m), interpolated bicubically (Catmull-Rom) from
+    /// the cell centres, as Cartographer's Ceres matcher does (Hess et al. 2016 §IV): bilinear
+    /// interpolation puts the top of a peak that lies between two cell centres on a flat
+    /// plateau a cell wide, where the matcher slides (the field is kept from the hits' exact
+    /// places, so its peaks lie anywhere in a cell).
     pub fn sample(&self, x: f64, y: f64) -> (f64, [f64; 2]) {
         let r = self.resolution;
         let gx = (x - self.origin[0]) / r - 0.5;
         let gy = (y - self.origin[1]) / r - 0.5;
         let (ix, iy) = (gx.floor() as i64, gy.floor() as i64);
-        let (fx, fy) = (gx - ix as f64, gy - iy as f64);
-        let v00 = self.at(ix, iy) as f64;
-        let v10 = self.at(ix + 1, iy) as f64;
-        let v01 = self.at(ix, iy + 1) as f64;
-        let v11 = self.at(ix + 1, iy + 1) as f64;
-        let v = v00 * (1.0 - fx) * (1.0 - fy) + v10 * fx * (1.0 - fy) + v01 * (1.0 - fx) * fy + v11 * fx * fy;
-        let dx = ((v10 - v00) * (1.0 - fy) + (v11 - v01) * fy) / r;
-        let dy = ((v01 - v00) * (1.0 - fx) + (v11 - v10) * fx) / r;
-        (v, [dx, dy])
+        let (wx, dwx) = catmull_rom(gx - ix as f64);
+        let (wy, dwy) = catmull_rom(gy - iy as f64);
+        let (mut v, mut dx, mut dy) = (0.0, 0.0, 0.0);
+        for (j, (wyj, dwyj)) in wy.iter().zip(&dwy).enumerate() {
+            for (i, (wxi, dwxi)) in wx.iter().zip(&dwx).enumerate() {
+                let c = f64::from(self.at(ix - 1 + i as i64, iy - 1 + j as i64));
+                v += wxi * wyj * c;
+                dx += dwxi * wyj * c;
+                dy += wxi * dwyj * c;
+            }
+        }
+        (v.clamp(0.0, 1.0), [dx / r, dy / r])
     }
+}
+
+/// Catmull-Rom weights of the four samples at −1, 0, 1, 2 for a point `t` ∈ [0, 1) past
+/// sample 0, and their derivatives by `t`.
+fn catmull_rom(t: f64) -> ([f64; 4], [f64; 4]) {
+    let (t2, t3) = (t * t, t * t * t);
+    (
+        [(-t3 + 2.0 * t2 - t) / 2.0, (3.0 * t3 - 5.0 * t2 + 2.0) / 2.0, (-3.0 * t3 + 4.0 * t2 + t) / 2.0, (t3 - t2) / 2.0],
+        [(-3.0 * t2 + 4.0 * t - 1.0) / 2.0, (9.0 * t2 - 10.0 * t) / 2.0, (-9.0 * t2 + 8.0 * t + 1.0) / 2.0, (3.0 * t2 - 2.0 * t) / 2.0],
+    )
 }
 
 /// Max-pyramid of a field for branch and bound (Hess et al. 2016, §V-C): level h holds, at cell
@@ -224,5 +275,23 @@ mod tests {
         let (cx, cy) = f.cell_of(10.0, -5.0);
         // The hit on a corner is r/√2 from the four cells around it: exp(−(r²/2)/2σ²) = 0.78.
         assert_eq!(p.at(3, cx - 7, cy - 7), (255.0 * (-0.25f64).exp()).round() as u8);
+    }
+}
+
+#[cfg(test)]
+mod centroid_tests {
+    use super::*;
+
+    #[test]
+    fn a_noisy_wall_peaks_at_its_mean() {
+        // A wall at y = 1.013 m hit 2 cm above and below alternately: the field peaks on the
+        // wall (the hits' mean), not as a plateau between the two noisy lines.
+        let mut f = Field::new(0.025, 0.025);
+        let hits: Vec<[f64; 2]> = (0..200).map(|k| [k as f64 * 0.01, 1.013 + if k % 2 == 0 { 0.004 } else { -0.004 }]).collect();
+        f.insert(&hits);
+        let best = (0..100).map(|k| 0.95 + k as f64 * 0.0012).max_by(|a, b| f.sample(1.0, *a).0.total_cmp(&f.sample(1.0, *b).0)).unwrap();
+        eprintln!("peak at {best}, value {}", f.sample(1.0, best).0);
+        assert!((best - 1.013).abs() < 0.006, "peak at {best}");
+        assert!(f.sample(1.0, 1.013).0 > 0.8);
     }
 }

@@ -7,6 +7,9 @@ use shared_types::Pose2;
 
 use super::field::Field;
 
+/// Largest rotation of one Gauss-Newton step (rad): a cell's width at a few metres.
+const MAX_ROTATION_STEP: f64 = 0.02;
+
 /// Result of a refinement.
 #[derive(Debug, Clone, Copy)]
 pub struct Refined {
@@ -57,7 +60,11 @@ pub fn refine(field: &Field, points: &[[f64; 2]], guess: Pose2, prior_weights: (
             h[k][k] += w;
             g[k] += w * prior[k];
         }
-        let Some(step) = solve3(&h, &g) else { break };
+        let Some(mut step) = solve3(&h, &g) else { break };
+        // A trust region of one cell: the field is a local model of the surface only that far,
+        // and near a flat top (gradient ≈ 0) a Gauss-Newton step can be arbitrarily long.
+        let scale = (field.resolution / step[0].hypot(step[1])).min(MAX_ROTATION_STEP / step[2].abs()).min(1.0);
+        step.iter_mut().for_each(|s| *s *= scale);
         pose = Pose2::new(pose.x - step[0], pose.y - step[1], wrap_angle(pose.theta - step[2]));
         if step[0].hypot(step[1]) < 1e-5 && step[2].abs() < 1e-5 {
             break;
@@ -93,24 +100,26 @@ mod tests {
 
     #[test]
     fn refine_recovers_a_small_offset() {
-        // An L-shaped room corner: two walls constrain x, y and θ.
+        // An L-shaped room corner: two walls constrain x, y and θ. The walls lie off the cell
+        // grid and the points are spaced unlike the cells, as a laser's are (1.3 cm: the URG's
+        // beams at 2 m). The field is kept from the hits' exact places and interpolated
+        // bicubically, so refinement comes back to within a third of a cell of the truth (measured 5.8 mm and
+        // 0.15° from the truth itself: the interpolant of a sampled peak is not centred on it), from
+        // the truth and from an offset guess (snapped hits and bilinear interpolation allowed
+        // half a cell).
         let mut pts = Vec::new();
-        for i in 0..60 {
-            let t = i as f64 * 0.05;
-            pts.push([t, 2.0]);
-            pts.push([3.0, t - 1.0]);
+        for i in 0..230 {
+            let t = i as f64 * 0.013;
+            pts.push([t, 2.013]);
+            pts.push([3.007, t - 1.0]);
         }
-        let mut field = Field::new(0.05, 0.05);
+        let mut field = Field::new(0.025, 0.025);
         field.insert(&pts);
-        // Hits mark whole cells, so the optimum sits within half a cell of the truth; from an
-        // offset guess refinement must reach the same optimum as from the truth.
         let truth = Pose2::new(0.0, 0.0, 0.0);
-        let at_truth = refine(&field, &pts, truth, (0.0, 0.0), 30).pose;
-        assert!(at_truth.distance_to(&truth) < 0.5 * 0.05 * 1.5, "{at_truth:?}");
-        let guess = Pose2::new(0.04, -0.03, 0.02);
-        let out = refine(&field, &pts, guess, (0.0, 0.0), 30);
-        assert!(out.pose.distance_to(&at_truth) < 0.01 && (out.pose.theta - at_truth.theta).abs() < 0.005, "{:?} vs {at_truth:?}", out.pose);
-        // Every point lies on a cell corner, r/√2 from the centres the field is kept at: exp(−(r²/2)/2σ²) = 0.78.
-        assert!(out.score > 0.75, "{}", out.score);
+        for guess in [truth, Pose2::new(0.02, -0.015, 0.01)] {
+            let out = refine(&field, &pts, guess, (0.0, 0.0), 30);
+            assert!(out.pose.distance_to(&truth) < 0.008 && out.pose.theta.abs() < 0.004, "from {guess:?}: {out:?}");
+            assert!(out.score > 0.9, "{}", out.score);
+        }
     }
 }
