@@ -27,6 +27,8 @@ pub struct Field {
     /// Per cell, the sum of the hits in it (x, y, relative to the cell's lower-left corner) and
     /// their count: the field is splatted from each cell's mean hit.
     sums: Vec<[f32; 3]>,
+    /// The cells holding hits, so a re-splat visits only them.
+    hit_cells: Vec<(i64, i64)>,
 }
 
 /// Cells added around the grid when it must grow, so growing is rare.
@@ -47,7 +49,7 @@ impl Field {
                 }
             }
         }
-        Field { resolution, origin: [0.0, 0.0], width: 0, height: 0, cells: Vec::new(), kernel, inv_two_sigma2: 1.0 / (2.0 * sigma * sigma), sums: Vec::new() }
+        Field { resolution, origin: [0.0, 0.0], width: 0, height: 0, cells: Vec::new(), kernel, inv_two_sigma2: 1.0 / (2.0 * sigma * sigma), sums: Vec::new(), hit_cells: Vec::new() }
     }
 
     /// Cell of a point (may be off the grid).
@@ -95,6 +97,9 @@ impl Field {
             }
         }
         self.sums = sums;
+        for c in &mut self.hit_cells {
+            *c = (c.0 - gx0, c.1 - gy0);
+        }
         self.origin = [self.origin[0] + gx0 as f64 * r, self.origin[1] + gy0 as f64 * r];
         self.width = width;
         self.height = height;
@@ -125,6 +130,9 @@ impl Field {
             let s = &mut self.sums[cy as usize * self.width + cx as usize];
             s[0] += (p[0] - ox) as f32;
             s[1] += (p[1] - oy) as f32;
+            if s[2] == 0.0 {
+                self.hit_cells.push((cx, cy));
+            }
             s[2] += 1.0;
         }
         // Re-splat every cell's mean hit: the noise of the hits averages out (thesis §4: the
@@ -132,16 +140,12 @@ impl Field {
         // as the noise, on which the matcher slides (issue 12: a robot standing still drifted
         // 0.25° in 16 s on 2.5 cm submaps).
         self.cells.iter_mut().for_each(|c| *c = 0.0);
-        for iy in 0..self.height {
-            for ix in 0..self.width {
-                let s = self.sums[iy * self.width + ix];
-                if s[2] == 0.0 {
-                    continue;
-                }
-                let (ox, oy) = (self.origin[0] + ix as f64 * r, self.origin[1] + iy as f64 * r);
-                let mean = [ox + f64::from(s[0] / s[2]), oy + f64::from(s[1] / s[2])];
-                self.splat(ix as i64, iy as i64, mean);
-            }
+        for k in 0..self.hit_cells.len() {
+            let (ix, iy) = self.hit_cells[k];
+            let s = self.sums[iy as usize * self.width + ix as usize];
+            let (ox, oy) = (self.origin[0] + ix as f64 * r, self.origin[1] + iy as f64 * r);
+            let mean = [ox + f64::from(s[0] / s[2]), oy + f64::from(s[1] / s[2])];
+            self.splat(ix, iy, mean);
         }
     }
 
