@@ -3,7 +3,8 @@
 //! the sweep + SHIFT), compared with the true map. Separates pose error from grid error, and
 //! tests what the scan stamp means: with the right meaning SHIFT = 0 is best.
 //!
-//! `cargo run -p perception --example truth_grid -- DRIVE.mcap TRUE.yaml RESOLUTION SHIFT_S [per-beam|stamp]`
+//! `cargo run -p perception --example truth_grid -- DRIVE.mcap TRUE.yaml RESOLUTION SHIFT_S [per-beam|stamp] [all|still|straight|turn]`
+//! (env `MOUNT_DX`: move the laser mount along x, m; `TRUTH_TXT`: also write the truth as `t x y θ` lines).
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a diagnostic: a failure is a message
 
 use std::path::Path;
@@ -77,7 +78,7 @@ fn main() {
             let (x, y) = base.inverse().compose(&beam_base).compose(&mount).transform_point(r * a.cos(), r * a.sin());
             points.push([x, y]);
         }
-        scans.push(ScanInput { stamp: stamp as f64 * 1e-9, odom: base, points, base_from_laser: mount });
+        scans.push(ScanInput { stamp: stamp as f64 * 1e-9, odom: base, points, beam_times: Vec::new(), base_from_laser: mount });
         poses.push(base);
     }
     let grid = occupancy::grid(&scans, &poses, resolution, 5.6).unwrap();
