@@ -76,7 +76,7 @@ fn f(v: &serde_json::Value, key: &str) -> f64 {
 }
 
 #[test]
-#[ignore = "issue 12, not passing yet: measured 16 Dec 2026 the built 2 cm map covered 97.6 % of true wall cells but 4.85 % of its occupied cells lay in true free space (target ≤ 2 %), and the run on a built map has not yet arrived"]
+#[ignore = "issue 12, not passing yet: measured 16 Dec 2026 13:12 (load 8) the thesis run on the built map arrived (5.6 mm, 0.53°, no collision) and the built 2 cm map covered 96.7 % of true wall cells, but 5.8 % of its occupied cells lay in true free space (target ≤ 2 %)"]
 fn drive_build_and_navigate_on_the_built_map() {
     for name in ["sim", "perception", "rt-loop"] {
         bin(name);
