@@ -76,7 +76,7 @@ fn f(v: &serde_json::Value, key: &str) -> f64 {
 }
 
 #[test]
-#[ignore = "issue 12, not passing yet: measured 16 Dec 2026 13:12 (load 8) the thesis run on the built map arrived (5.6 mm, 0.53°, no collision) and the built 2 cm map covered 96.7 % of true wall cells, but 5.8 % of its occupied cells lay in true free space (target ≤ 2 %)"]
+#[ignore = "issue 12, not passing yet: measured 16 Dec 2026 in two runs (load 8, load 3): the built 2 cm map covered 96.7 % / 97.6 % of true wall cells but 5.8 % / 9.4 % of its occupied cells lay in true free space (target ≤ 2 %); the thesis run on the built map arrived without collision, 5.6 mm / 0.53° and 12.1 mm / 0.20° from the goal (target 1 cm / 1°)"]
 fn drive_build_and_navigate_on_the_built_map() {
     for name in ["sim", "perception", "rt-loop"] {
         bin(name);
