@@ -12,6 +12,7 @@ use shared_types::{Pose2, Stamp};
 
 use crate::controller::{Controller, Output};
 use crate::io::{Io, IoError, Seen};
+use crate::relay::RelaySetup;
 use crate::motor::{Motor, OpenError, PwmSysfs, SimMotor};
 use crate::rt_setup::{self, RtError, RtGuard};
 use crate::timing::{HistogramError, Input, TimingStats};
@@ -72,9 +73,14 @@ impl RtLoop {
     pub fn configure(opts: &Options) -> Result<RtLoop, ConfigureError> {
         let cfg = &opts.config;
         let backend = opts.motor.unwrap_or(cfg.motor.backend);
-        // The relay runs below the cycle's priority, so it never delays a cycle.
-        let relay_priority = opts.realtime.then_some((cfg.realtime.priority - 10).max(1));
-        let mut io = Io::open(&opts.prefix, backend == MotorBackend::Sim, relay_priority)?;
+        // The relay runs below the cycle's priority on the cycle's core, so it never delays a
+        // cycle and its poll window takes no core from anyone else.
+        let relay = RelaySetup {
+            priority: opts.realtime.then_some((cfg.realtime.priority - 10).max(1)),
+            core: opts.realtime.then_some(cfg.realtime.core),
+            poll_window_ns: cfg.realtime.relay_poll_window_us * 1000,
+        };
+        let mut io = Io::open(&opts.prefix, backend == MotorBackend::Sim, relay)?;
         let motor = match (backend, io.take_motor()) {
             (MotorBackend::Sim, Some(duties)) => Motor::Sim(SimMotor::new(duties)),
             (MotorBackend::Sim, None) => return Err(ConfigureError::Io(IoError::Node("no sim/motor queue".into()))),
@@ -238,6 +244,12 @@ impl RtLoop {
     /// The timing statistics so far.
     pub fn timing(&self) -> &TimingStats {
         &self.timing
+    }
+
+    /// The relay's record of where it was when it took each input (once; benchmarks drain it,
+    /// `examples/input_latency.rs`). Configure time.
+    pub fn take_relay_trace(&mut self) -> Option<crate::spsc::Consumer<crate::relay_trace::TraceRecord>> {
+        self.io.take_trace()
     }
 
     /// Outputs dropped because the relay thread fell behind.

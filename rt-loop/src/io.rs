@@ -6,10 +6,11 @@ use shared_types::channels::{CommandKind, MotorDuties, Odometry, Status, TimingB
 use shared_types::Stamp;
 
 use crate::controller::Controller;
-use crate::relay::{self, CycleSide, RelayThread};
+use crate::relay::{self, CycleSide, RelaySetup, RelayThread};
 // Defined beside the ports that fail with it; `io` depends on `relay`, never the reverse.
 pub use crate::relay::IoError;
-use crate::spsc::Producer;
+use crate::relay_trace::TraceRecord;
+use crate::spsc::{Consumer, Producer};
 
 /// What the cycle read, for its timing record.
 #[derive(Debug, Clone, Copy, Default)]
@@ -36,14 +37,19 @@ pub struct Io {
 impl Io {
     /// Starts the relay thread, which opens every channel under `prefix` (with `sim/motor` when
     /// `with_motor`) and connects to the peers that exist now.
-    pub fn open(prefix: &str, with_motor: bool, relay_priority: Option<i32>) -> Result<Io, IoError> {
-        let (rings, thread) = relay::spawn(prefix, with_motor, relay_priority)?;
+    pub fn open(prefix: &str, with_motor: bool, relay: RelaySetup) -> Result<Io, IoError> {
+        let (rings, thread) = relay::spawn(prefix, with_motor, relay)?;
         Ok(Io { rings, thread, seen: Seen::default() })
     }
 
     /// The `sim/motor` producer, for the sim backend (once).
     pub fn take_motor(&mut self) -> Option<Producer<MotorDuties>> {
         self.rings.motor.take()
+    }
+
+    /// The relay's trace of where it took each input (once; for benchmarks).
+    pub fn take_trace(&mut self) -> Option<Consumer<TraceRecord>> {
+        self.rings.trace.take()
     }
 
     /// Sends what is queued and stops the relay thread (end of run; not real-time).

@@ -4,14 +4,17 @@
 //! real-time thread (README, "Real-time structure").
 //!
 //! When it runs (issue #17: an input must be used by the first cycle that starts after it was
-//! published): it waits on a WaitSet for `robot/rt_wake`, which perception notifies after each
-//! pose fix and safety verdict, and takes those inputs at once; and it ticks once per period
-//! [`LEAD_NS`] before the cycle's next deadline (the cycle publishes it), taking everything else
-//! (commands, plans, encoders) and sending the cycle's outputs. After a stall the tick skips to
-//! the next slot on that grid instead of running a catch-up burst.
+//! published): it waits (`ppoll`, ns timeout) for `robot/rt_wake`, which perception notifies
+//! after each pose fix and safety verdict, and takes those inputs at once; and it ticks once per
+//! period [`LEAD_NS`] before the cycle's next deadline (the cycle publishes it), taking
+//! everything else (commands, plans, encoders) and sending the cycle's outputs. With a poll
+//! window (`[realtime] relay_poll_window_us`) the tick comes that early and the relay then polls
+//! pose fixes, verdicts and commands until the cycle has run, so neither its wake latency nor
+//! the tick's work can make an input miss the cycle. After a stall the tick skips to the next
+//! slot on that grid instead of running a catch-up burst. `relay_trace.rs` records which pass
+//! took each input.
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::time::Duration;
 use std::sync::{mpsc, Arc};
 use std::thread::JoinHandle;
 
@@ -22,6 +25,7 @@ use iceoryx2::prelude::*;
 use shared_types::channels::{Command, EncoderCounts, MotorDuties, Odometry, PoseFix, Safety, Status, TimedPath, TimingBatch};
 use shared_types::{Channel, Stamp};
 
+use crate::relay_trace::{tracer, TraceRecord, TracedInput, Tracer, Via};
 use crate::spsc::{ring, Consumer, Producer};
 
 /// A channel could not be opened.
@@ -67,6 +71,8 @@ pub struct CycleSide {
     pub motor: Option<Producer<MotorDuties>>,
     /// The cycle's next deadline, for the relay's phase.
     pub next_deadline: NextDeadline,
+    /// Where the relay was when it took each input (for benchmarks; the cycle never reads it).
+    pub trace: Option<Consumer<TraceRecord>>,
 }
 
 /// The cycle's next deadline (ns, `CLOCK_MONOTONIC`; 0 before the first), shared with the relay
@@ -94,14 +100,14 @@ const MAX_WAKES_PER_TICK: u32 = 16;
 /// The relay's period when the cycle has not said its deadline yet (ns).
 const PERIOD_NS: u64 = 1_000_000;
 
-/// The relay's next tick after `now`: [`LEAD_NS`] before a deadline on the cycle's grid
+/// The relay's next tick after `now`: `lead_ns` ([`LEAD_NS`], or the poll window) before a deadline on the cycle's grid
 /// (`cycle_deadline` and whole periods from it), the first still ahead. After a stall, slots
 /// that passed are skipped, never run in a burst; before the cycle's first deadline, one period.
-pub fn next_tick(cycle_deadline: Stamp, now: Stamp, period_ns: u64) -> Stamp {
-    if cycle_deadline.nanos <= LEAD_NS {
+pub fn next_tick(cycle_deadline: Stamp, now: Stamp, period_ns: u64, lead_ns: u64) -> Stamp {
+    if cycle_deadline.nanos <= lead_ns {
         return now.add_nanos(period_ns);
     }
-    let slot = Stamp::from_nanos(cycle_deadline.nanos - LEAD_NS);
+    let slot = Stamp::from_nanos(cycle_deadline.nanos - lead_ns);
     if slot > now {
         return slot;
     }
@@ -120,6 +126,10 @@ struct RelaySide {
     motor: Consumer<MotorDuties>,
     /// The newest plan that found the ring full; sent first next tick (a plan is never lost).
     pending_path: Option<Box<TimedPath>>,
+    /// Where the relay was when it took each input.
+    trace: Tracer,
+    /// The cycle's next deadline.
+    deadline: NextDeadline,
 }
 
 struct Ports {
@@ -182,6 +192,26 @@ fn forward<T: Channel + Copy + Send>(sub: &Subscriber<ipc::Service, T, ()>, ring
     }
 }
 
+/// [`forward`] for the inputs whose latency is measured, each recorded in the trace with its
+/// seq and publish stamp (`stamps`). Returns whether anything came.
+fn forward_traced<T: Channel + Copy + Send>(
+    sub: &Subscriber<ipc::Service, T, ()>,
+    ring: &mut Producer<T>,
+    trace: &mut Tracer,
+    input: TracedInput,
+    deadline: &NextDeadline,
+    stamps: impl Fn(&T) -> (u64, Stamp),
+) -> bool {
+    let mut any = false;
+    while let Ok(Some(sample)) = sub.receive() {
+        ring.push(*sample);
+        let (seq, publish) = stamps(&sample);
+        trace.record(input, seq, publish, deadline.get());
+        any = true;
+    }
+    any
+}
+
 impl Ports {
     /// Takes everything received. Cheap when nothing came (one atomic check per subscriber).
     fn receive(&self, r: &mut RelaySide) {
@@ -196,10 +226,55 @@ impl Ports {
                 r.path.push(*sample);
             }
         }
-        forward(&self.pose_fix, &mut r.pose_fix);
-        forward(&self.safety, &mut r.safety);
+        self.receive_inputs(r);
         forward(&self.encoder, &mut r.encoder);
-        forward(&self.command, &mut r.command);
+    }
+
+    /// Takes the inputs the cycle must use in the first cycle after their publish: pose fixes,
+    /// safety verdicts, commands. What the poll window repeats.
+    fn receive_inputs(&self, r: &mut RelaySide) -> bool {
+        let (t, d) = (&mut r.trace, &r.deadline);
+        let fix = forward_traced(&self.pose_fix, &mut r.pose_fix, t, TracedInput::PoseFix, d, |f: &PoseFix| (f.seq, f.publish_stamp));
+        let safety = forward_traced(&self.safety, &mut r.safety, t, TracedInput::Safety, d, |s: &Safety| (s.seq, s.publish_stamp));
+        let command = forward_traced(&self.command, &mut r.command, t, TracedInput::Command, d, |c: &Command| (c.seq, c.stamp));
+        fix || safety || command
+    }
+
+    /// Waits until `robot/rt_wake` is readable or `timeout_ns` passed; true when readable.
+    /// `ppoll` on the listener's socket, because its timeout is an hrtimer at ns resolution:
+    /// iceoryx2 0.10's WaitSet rounds a timeout up to whole milliseconds (`epoll_wait`) and the
+    /// listener's own timed wait goes by socket timeouts in jiffies, either of which put the
+    /// relay's tick up to 1 ms after its slot, so inputs taken there waited a cycle (measured:
+    /// 105 of 197 stop commands late, issue #17).
+    fn wait_for_wake(&self, timeout_ns: u64) -> bool {
+        // SAFETY: the fd lives as long as the listener, which outlives this call; ppoll only
+        // reads it.
+        let fd = unsafe { self.wake.file_descriptor().native_handle() };
+        let mut pfd = libc::pollfd { fd, events: libc::POLLIN, revents: 0 };
+        let ts = libc::timespec { tv_sec: (timeout_ns / 1_000_000_000) as libc::time_t, tv_nsec: (timeout_ns % 1_000_000_000) as libc::c_long };
+        // SAFETY: one valid pollfd, a valid timespec, no signal mask change.
+        let n = unsafe { libc::ppoll(&mut pfd, 1, &ts, core::ptr::null()) };
+        n > 0 && pfd.revents & libc::POLLIN != 0
+    }
+
+    /// The poll window: takes pose fixes, safety verdicts and commands as they come until the
+    /// cycle has run past the deadline the tick was for (at most half a period after it, should
+    /// the cycle stall), so one published before the cycle reads is not left for the next tick.
+    fn poll_until_read(&self, r: &mut RelaySide) {
+        let d = r.deadline.get();
+        if d.is_zero() {
+            return;
+        }
+        let cap = d.add_nanos(PERIOD_NS / 2);
+        r.trace.pass = (Via::Poll, Stamp::now());
+        while r.deadline.get() == d && Stamp::now() < cap {
+            self.receive_inputs(r);
+            core::hint::spin_loop();
+        }
+        // What the notifications announced was taken here: drain them (then a last look, for one
+        // that came between), or the next wait returns at once.
+        let _ = self.wake.try_wait(|_| {});
+        self.receive_inputs(r);
     }
 
     /// A refused send (a slow subscriber) is that subscriber's loss, never the cycle's.
@@ -225,6 +300,19 @@ impl Ports {
     }
 }
 
+/// How the relay thread runs.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct RelaySetup {
+    /// SCHED_FIFO priority (best effort); `None`: normal.
+    pub priority: Option<i32>,
+    /// Pinned to this core (best effort): the cycle's, so the poll window spins where only the
+    /// cycle runs (`isolcpus` on the robot) and never takes a core from a publisher, which it
+    /// would starve under SCHED_FIFO until the window ends (issue #17).
+    pub core: Option<usize>,
+    /// The poll window (ns, 0: off); see [`spawn`].
+    pub poll_window_ns: u64,
+}
+
 /// The running relay; [`RelayThread::finish`] (or drop) sends what is queued and joins.
 pub struct RelayThread {
     stop: Arc<AtomicBool>,
@@ -233,7 +321,15 @@ pub struct RelayThread {
 
 /// Opens all ports on a new thread (SCHED_FIFO at `priority` when given, best effort) and
 /// returns once they exist or failed. Configure time.
-pub fn spawn(prefix: &str, with_motor: bool, priority: Option<i32>) -> Result<(CycleSide, RelayThread), IoError> {
+///
+/// `poll_window_ns` > 0: the tick comes that long before the deadline and, after its work, the
+/// relay polls the pose-fix, safety and command subscribers until the cycle has run (its
+/// deadline advances), so an input published up to the cycle's read reaches it (issue #17).
+/// That busy wait costs about `poll_window_ns` + the cycle's wake latency and compute of one
+/// core per period. 0: no polling (inputs between the tick and the read wait a cycle unless
+/// the event wake is quick enough).
+pub fn spawn(prefix: &str, with_motor: bool, setup: RelaySetup) -> Result<(CycleSide, RelayThread), IoError> {
+    let RelaySetup { priority, core, poll_window_ns } = setup;
     let (command_tx, command) = ring(64, Command::default());
     let (path_tx, path) = ring(2, TimedPath::EMPTY);
     let (pose_fix_tx, pose_fix) = ring(64, PoseFix::default());
@@ -243,6 +339,8 @@ pub fn spawn(prefix: &str, with_motor: bool, priority: Option<i32>) -> Result<(C
     let (status, status_rx) = ring(64, Status::default());
     let (timing, timing_rx) = ring(16, TimingBatch::EMPTY);
     let (motor, motor_rx) = ring(1024, MotorDuties::default());
+    let (trace, trace_rx) = tracer();
+    let next_deadline = NextDeadline::default();
     let mut relay = RelaySide {
         command: command_tx,
         path: path_tx,
@@ -254,10 +352,12 @@ pub fn spawn(prefix: &str, with_motor: bool, priority: Option<i32>) -> Result<(C
         timing: timing_rx,
         motor: motor_rx,
         pending_path: None,
+        trace,
+        deadline: next_deadline.clone(),
     };
     let stop = Arc::new(AtomicBool::new(false));
-    let next_deadline = NextDeadline::default();
     let deadline = next_deadline.clone();
+    let lead_ns = if poll_window_ns > 0 { poll_window_ns } else { LEAD_NS };
     let (ready_tx, ready_rx) = mpsc::channel();
     let (prefix, thread_stop) = (prefix.to_string(), stop.clone());
     let handle = std::thread::Builder::new()
@@ -268,6 +368,10 @@ pub fn spawn(prefix: &str, with_motor: bool, priority: Option<i32>) -> Result<(C
                 // SAFETY: valid param, calling thread. Failure leaves it at normal priority.
                 unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
             }
+            if let Some(core) = core {
+                // Best effort, like the priority: unpinned it still works, only less well.
+                let _ = crate::rt_setup::pin(core);
+            }
             let ports = match open_ports(&prefix, with_motor) {
                 Ok(p) => p,
                 Err(e) => {
@@ -277,43 +381,33 @@ pub fn spawn(prefix: &str, with_motor: bool, priority: Option<i32>) -> Result<(C
             };
             // Connect to the publishers that exist before the cycle starts.
             ports.receive(&mut relay);
-            let waitset = WaitSetBuilder::new().signal_handling_mode(SignalHandlingMode::Disabled).create::<ipc::Service>();
-            let guard = waitset.as_ref().ok().and_then(|w| w.attach_notification(&ports.wake).ok());
             let _ = ready_tx.send(Ok(()));
-            let mut tick = next_tick(deadline.get(), Stamp::now(), PERIOD_NS);
+            let mut tick = next_tick(deadline.get(), Stamp::now(), PERIOD_NS, lead_ns);
             // Wakes since the last tick: more than a handful per period means the listener stays
             // readable (a broken peer); then sleep to the tick rather than spin under SCHED_FIFO.
             let mut wakes = 0u32;
             while !thread_stop.load(Ordering::Acquire) {
                 let now = Stamp::now();
                 if now >= tick {
+                    relay.trace.pass = (Via::Tick, now);
                     ports.receive(&mut relay);
                     ports.send(&mut relay);
-                    tick = next_tick(deadline.get(), Stamp::now(), PERIOD_NS);
+                    if poll_window_ns > 0 {
+                        ports.poll_until_read(&mut relay);
+                    }
+                    tick = next_tick(deadline.get(), Stamp::now(), PERIOD_NS, lead_ns);
                     wakes = 0;
                     continue;
                 }
                 wakes += 1;
-                let woken = match (&waitset, &guard) {
-                    (Ok(waitset), Some(guard)) if wakes <= MAX_WAKES_PER_TICK => waitset
-                        .wait_and_process_once_with_timeout(
-                            |id| {
-                                if id.has_event_from(guard) {
-                                    // Level-triggered: drain, or the next wait returns at once.
-                                    let _ = ports.wake.try_wait(|_| {});
-                                }
-                                CallbackProgression::Continue
-                            },
-                            Duration::from_nanos(tick.nanos_since(now)),
-                        )
-                        .is_ok(),
-                    _ => false,
-                };
-                if woken {
-                    // Woken by perception (or the timeout, then the tick follows at once).
+                if wakes <= MAX_WAKES_PER_TICK && ports.wait_for_wake(tick.nanos_since(now)) {
+                    // Woken by perception: drain the notifications (level-triggered, or the next
+                    // wait returns at once), then take what they announced.
+                    let _ = ports.wake.try_wait(|_| {});
+                    relay.trace.pass = (Via::Wake, Stamp::now());
                     ports.receive(&mut relay);
-                } else {
-                    // No WaitSet (or it keeps waking): the grid alone, sleeping to the tick.
+                } else if Stamp::now() < tick {
+                    // The listener keeps waking (or cannot be waited on): the grid alone.
                     let ts = tick.to_timespec();
                     // SAFETY: valid timespec, absolute sleep; EINTR only means an early wake.
                     unsafe { libc::clock_nanosleep(libc::CLOCK_MONOTONIC, libc::TIMER_ABSTIME, &ts, core::ptr::null_mut()) };
@@ -322,7 +416,7 @@ pub fn spawn(prefix: &str, with_motor: bool, priority: Option<i32>) -> Result<(C
             ports.send(&mut relay);
         })
         .map_err(|e| IoError::Node(format!("cannot start the relay thread: {e}")))?;
-    let cycle = CycleSide { command, path, pose_fix, safety, encoder, odometry, status, timing, motor: with_motor.then_some(motor), next_deadline };
+    let cycle = CycleSide { command, path, pose_fix, safety, encoder, odometry, status, timing, motor: with_motor.then_some(motor), next_deadline, trace: Some(trace_rx) };
     match ready_rx.recv() {
         Ok(Ok(())) => Ok((cycle, RelayThread { stop, handle: Some(handle) })),
         Ok(Err(e)) => Err(e),
@@ -356,13 +450,15 @@ mod tests {
         let d = Stamp::from_nanos(1_000 * ms);
         let slot = Stamp::from_nanos(d.nanos - LEAD_NS);
         // Ahead of the slot before the cycle's deadline: that slot.
-        assert_eq!(next_tick(d, Stamp::from_nanos(slot.nanos - 1), ms), slot);
-        assert_eq!(next_tick(d, Stamp::from_nanos(slot.nanos - 300_000), ms), slot);
+        assert_eq!(next_tick(d, Stamp::from_nanos(slot.nanos - 1), ms, LEAD_NS), slot);
+        assert_eq!(next_tick(d, Stamp::from_nanos(slot.nanos - 300_000), ms, LEAD_NS), slot);
         // At or past it (the cycle has not moved its deadline yet): the next slot on the grid.
-        assert_eq!(next_tick(d, slot, ms), slot.add_nanos(ms));
+        assert_eq!(next_tick(d, slot, ms, LEAD_NS), slot.add_nanos(ms));
         // 50 ms behind after a stall: the next slot ahead, not fifty in a burst.
-        assert_eq!(next_tick(d, d.add_nanos(50 * ms + ms / 2), ms), slot.add_nanos(51 * ms));
+        assert_eq!(next_tick(d, d.add_nanos(50 * ms + ms / 2), ms, LEAD_NS), slot.add_nanos(51 * ms));
+        // A poll window of 300 µs leads by that much instead.
+        assert_eq!(next_tick(d, Stamp::from_nanos(d.nanos - 400_000), ms, 300_000), Stamp::from_nanos(d.nanos - 300_000));
         // Before the cycle's first deadline: one period from now.
-        assert_eq!(next_tick(Stamp::ZERO, d, ms), d.add_nanos(ms));
+        assert_eq!(next_tick(Stamp::ZERO, d, ms, LEAD_NS), d.add_nanos(ms));
     }
 }

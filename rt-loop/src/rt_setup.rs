@@ -60,7 +60,8 @@ fn set_fifo(priority: i32) -> Result<(), RtError> {
     Ok(())
 }
 
-fn pin(core: usize) -> Result<(), RtError> {
+/// Pins the calling thread to `core` (also the relay thread's, `relay.rs`).
+pub(crate) fn pin(core: usize) -> Result<(), RtError> {
     let ids = core_affinity::get_core_ids().unwrap_or_default();
     let Some(id) = ids.into_iter().find(|c| c.id == core) else {
         return Err(RtError { step: "pin core", reason: format!("core {core} is not available to this process") });

@@ -97,6 +97,11 @@ fn out_of_range_value_is_named_with_its_line() {
     let e = parse_as::<RtLoopConfig>("rt-loop.toml", &bad);
     assert_eq!(e.key.as_deref(), Some("realtime.priority"), "{e}");
 
+    let bad = replace(&text, "relay_poll_window_us = 200", "relay_poll_window_us = 900");
+    let e = parse_as::<RtLoopConfig>("rt-loop.toml", &bad);
+    assert_eq!(e.key.as_deref(), Some("realtime.relay_poll_window_us"), "{e}");
+    assert!(e.reason.contains("0 (off) or in 50…500"), "{e}");
+
     let (_, text) = shipped("perception.toml");
     let bad = replace(&text, "median_window = 5", "median_window = 4");
     let e = parse_as::<PerceptionConfig>("perception.toml", &bad);

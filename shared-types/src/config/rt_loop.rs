@@ -165,6 +165,12 @@ pub struct Realtime {
     pub lock_memory: bool,
     /// Hold `/dev/cpu_dma_latency` at 0 while running.
     pub cpu_dma_latency: bool,
+    /// The relay's poll window (µs, 0 = off): it ticks this long before each deadline and then
+    /// polls the pose-fix, safety and command subscribers until the cycle has run, so an input
+    /// published up to the cycle's read is used by that cycle (issue #17). Costs about this
+    /// plus the cycle's wake latency of one core per period.
+    #[serde(default)]
+    pub relay_poll_window_us: u64,
 }
 
 /// Motor backend names.
@@ -257,6 +263,12 @@ impl Validate for RtLoopConfig {
         p.positive("safety.verdict_max_age_s", s.verdict_max_age_s);
         // Longer than a second of driving blind is not a deadman any more.
         p.in_range("manual.deadman_s", self.manual.deadman_s, 0.01, 1.0);
+        // Under 50 µs the tick's own wake latency outlasts the window; over half a period the
+        // relay spins more than it sleeps.
+        let w = self.realtime.relay_poll_window_us;
+        if w != 0 && !(50..=500).contains(&w) {
+            p.push("realtime.relay_poll_window_us", format!("must be 0 (off) or in 50…500, got {w}"));
+        }
         if !(1..=99).contains(&self.realtime.priority) {
             p.push("realtime.priority", format!("must be in 1…99 (SCHED_FIFO), got {}", self.realtime.priority));
         }

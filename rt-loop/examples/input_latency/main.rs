@@ -2,10 +2,15 @@
 //! through real iceoryx2 channels and the relay thread. A stand-in perception publishes a pose
 //! fix and a safety verdict every 100 ms at a random phase against the cycle, each followed by
 //! the `robot/rt_wake` notification as perception does; a stand-in operator sends a stop
-//! command every 100 ms (no notification: `robot` does not send one). Prints rt-loop's
+//! command every 100 ms, notified as `robot` (`bringup/src/link.rs`) does. Prints rt-loop's
 //! `--timing-summary` figures: publish → the wake of the first cycle that used it, and stop →
 //! neutral duties written. The real-time setup runs best-effort, as in the binary.
-//! `cargo run --release -p rt-loop --example input_latency [-- SECONDS]`
+//! Then, per input, why the late ones were late: the relay's trace (`relay_trace.rs`) joined
+//! with the cycles' timing records ([`why`]).
+//! `cargo run --release -p rt-loop --example input_latency [-- SECONDS [POLL_WINDOW_US]]`
+//! (`POLL_WINDOW_US`: `[realtime] relay_poll_window_us` for this run; default the shipped one).
+
+mod why;
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -14,7 +19,7 @@ use std::time::{Duration, Instant};
 use iceoryx2::prelude::*;
 use rt_loop::{Options, RtLoop};
 use shared_types::channel::open;
-use shared_types::channels::{rt_wake, Command, CommandKind, PoseFix, Safety};
+use shared_types::channels::{rt_wake, Command, CommandKind, CycleRecord, PoseFix, Safety, TimingBatch};
 use shared_types::config::rt_loop::MotorBackend;
 use shared_types::config::{self, repo_configs_dir};
 use shared_types::{Pose2, Stamp};
@@ -48,6 +53,7 @@ fn peers(prefix: String, seconds: f64, stop: Arc<AtomicBool>) -> anyhow::Result<
             }
             _ => {
                 command.send_copy(Command::new(CommandKind::Stop, Pose2::default(), k))?;
+                let _ = wake.notify();
             }
         }
     }
@@ -55,11 +61,35 @@ fn peers(prefix: String, seconds: f64, stop: Arc<AtomicBool>) -> anyhow::Result<
     Ok(())
 }
 
+/// Every cycle record on `robot/timing` until `stop`.
+fn timing_records(prefix: String, stop: Arc<AtomicBool>) -> anyhow::Result<Vec<CycleRecord>> {
+    let node = NodeBuilder::new().signal_handling_mode(SignalHandlingMode::Disabled).create::<ipc::Service>()?;
+    let sub = open::<ipc::Service, TimingBatch>(&node, &prefix)?.subscriber_builder().create()?;
+    let mut out = Vec::new();
+    while !stop.load(Ordering::Relaxed) {
+        while let Some(batch) = sub.receive()? {
+            out.extend_from_slice(batch.valid_records());
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    while let Some(batch) = sub.receive()? {
+        out.extend_from_slice(batch.valid_records());
+    }
+    Ok(out)
+}
+
 fn main() -> anyhow::Result<()> {
     let seconds: f64 = std::env::args().nth(1).map(|s| s.parse()).transpose()?.unwrap_or(30.0);
+    let poll_us: Option<u64> = std::env::args().nth(2).map(|s| s.parse()).transpose()?;
     let prefix = format!("rt_input_latency_{}", std::process::id());
+    let mut config: shared_types::config::RtLoopConfig = config::load(&repo_configs_dir().join("rt-loop.toml"))?;
+    if let Some(us) = poll_us {
+        config.realtime.relay_poll_window_us = us;
+    }
+    println!("relay poll window {} µs", config.realtime.relay_poll_window_us);
     let opts = Options {
-        config: config::load(&repo_configs_dir().join("rt-loop.toml"))?,
+        config,
         robot: config::load(&repo_configs_dir().join("robot.toml"))?,
         prefix: prefix.clone(),
         motor: Some(MotorBackend::Null),
@@ -70,23 +100,37 @@ fn main() -> anyhow::Result<()> {
     // and core. They start publishing once the loop runs.
     let stop = Arc::new(AtomicBool::new(false));
     let peer = {
-        let stop = stop.clone();
+        let (stop, prefix) = (stop.clone(), prefix.clone());
         std::thread::spawn(move || {
             std::thread::sleep(Duration::from_millis(500));
             peers(prefix, seconds, stop)
         })
     };
+    let collector = {
+        let stop = stop.clone();
+        std::thread::spawn(move || {
+            std::thread::sleep(Duration::from_millis(200));
+            timing_records(prefix, stop)
+        })
+    };
     let mut rt = RtLoop::configure(&opts)?;
+    let mut trace = rt.take_relay_trace().ok_or_else(|| anyhow::anyhow!("no relay trace"))?;
     for warning in &rt.rt.warnings {
         eprintln!("warning: {warning}; best-effort");
     }
     rt.run(&stop, None, None);
     rt.finish();
     peer.join().map_err(|_| anyhow::anyhow!("the peer thread panicked"))??;
+    let mut cycles = collector.join().map_err(|_| anyhow::anyhow!("the timing thread panicked"))??;
+    let mut records = Vec::new();
+    while let Some(r) = trace.pop() {
+        records.push(r);
+    }
     let s = rt.timing().summary();
     println!("cycles {} overruns {}  wake p50 {:.1} µs p99 {:.1} µs max {:.1} µs", s.cycles, s.overruns, s.wake_p50_us, s.wake_p99_us, s.wake_max_us);
     println!("pose fix → applied (n {}): p50 {:.0} µs  p99 {:.0} µs  max {:.0} µs  not in the first cycle after publish: {}", s.pose_fixes, s.pose_fix_to_applied_p50_us, s.pose_fix_to_applied_p99_us, s.pose_fix_to_applied_max_us, s.pose_fixes_late);
     println!("safety → applied   (n {}): p50 {:.0} µs  p99 {:.0} µs  max {:.0} µs  not in the first cycle after publish: {}", s.safety_verdicts, s.safety_to_applied_p50_us, s.safety_to_applied_p99_us, s.safety_to_applied_max_us, s.safety_verdicts_late);
     println!("stop → neutral     (n {}): p50 {:.0} µs  p99 {:.0} µs  max {:.0} µs  not in the first cycle after publish: {}", s.stops, s.stop_to_neutral_p50_us, s.stop_to_neutral_p99_us, s.stop_to_neutral_max_us, s.stops_late);
+    why::report(&records, &mut cycles);
     Ok(())
 }
