@@ -57,6 +57,9 @@ const DISTANCE_M: (f64, f64) = (1.0, 4.0);
 const POSE_MARGIN_M: f64 = 0.12;
 /// Nothing appears or paces this close to the start or the goal (m).
 const KEEP_OUT_M: f64 = 0.7;
+/// How long a disc paces across the path before it stands aside (s): about as long as the
+/// robot needs to pass it, so it crosses the robot's way several times but a run can end.
+const MOVER_ACTIVE_S: (f64, f64) = (20.0, 60.0);
 
 /// The `kidnap` fault (issue 13) in about one run of seven: the true robot turned in place by
 /// 35–90° either way at 3–12 s, nothing told (perception must notice LOST, stand, relocalise and
@@ -201,18 +204,25 @@ pub fn generate(dir: &Path, index: usize, seed: u64, map: &SoakMap, robot: &Path
             if !(on_map(ax, ay) && on_map(bx, by) && away(ax, ay) && away(bx, by)) {
                 continue;
             }
-            // Back and forth across the path for 10 minutes at `speed`, starting at a random
-            // point of a leg. (It used to start at an end and reach the other one after the
-            // random phase: a first leg of up to 2 m/s, faster than anything the robot can avoid.)
+            // Back and forth across the path at `speed` for MOVER_ACTIVE_S, starting at a random
+            // point of a leg, then standing at the end it reached, off the path. (It used to start
+            // at an end and reach the other one after the random phase: a first leg of up to
+            // 2 m/s, faster than anything the robot can avoid. And it used to pace for 10 minutes:
+            // a scripted disc does not stop for a standing robot, so it drove through it on every
+            // pass and the robot waited out the soak's timeout; seed 1 runs 5 and 9.)
+            let active_s = rng.random_range(MOVER_ACTIVE_S.0..MOVER_ACTIVE_S.1);
             let leg = 2.0 * half / speed;
             let f = rng.random_range(0.0..1.0);
             let mut at_a = rng.random_bool(0.5);
             let ((fx, fy), (gx, gy)) = if at_a { ((bx, by), (ax, ay)) } else { ((ax, ay), (bx, by)) };
             let mut points = vec![format!("[0, {}, {}]", fx + (gx - fx) * f, fy + (gy - fy) * f)];
             let mut t = leg * (1.0 - f);
-            while t < 600.0 {
+            loop {
                 let (x, y) = if at_a { (ax, ay) } else { (bx, by) };
                 points.push(format!("[{t}, {x}, {y}]"));
+                if t >= active_s {
+                    break;
+                }
                 t += leg;
                 at_a = !at_a;
             }
@@ -308,6 +318,27 @@ mod tests {
                         assert!(v <= 0.2 + 1e-6, "{} moves at {v:.2} m/s at {t} s", o.name);
                     }
                 }
+            }
+        }
+        assert!(movers > 0, "no mover drawn in 12 scenarios");
+    }
+
+    #[test]
+    fn movers_stand_aside_after_pacing() {
+        let configs = shared_types::config::repo_configs_dir().join("fast");
+        let map = SoakMap { name: "lab".into(), yaml: configs.join("../../maps/lab.yaml") };
+        let dir = tempfile::tempdir().unwrap();
+        let (robot, perception) = (configs.join("robot.toml"), configs.join("perception.toml"));
+        let mut movers = 0;
+        for index in 0..12 {
+            let one = generate(dir.path(), index, 1, &map, &robot, &perception).unwrap();
+            for o in Scenario::load(&one.path).unwrap().world.obstacles().iter().filter(|o| o.name.starts_with("mover")) {
+                movers += 1;
+                // Moving during the first 20 s, standing after the longest pacing + one leg.
+                let a = o.centre(0.0).unwrap();
+                let moved = (1..40).filter_map(|k| o.centre(f64::from(k) * 0.5)).any(|b| (b.0 - a.0).hypot(b.1 - a.1) > 0.1);
+                assert!(moved, "{} does not cross in its first 20 s", o.name);
+                assert_eq!(o.centre(100.0), o.centre(500.0), "{} still moves after 100 s", o.name);
             }
         }
         assert!(movers > 0, "no mover drawn in 12 scenarios");

@@ -83,6 +83,9 @@ pub struct SoakSummary {
     pub other_collisions: usize,
     /// Runs that failed for another reason.
     pub other_failures: usize,
+    /// Of the failed runs: those that ended `done` within the tolerances, every contact not the
+    /// robot's fault (a scripted disc drove through it standing, a box appeared on it).
+    pub arrived_hit_by_others: usize,
     /// Largest final position error of the runs that ended `done` (m).
     pub worst_final_position_error_m: Option<f64>,
     /// Largest final heading error of those runs (deg).
@@ -90,6 +93,11 @@ pub struct SoakSummary {
     /// Successes per map.
     pub per_map: std::collections::BTreeMap<String, (usize, usize)>,
 }
+
+/// `robot run`'s tolerances for every soak run (its defaults: 2 cm, 1°).
+const POSITION_TOLERANCE_M: f64 = 0.02;
+/// Degrees.
+const HEADING_TOLERANCE_DEG: f64 = 1.0;
 
 fn parse_maps(text: &str) -> Result<Vec<SoakMap>> {
     let maps: Vec<SoakMap> = text
@@ -124,8 +132,8 @@ pub fn soak(args: &SoakArgs) -> Result<bool> {
             perception_map: None,
             scenario: Some(generated.path.clone()),
             config_dir: Some(args.config_dir.clone()),
-            position_tolerance: 0.02,
-            heading_tolerance: 1.0,
+            position_tolerance: POSITION_TOLERANCE_M,
+            heading_tolerance: HEADING_TOLERANCE_DEG,
             timeout: args.timeout,
             prefix: Some(format!("soak-{}-{}-{}", std::process::id(), args.seed, index + 1)),
             json: false,
@@ -223,6 +231,9 @@ fn summarise(runs: &[SoakRun]) -> SoakSummary {
         } else if r.collisions.is_empty() {
             s.other_failures += 1;
         }
+        if !r.success && r.outcome == "done" && !r.collisions.is_empty() && r.collisions.iter().all(|c| !c.robot_fault) && r.final_position_error_m <= POSITION_TOLERANCE_M && r.final_heading_error_deg <= HEADING_TOLERANCE_DEG {
+            s.arrived_hit_by_others += 1;
+        }
         s.robot_collisions += r.collisions.iter().filter(|c| c.robot_fault).count();
         s.other_collisions += r.collisions.iter().filter(|c| !c.robot_fault).count();
         if r.outcome == "done" {
@@ -240,7 +251,7 @@ fn print_summary(s: &SoakSummary, runs: &[SoakRun]) {
         println!("  {map:<8} {ok} of {n}");
     }
     println!("  timeouts {}, other failures {}", s.timeouts, s.other_failures);
-    println!("  collisions: {} the robot's fault, {} not", s.robot_collisions, s.other_collisions);
+    println!("  collisions: {} the robot's fault, {} not; {} failed runs arrived but were hit by others only", s.robot_collisions, s.other_collisions, s.arrived_hit_by_others);
     for r in runs {
         for c in &r.collisions {
             println!("    run {}: {} at ({:.2}, {:.2}), t = {:.1} s: {}", r.run, c.with, c.at[0], c.at[1], c.t_s, c.why);
