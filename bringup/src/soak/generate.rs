@@ -57,6 +57,9 @@ const DISTANCE_M: (f64, f64) = (1.0, 4.0);
 const POSE_MARGIN_M: f64 = 0.12;
 /// Nothing appears or paces this close to the start or the goal (m).
 const KEEP_OUT_M: f64 = 0.7;
+/// Where a disc stands aside, it keeps this far from every point of the route (m): beyond the
+/// too-close zone of a robot passing there.
+const PARK_CLEARANCE_M: f64 = 0.6;
 /// How long a disc paces across the path before it stands aside (s): about as long as the
 /// robot needs to pass it, so it crosses the robot's way several times but a run can end.
 const MOVER_ACTIVE_S: (f64, f64) = (20.0, 60.0);
@@ -204,6 +207,14 @@ pub fn generate(dir: &Path, index: usize, seed: u64, map: &SoakMap, robot: &Path
             if !(on_map(ax, ay) && on_map(bx, by) && away(ax, ay) && away(bx, by)) {
                 continue;
             }
+            // It stands aside at the end farther from the route, which must keep clear of the
+            // whole route (seed 1 run 5: parked 0.37 m from where the route bent back, the robot
+            // stood in a too-close stop beside it until the timeout).
+            let clearance = |x: f64, y: f64| route.iter().map(|q| (q.x - x).hypot(q.y - y)).fold(f64::INFINITY, f64::min);
+            let park_at_a = clearance(ax, ay) >= clearance(bx, by);
+            if clearance(ax, ay).max(clearance(bx, by)) < PARK_CLEARANCE_M {
+                continue;
+            }
             // Back and forth across the path at `speed` for MOVER_ACTIVE_S, starting at a random
             // point of a leg, then standing at the end it reached, off the path. (It used to start
             // at an end and reach the other one after the random phase: a first leg of up to
@@ -220,7 +231,7 @@ pub fn generate(dir: &Path, index: usize, seed: u64, map: &SoakMap, robot: &Path
             loop {
                 let (x, y) = if at_a { (ax, ay) } else { (bx, by) };
                 points.push(format!("[{t}, {x}, {y}]"));
-                if t >= active_s {
+                if t >= active_s && at_a == park_at_a {
                     break;
                 }
                 t += leg;
@@ -338,7 +349,11 @@ mod tests {
                 let a = o.centre(0.0).unwrap();
                 let moved = (1..40).filter_map(|k| o.centre(f64::from(k) * 0.5)).any(|b| (b.0 - a.0).hypot(b.1 - a.1) > 0.1);
                 assert!(moved, "{} does not cross in its first 20 s", o.name);
-                assert_eq!(o.centre(100.0), o.centre(500.0), "{} still moves after 100 s", o.name);
+                assert_eq!(o.centre(110.0), o.centre(500.0), "{} still moves after 110 s", o.name);
+                let (px, py) = o.centre(500.0).unwrap();
+                let s = Scenario::load(&one.path).unwrap();
+                let (start, goal) = (s.file.start.pose(), s.file.goal.pose());
+                assert!((px - start.x).hypot(py - start.y) >= PARK_CLEARANCE_M && (px - goal.x).hypot(py - goal.y) >= PARK_CLEARANCE_M, "{} stands too near the start or goal", o.name);
             }
         }
         assert!(movers > 0, "no mover drawn in 12 scenarios");
