@@ -97,7 +97,7 @@ fn out_of_range_value_is_named_with_its_line() {
     let e = parse_as::<RtLoopConfig>("rt-loop.toml", &bad);
     assert_eq!(e.key.as_deref(), Some("realtime.priority"), "{e}");
 
-    let bad = replace(&text, "relay_poll_window_us = 200", "relay_poll_window_us = 900");
+    let bad = replace(&text, "relay_poll_window_us = 0 ", "relay_poll_window_us = 900 ");
     let e = parse_as::<RtLoopConfig>("rt-loop.toml", &bad);
     assert_eq!(e.key.as_deref(), Some("realtime.relay_poll_window_us"), "{e}");
     assert!(e.reason.contains("0 (off) or in 50…500"), "{e}");

@@ -67,6 +67,8 @@ mod mapping;
 
 /// Model poses older than this are forgotten; rt-loop's own ring is ≥ 2 s (design.md).
 const HISTORY_S: f64 = 5.0;
+/// No odometry for this long: rt-loop is not running (it publishes every 1 ms cycle).
+const RT_LOOP_SILENT: Duration = Duration::from_millis(500);
 /// A scan later than the newest model pose by more than this gets no model guess.
 const MAX_EXTRAPOLATION_S: f64 = 0.25;
 /// Heartbeat period while no scans arrive.
@@ -195,6 +197,8 @@ pub fn run(args: Args) -> Result<()> {
     let stop = Arc::new(AtomicBool::new(false));
     let events = spawn_lidar(LidarDriver::new(lidar.clone()), stop.clone())?;
     let mut history = OdomHistory::new(HISTORY_S);
+    // When rt-loop's odometry last came (a global fix waits for it: run_global.rs `offer`).
+    let mut rt_heard: Option<std::time::Instant> = None;
     let mut initial_pose: Option<Pose2> = None;
     let mut last_fix: Option<Pose2> = None;
     let mut path_index = 0usize;
@@ -212,7 +216,10 @@ pub fn run(args: Args) -> Result<()> {
         while let Some(sample) = odometry.receive()? {
             let o = sample.payload();
             history.push(o.stamp, o.pose_in_map);
+            rt_heard = Some(std::time::Instant::now());
         }
+        // rt-loop publishes odometry every cycle: half a second without any is not running.
+        let rt_loop_up = rt_heard.is_some_and(|t| t.elapsed() < RT_LOOP_SILENT);
         while let Some(sample) = status.receive()? {
             path_index = sample.payload().path_index as usize;
         }
@@ -265,7 +272,7 @@ pub fn run(args: Args) -> Result<()> {
                 let Some(guess) = guess else {
                     // No trusted pose: the too-close verdict and the raw scan; the search thread
                     // gets the scan when it is free.
-                    global.offer(&scan, initial_pose, None);
+                    global.offer(&scan, initial_pose, None, rt_loop_up);
                     let result = unposed(&mut pipeline, &scan, path_index);
                     last_flags = publish_safety(&mut out, &scan, &result, false, lidar_ok, global.recovery.flags())?;
                     fill_record(&mut record, &scan, Pose2::default(), &result, picked);
@@ -315,7 +322,7 @@ pub fn run(args: Args) -> Result<()> {
                 }
                 // A missed scan is checked against the tracker's guess ("fits much better
                 // somewhere else"); a matched one against its match.
-                global.offer(&scan, initial_pose, Some(result.pose_fix.unwrap_or(guess)));
+                global.offer(&scan, initial_pose, Some(result.pose_fix.unwrap_or(guess)), rt_loop_up);
                 last_flags = publish_safety(&mut out, &scan, &result, true, lidar_ok, global.recovery.flags())?;
                 fill_record(&mut record, &scan, guess, &result, picked);
                 out.scan.loan_uninit()?.write_payload(*record).send()?;

@@ -20,18 +20,33 @@ pub(super) struct Global {
     pub recovery: Recovery,
     /// The last logged refusal's kind (its first words) and when it was logged.
     last_refusal: (String, Option<std::time::Instant>),
+    /// "Waiting for rt-loop" was logged.
+    waiting_logged: bool,
 }
 
 impl Global {
     pub fn new(relocaliser: Option<Relocaliser>, recovery: Recovery) -> Global {
-        Global { relocaliser, recovery, last_refusal: (String::new(), None) }
+        Global { relocaliser, recovery, last_refusal: (String::new(), None), waiting_logged: false }
     }
 
     /// Hands `scan` to the search thread when it is idle and the mode wants a search (`tracked`:
     /// the pose the tracker placed it at, for the "fits better elsewhere" check).
-    pub fn offer(&mut self, scan: &LidarScan, hint: Option<Pose2>, tracked: Option<Pose2>) {
+    ///
+    /// Only while rt-loop is heard (`rt_loop_heard`: its odometry came within the last moments):
+    /// a reset fix is one message, and an rt-loop that subscribes after it never gets it. The
+    /// launcher starts perception before rt-loop, so a fast first search used to publish the reset
+    /// into the void; rt-loop then drove its model from (0, 0, 0), and the tracker took that
+    /// odometry as its guess until the mismatch was flagged LOST (issue 18's depot runs, 2 of 5).
+    pub fn offer(&mut self, scan: &LidarScan, hint: Option<Pose2>, tracked: Option<Pose2>, rt_loop_heard: bool) {
         let Some(relocaliser) = self.relocaliser.as_mut() else { return };
         if !relocaliser.idle() {
+            return;
+        }
+        if !rt_loop_heard {
+            if !self.waiting_logged {
+                tracing::info!("global localisation waits for rt-loop (no robot/odometry yet): a reset fix must reach it");
+                self.waiting_logged = true;
+            }
             return;
         }
         if matches!(self.recovery.mode(), Mode::Tracking) && tracked.is_none() {
