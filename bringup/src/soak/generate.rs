@@ -310,17 +310,25 @@ mod tests {
         assert_eq!(scenario.world.obstacles().len(), one.boxes_placed + one.boxes_appearing + one.movers);
     }
 
-    #[test]
-    fn movers_never_move_faster_than_drawn() {
+    /// Twelve generated lab scenarios (seed 1) with how many movers each drew.
+    fn lab_scenarios() -> Vec<(Scenario, usize)> {
         let configs = shared_types::config::repo_configs_dir().join("fast");
         let map = SoakMap { name: "lab".into(), yaml: configs.join("../../maps/lab.yaml") };
         let dir = tempfile::tempdir().unwrap();
         let (robot, perception) = (configs.join("robot.toml"), configs.join("perception.toml"));
+        (0..12)
+            .map(|index| {
+                let one = generate(dir.path(), index, 1, &map, &robot, &perception).unwrap();
+                (Scenario::load(&one.path).unwrap(), one.movers)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn movers_never_move_faster_than_drawn() {
         let mut movers = 0;
-        for index in 0..12 {
-            let one = generate(dir.path(), index, 1, &map, &robot, &perception).unwrap();
-            let scenario = Scenario::load(&one.path).unwrap();
-            movers += one.movers;
+        for (scenario, drawn) in lab_scenarios() {
+            movers += drawn;
             for o in scenario.world.obstacles() {
                 for k in 0..600 {
                     let t = f64::from(k) * 0.5;
@@ -336,14 +344,10 @@ mod tests {
 
     #[test]
     fn movers_stand_aside_after_pacing() {
-        let configs = shared_types::config::repo_configs_dir().join("fast");
-        let map = SoakMap { name: "lab".into(), yaml: configs.join("../../maps/lab.yaml") };
-        let dir = tempfile::tempdir().unwrap();
-        let (robot, perception) = (configs.join("robot.toml"), configs.join("perception.toml"));
         let mut movers = 0;
-        for index in 0..12 {
-            let one = generate(dir.path(), index, 1, &map, &robot, &perception).unwrap();
-            for o in Scenario::load(&one.path).unwrap().world.obstacles().iter().filter(|o| o.name.starts_with("mover")) {
+        for (s, _) in lab_scenarios() {
+            let (start, goal) = (s.file.start.pose(), s.file.goal.pose());
+            for o in s.world.obstacles().iter().filter(|o| o.name.starts_with("mover")) {
                 movers += 1;
                 // Moving during the first 20 s, standing after the longest pacing + one leg.
                 let a = o.centre(0.0).unwrap();
@@ -351,8 +355,6 @@ mod tests {
                 assert!(moved, "{} does not cross in its first 20 s", o.name);
                 assert_eq!(o.centre(110.0), o.centre(500.0), "{} still moves after 110 s", o.name);
                 let (px, py) = o.centre(500.0).unwrap();
-                let s = Scenario::load(&one.path).unwrap();
-                let (start, goal) = (s.file.start.pose(), s.file.goal.pose());
                 assert!((px - start.x).hypot(py - start.y) >= PARK_CLEARANCE_M && (px - goal.x).hypot(py - goal.y) >= PARK_CLEARANCE_M, "{} stands too near the start or goal", o.name);
             }
         }
