@@ -290,7 +290,11 @@ impl Ports {
         while let Some(s) = r.status.pop() {
             let _ = self.status.send_copy(s);
         }
+        let trace = &mut r.trace;
         while r.timing.pop_with(|t| {
+            if trace.dumping() {
+                trace.cycles(t.valid_records());
+            }
             if let Ok(sample) = self.timing.loan_uninit() {
                 let _ = sample.write_payload(*t).send();
             }
@@ -414,6 +418,7 @@ pub fn spawn(prefix: &str, with_motor: bool, setup: RelaySetup) -> Result<(Cycle
                 }
             }
             ports.send(&mut relay);
+            relay.trace.write_dump();
         })
         .map_err(|e| IoError::Node(format!("cannot start the relay thread: {e}")))?;
     let cycle = CycleSide { command, path, pose_fix, safety, encoder, odometry, status, timing, motor: with_motor.then_some(motor), next_deadline, trace: Some(trace_rx) };

@@ -6,17 +6,17 @@
 //! `--timing-summary` figures: publish → the wake of the first cycle that used it, and stop →
 //! neutral duties written. The real-time setup runs best-effort, as in the binary.
 //! Then, per input, why the late ones were late: the relay's trace (`relay_trace.rs`) joined
-//! with the cycles' timing records ([`why`]).
+//! with the cycles' timing records (`rt_loop::relay_report`, which a real run's
+//! `RT_LOOP_RELAY_TRACE=FILE` dump also prints).
 //! `cargo run --release -p rt-loop --example input_latency [-- SECONDS [POLL_WINDOW_US]]`
 //! (`POLL_WINDOW_US`: `[realtime] relay_poll_window_us` for this run; default the shipped one).
-
-mod why;
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::*;
+use rt_loop::relay_trace::CycleTimes;
 use rt_loop::{Options, RtLoop};
 use shared_types::channel::open;
 use shared_types::channels::{rt_wake, Command, CommandKind, CycleRecord, PoseFix, Safety, TimingBatch};
@@ -121,7 +121,7 @@ fn main() -> anyhow::Result<()> {
     rt.run(&stop, None, None);
     rt.finish();
     peer.join().map_err(|_| anyhow::anyhow!("the peer thread panicked"))??;
-    let mut cycles = collector.join().map_err(|_| anyhow::anyhow!("the timing thread panicked"))??;
+    let cycles = collector.join().map_err(|_| anyhow::anyhow!("the timing thread panicked"))??;
     let mut records = Vec::new();
     while let Some(r) = trace.pop() {
         records.push(r);
@@ -131,6 +131,7 @@ fn main() -> anyhow::Result<()> {
     println!("pose fix → applied (n {}): p50 {:.0} µs  p99 {:.0} µs  max {:.0} µs  not in the first cycle after publish: {}", s.pose_fixes, s.pose_fix_to_applied_p50_us, s.pose_fix_to_applied_p99_us, s.pose_fix_to_applied_max_us, s.pose_fixes_late);
     println!("safety → applied   (n {}): p50 {:.0} µs  p99 {:.0} µs  max {:.0} µs  not in the first cycle after publish: {}", s.safety_verdicts, s.safety_to_applied_p50_us, s.safety_to_applied_p99_us, s.safety_to_applied_max_us, s.safety_verdicts_late);
     println!("stop → neutral     (n {}): p50 {:.0} µs  p99 {:.0} µs  max {:.0} µs  not in the first cycle after publish: {}", s.stops, s.stop_to_neutral_p50_us, s.stop_to_neutral_p99_us, s.stop_to_neutral_max_us, s.stops_late);
-    why::report(&records, &mut cycles);
+    let times: Vec<CycleTimes> = cycles.iter().map(|c| CycleTimes { deadline: c.deadline, wake: c.wake, compute_end: c.compute_end }).collect();
+    print!("{}", rt_loop::relay_report::report(&records, &times));
     Ok(())
 }
