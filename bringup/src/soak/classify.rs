@@ -159,10 +159,69 @@ fn obstacle_speed(o: &sim::world::Obstacle, t: f64) -> f64 {
     }
 }
 
+/// One `robot/status` row (JSON), for [`stood`].
+#[derive(Deserialize)]
+struct StatusRow {
+    stamp: u64,
+    run_state: u8,
+    reason: u32,
+}
+
+/// How long a run stood blocked, per reason: (reason's name, seconds, times it began), longest
+/// first. Why a failed run ran out of time (soak seed 1 run 2, main 0c70476: 144 `blind` stops,
+/// 28.7 s in all, under 1.2 % lost lidar lines).
+pub fn stood(recording: &Path) -> Result<Vec<(String, f64, usize)>> {
+    let file = recording::McapFile::open(recording)?;
+    let mut rows: Vec<StatusRow> = Vec::new();
+    file.for_each_message(|m| {
+        if m.topic == "robot/status" {
+            rows.push(m.decode::<StatusRow>()?);
+        }
+        Ok(())
+    })
+    .with_context(|| format!("reading robot/status from {}", recording.display()))?;
+    Ok(stood_in(&rows))
+}
+
+fn stood_in(rows: &[StatusRow]) -> Vec<(String, f64, usize)> {
+    let blocked = shared_types::RunState::Blocked as u8;
+    let mut out: Vec<(String, f64, usize)> = Vec::new();
+    let mut before: Option<(u8, u32)> = None;
+    for w in rows.windows(2) {
+        let (a, b) = (&w[0], &w[1]);
+        if a.run_state == blocked {
+            let name = shared_types::channels::status::reason::name(a.reason).to_string();
+            let began = before != Some((a.run_state, a.reason));
+            let dt = b.stamp.saturating_sub(a.stamp) as f64 * 1e-9;
+            match out.iter_mut().find(|e| e.0 == name) {
+                Some(e) => {
+                    e.1 += dt;
+                    e.2 += usize::from(began);
+                }
+                None => out.push((name, dt, 1)),
+            }
+        }
+        before = Some((a.run_state, a.reason));
+    }
+    out.sort_by(|a, b| b.1.total_cmp(&a.1));
+    out
+}
+
 #[cfg(test)]
 mod tests {
     #![allow(clippy::unwrap_used)]
     use super::*;
+
+    #[test]
+    fn time_stood_is_summed_per_reason_with_the_stops_counted() {
+        let r = |t: u64, run_state: u8, reason: u32| StatusRow { stamp: t * 100_000_000, run_state, reason };
+        // Following, blind 0.2 s, following, blind 0.3 s, too close 0.1 s, following.
+        let rows = [r(0, 2, 0), r(1, 3, 10), r(3, 2, 0), r(4, 3, 10), r(7, 3, 5), r(8, 2, 0)];
+        let s = stood_in(&rows);
+        assert_eq!(s.len(), 2, "{s:?}");
+        assert_eq!((s[0].0.as_str(), s[0].2), ("blind", 2));
+        assert!((s[0].1 - 0.5).abs() < 1e-9 && (s[1].1 - 0.1).abs() < 1e-9, "{s:?}");
+    }
 
     fn row(contact_ns: u64) -> TruthRow {
         TruthRow { stamp: contact_ns + 5_000_000, x: 0.0, y: 0.0, theta: 0.0, v: 0.1, omega: 0.0, collisions: 1, last_collision_stamp: contact_ns, scenario_time_s: 20.0 }

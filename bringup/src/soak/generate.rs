@@ -57,10 +57,10 @@ const DISTANCE_M: (f64, f64) = (1.0, 4.0);
 const POSE_MARGIN_M: f64 = 0.12;
 /// Nothing appears or paces this close to the start or the goal (m).
 const KEEP_OUT_M: f64 = 0.7;
-/// Where a disc stands aside, it keeps this far from every point of the route (m): beyond the
+/// Where a disc's pacing ends (and it leaves), it keeps this far from every point of the route (m): beyond the
 /// too-close zone of a robot passing there.
 const PARK_CLEARANCE_M: f64 = 0.6;
-/// How long a disc paces across the path before it stands aside (s): about as long as the
+/// How long a disc paces across the path before it leaves (s): about as long as the
 /// robot needs to pass it, so it crosses the robot's way several times but a run can end.
 const MOVER_ACTIVE_S: (f64, f64) = (20.0, 60.0);
 
@@ -207,7 +207,7 @@ pub fn generate(dir: &Path, index: usize, seed: u64, map: &SoakMap, robot: &Path
             if !(on_map(ax, ay) && on_map(bx, by) && away(ax, ay) && away(bx, by)) {
                 continue;
             }
-            // It stands aside at the end farther from the route, which must keep clear of the
+            // Its pacing ends at the end farther from the route, which must keep clear of the
             // whole route (seed 1 run 5: parked 0.37 m from where the route bent back, the robot
             // stood in a too-close stop beside it until the timeout).
             let clearance = |x: f64, y: f64| route.iter().map(|q| (q.x - x).hypot(q.y - y)).fold(f64::INFINITY, f64::min);
@@ -216,7 +216,7 @@ pub fn generate(dir: &Path, index: usize, seed: u64, map: &SoakMap, robot: &Path
                 continue;
             }
             // Back and forth across the path at `speed` for MOVER_ACTIVE_S, starting at a random
-            // point of a leg, then standing at the end it reached, off the path. (It used to start
+            // point of a leg, then leaving at the end it reached, off the path. (It used to start
             // at an end and reach the other one after the random phase: a first leg of up to
             // 2 m/s, faster than anything the robot can avoid. And it used to pace for 10 minutes:
             // a scripted disc does not stop for a standing robot, so it drove through it on every
@@ -237,7 +237,11 @@ pub fn generate(dir: &Path, index: usize, seed: u64, map: &SoakMap, robot: &Path
                 t += leg;
                 at_a = !at_a;
             }
-            let _ = write!(text, "\n[[obstacles]]\nname = \"mover{}\"\nshape = \"circle\"\nradius = {radius}\nwaypoints = [{}]\n", m + 1, points.join(", "));
+            // Once there it leaves the scene (soak seed 1 run 1, main 0c70476: the robot had
+            // detoured 0.3 m off the drawn route round the discs, the disc's last leg ended
+            // touching it and the disc stood there, so the robot stood in a too-close stop until
+            // the timeout; a disc that walks on after its pacing cannot park on the robot).
+            let _ = write!(text, "\n[[obstacles]]\nname = \"mover{}\"\nshape = \"circle\"\nradius = {radius}\nwaypoints = [{}]\ndisappear_s = {t}\n", m + 1, points.join(", "));
             movers += 1;
             break;
         }
@@ -343,19 +347,22 @@ mod tests {
     }
 
     #[test]
-    fn movers_stand_aside_after_pacing() {
+    fn movers_leave_after_pacing() {
         let mut movers = 0;
         for (s, _) in lab_scenarios() {
             let (start, goal) = (s.file.start.pose(), s.file.goal.pose());
             for o in s.world.obstacles().iter().filter(|o| o.name.starts_with("mover")) {
                 movers += 1;
-                // Moving during the first 20 s, standing after the longest pacing + one leg.
+                // Moving during the first 20 s, gone after the longest pacing + one leg.
                 let a = o.centre(0.0).unwrap();
                 let moved = (1..40).filter_map(|k| o.centre(f64::from(k) * 0.5)).any(|b| (b.0 - a.0).hypot(b.1 - a.1) > 0.1);
                 assert!(moved, "{} does not cross in its first 20 s", o.name);
-                assert_eq!(o.centre(110.0), o.centre(500.0), "{} still moves after 110 s", o.name);
+                assert!(o.at(110.0).is_none(), "{} is still there after 110 s", o.name);
                 let (px, py) = o.centre(500.0).unwrap();
-                assert!((px - start.x).hypot(py - start.y) >= PARK_CLEARANCE_M && (px - goal.x).hypot(py - goal.y) >= PARK_CLEARANCE_M, "{} stands too near the start or goal", o.name);
+                assert!((px - start.x).hypot(py - start.y) >= PARK_CLEARANCE_M && (px - goal.x).hypot(py - goal.y) >= PARK_CLEARANCE_M, "{} leaves too near the start or goal", o.name);
+                // Present until its last leg ends there, not before.
+                let last = o.waypoints.last().unwrap().0;
+                assert!(o.at(last - 0.1).is_some(), "{} leaves before its pacing ended", o.name);
             }
         }
         assert!(movers > 0, "no mover drawn in 12 scenarios");

@@ -66,6 +66,8 @@ pub struct SoakRun {
     pub collisions: Vec<Collision>,
     /// Files kept for replay (failed runs).
     pub kept: Vec<PathBuf>,
+    /// Failed runs: how long the robot stood blocked, per reason (name, s, stops), longest first.
+    pub stood: Vec<(String, f64, usize)>,
 }
 
 /// The soak's totals.
@@ -147,6 +149,7 @@ pub fn soak(args: &SoakArgs) -> Result<bool> {
             Ok(summary) => {
                 let scenario = sim::scenario::Scenario::load(&generated.path)?;
                 let collisions = if summary.collisions > 0 { classify::collisions(&recording, &scenario)? } else { Vec::new() };
+                let stood = if summary.success { Vec::new() } else { classify::stood(&recording).unwrap_or_default() };
                 let kept = if summary.success {
                     let _ = std::fs::remove_file(&recording);
                     let _ = std::fs::remove_file(&generated.path);
@@ -165,6 +168,7 @@ pub fn soak(args: &SoakArgs) -> Result<bool> {
                     time_s: summary.time_s,
                     collisions,
                     kept,
+                    stood,
                 }
             }
             // A run that ends in an error (no path ever published, a child that would not
@@ -180,6 +184,7 @@ pub fn soak(args: &SoakArgs) -> Result<bool> {
                 time_s: f64::NAN,
                 collisions: Vec::new(),
                 kept: vec![generated.path.clone(), recording],
+                stood: Vec::new(),
             },
         };
         let line = run_line(&result, args.runs);
@@ -215,7 +220,9 @@ fn run_line(r: &SoakRun, total: usize) -> String {
         format!("FAILED ({}) after {:.1} s, kept {}", r.failure.as_deref().unwrap_or(&r.outcome), r.time_s, r.kept.first().map(|p| p.display().to_string()).unwrap_or_default())
     };
     let hits: Vec<String> = r.collisions.iter().map(|c| format!("; hit {} at ({:.2}, {:.2}) t={:.1} s: {}{}", c.with, c.at[0], c.at[1], c.t_s, c.why, if c.robot_fault { "" } else { " (not the robot's fault)" })).collect();
-    format!("run {:>2}/{total} {what}: {verdict}{}", r.run, hits.concat())
+    let stood: Vec<String> = r.stood.iter().map(|(why, s, n)| format!("{why} {s:.1} s ({n}×)")).collect();
+    let stood = if stood.is_empty() { String::new() } else { format!("; stood {}", stood.join(", ")) };
+    format!("run {:>2}/{total} {what}: {verdict}{stood}{}", r.run, hits.concat())
 }
 
 fn summarise(runs: &[SoakRun]) -> SoakSummary {
