@@ -24,7 +24,9 @@ use shared_types::config::rt_loop::MotorBackend;
 use shared_types::config::{self, repo_configs_dir};
 use shared_types::{Pose2, Stamp};
 
-fn peers(prefix: String, seconds: f64, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
+/// Publishes as perception does; returns, per pose fix, (stamp → loaned, loaned → sent, sent →
+/// notified) in µs: the publisher's own part of the latency.
+fn peers(prefix: String, seconds: f64, stop: Arc<AtomicBool>) -> anyhow::Result<Vec<[f64; 3]>> {
     let node = NodeBuilder::new().signal_handling_mode(SignalHandlingMode::Disabled).create::<ipc::Service>()?;
     let fix = open::<ipc::Service, PoseFix>(&node, &prefix)?.publisher_builder().create()?;
     let safety = open::<ipc::Service, Safety>(&node, &prefix)?.publisher_builder().create()?;
@@ -32,6 +34,7 @@ fn peers(prefix: String, seconds: f64, stop: Arc<AtomicBool>) -> anyhow::Result<
     let wake = rt_wake::open(&node, &prefix)?.notifier_builder().create()?;
     let start = Instant::now();
     let mut k = 0u64;
+    let mut costs = Vec::new();
     // Xorshift: the phase against the cycle's grid differs every time.
     let mut noise = 0x9e37_79b9_7f4a_7c15u64;
     while start.elapsed().as_secs_f64() < seconds {
@@ -44,8 +47,15 @@ fn peers(prefix: String, seconds: f64, stop: Arc<AtomicBool>) -> anyhow::Result<
         match k % 3 {
             0 => {
                 let scan_stamp = Stamp::from_nanos(now.nanos - 100_000_000);
-                fix.send_copy(PoseFix { scan_stamp, publish_stamp: Stamp::now(), pose_in_map: Pose2::default(), rms_m: 0.01, inlier_ratio: 0.9, seq: k, ..Default::default() })?;
+                // As perception's run.rs: the stamp, loan, write, send, then the notification.
+                let stamp = Stamp::now();
+                let sample = fix.loan_uninit()?;
+                let loaned = Stamp::now();
+                sample.write_payload(PoseFix { scan_stamp, publish_stamp: stamp, pose_in_map: Pose2::default(), rms_m: 0.01, inlier_ratio: 0.9, seq: k, ..Default::default() }).send()?;
+                let sent = Stamp::now();
                 let _ = wake.notify();
+                let us = |a: Stamp, b: Stamp| a.nanos_since(b) as f64 * 1e-3;
+                costs.push([us(loaned, stamp), us(sent, loaned), us(Stamp::now(), sent)]);
             }
             1 => {
                 safety.send_copy(Safety { scan_stamp: now, publish_stamp: Stamp::now(), nearest_m: 1.0, seq: k, ..Default::default() })?;
@@ -58,7 +68,7 @@ fn peers(prefix: String, seconds: f64, stop: Arc<AtomicBool>) -> anyhow::Result<
         }
     }
     stop.store(true, Ordering::Relaxed);
-    Ok(())
+    Ok(costs)
 }
 
 /// Every cycle record on `robot/timing` until `stop`.
@@ -120,7 +130,7 @@ fn main() -> anyhow::Result<()> {
     }
     rt.run(&stop, None, None);
     rt.finish();
-    peer.join().map_err(|_| anyhow::anyhow!("the peer thread panicked"))??;
+    let costs = peer.join().map_err(|_| anyhow::anyhow!("the peer thread panicked"))??;
     let cycles = collector.join().map_err(|_| anyhow::anyhow!("the timing thread panicked"))??;
     let mut records = Vec::new();
     while let Some(r) = trace.pop() {
@@ -131,6 +141,18 @@ fn main() -> anyhow::Result<()> {
     println!("pose fix → applied (n {}): p50 {:.0} µs  p99 {:.0} µs  max {:.0} µs  not in the first cycle after publish: {}", s.pose_fixes, s.pose_fix_to_applied_p50_us, s.pose_fix_to_applied_p99_us, s.pose_fix_to_applied_max_us, s.pose_fixes_late);
     println!("safety → applied   (n {}): p50 {:.0} µs  p99 {:.0} µs  max {:.0} µs  not in the first cycle after publish: {}", s.safety_verdicts, s.safety_to_applied_p50_us, s.safety_to_applied_p99_us, s.safety_to_applied_max_us, s.safety_verdicts_late);
     println!("stop → neutral     (n {}): p50 {:.0} µs  p99 {:.0} µs  max {:.0} µs  not in the first cycle after publish: {}", s.stops, s.stop_to_neutral_p50_us, s.stop_to_neutral_p99_us, s.stop_to_neutral_max_us, s.stops_late);
+    let part = |i: usize| -> Vec<f64> { costs.iter().map(|c| c[i]).collect() };
+    let pc = |v: &[f64], q: f64| shared_types::stats::percentile(v, q).unwrap_or(f64::NAN);
+    let (loan, send, notify) = (part(0), part(1), part(2));
+    println!(
+        "publisher (pose fixes): stamp → loaned p50 {:.1} p99 {:.1} µs; loaned → sent p50 {:.1} p99 {:.1} µs; sent → notify returned p50 {:.1} p99 {:.1} µs",
+        pc(&loan, 0.5),
+        pc(&loan, 0.99),
+        pc(&send, 0.5),
+        pc(&send, 0.99),
+        pc(&notify, 0.5),
+        pc(&notify, 0.99)
+    );
     let times: Vec<CycleTimes> = cycles.iter().map(|c| CycleTimes { deadline: c.deadline, wake: c.wake, compute_end: c.compute_end }).collect();
     print!("{}", rt_loop::relay_report::report(&records, &times));
     Ok(())
