@@ -16,6 +16,7 @@ use anyhow::{Context, Result};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::prelude::*;
+use iceoryx2::sample_mut_uninit::SampleMutUninit;
 use perception::lidar::{LidarDriver, LidarScan, LidarState};
 use perception::localize::ScanGeometry;
 use perception::odom_history::OdomHistory;
@@ -115,6 +116,9 @@ struct Outputs {
     scan: Publisher<ipc::Service, ScanRecord, ()>,
     /// Wakes rt-loop's relay after a pose fix or safety verdict (`robot/rt_wake`, issue #17).
     rt_wake: Notifier<ipc::Service>,
+    /// A pose-fix sample loaned after the previous send, so the loan (p50 9 µs on this machine,
+    /// `rt-loop/examples/input_latency`) is not on the path from a fix to rt-loop (issue #17).
+    next_fix: Option<SampleMutUninit<ipc::Service, core::mem::MaybeUninit<PoseFix>, ()>>,
     fix_seq: u64,
     safety_seq: u64,
     last_safety: Safety,
@@ -128,10 +132,24 @@ impl Outputs {
             path: open::<_, TimedPath>(node, p)?.publisher_builder().create()?,
             scan: open::<_, ScanRecord>(node, p)?.publisher_builder().create()?,
             rt_wake: shared_types::channels::rt_wake::open(node, p)?.notifier_builder().create()?,
+            next_fix: None,
             fix_seq: 0,
             safety_seq: 0,
             last_safety: Safety::default(),
         })
+    }
+
+    /// Sends `fix` (publish stamp set) into the pre-loaned sample, wakes the relay, then loans
+    /// the next sample, after the notification.
+    fn send_fix(&mut self, fix: PoseFix) -> Result<()> {
+        let sample = match self.next_fix.take() {
+            Some(sample) => sample,
+            None => self.pose_fix.loan_uninit()?,
+        };
+        sample.write_payload(fix).send()?;
+        let _ = self.rt_wake.notify(); // unheard, the relay's own 1 ms tick still takes it
+        self.next_fix = self.pose_fix.loan_uninit().ok();
+        Ok(())
     }
 
     fn safety(&mut self, mut safety: Safety) -> Result<()> {
@@ -314,8 +332,7 @@ pub fn run(args: Args) -> Result<()> {
                         reset: false,
                         reserved: [0; 6],
                     };
-                    out.pose_fix.loan_uninit()?.write_payload(fix).send()?;
-                    let _ = out.rt_wake.notify();
+                    out.send_fix(fix)?;
                 }
                 if result.new_plan {
                     out.path(pipeline.path())?;

@@ -92,8 +92,7 @@ impl Global {
                     reset: true,
                     reserved: [0; 6],
                 };
-                out.pose_fix.loan_uninit()?.write_payload(msg).send()?;
-                let _ = out.rt_wake.notify();
+                out.send_fix(msg)?;
                 // Odometry so far is in the old frame: the next scans start from the fix (the
                 // robot stands while it is not localised: Waiting, or Blocked by LOST).
                 history.clear();

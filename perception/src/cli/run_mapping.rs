@@ -95,8 +95,7 @@ pub(super) fn run(args: &Args, config: &PerceptionConfig, robot: &RobotConfig) -
                                 reset: false,
                                 reserved: [0; 6],
                             };
-                            out.pose_fix.loan_uninit()?.write_payload(fix).send()?;
-                            let _ = out.rt_wake.notify();
+                            out.send_fix(fix)?;
                         }
                     }
                     // No model pose yet (rt-loop not up): the verdict alone.
