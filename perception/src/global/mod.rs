@@ -10,6 +10,7 @@
 //! Everything else is "cannot localise" or "ambiguous", with the reason; a doubtful pose is never
 //! returned as a fix.
 
+mod basin;
 pub mod beams;
 mod refinement;
 
@@ -287,7 +288,7 @@ impl GlobalLocalizer {
             return Ok(GlobalOutcome { result: Err(NotLocalized::BeamsDisagree { best, min_agreement: g.min_agreement }), stats: Some(stats) });
         }
         let refine_start = std::time::Instant::now();
-        let result = self.settle(&points_in_base, &candidates, ranges, geometry);
+        let result = self.settle(&points_in_base, &candidates, ranges, geometry, stats.angle_step_rad);
         let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3;
         tracing::trace!(target: "perception::global::timing", search_ms = ms(beams_start - search_start), beams_ms = ms(refine_start - beams_start), refine_ms = ms(refine_start.elapsed()), "global timing");
         Ok(GlobalOutcome { result, stats: Some(stats) })

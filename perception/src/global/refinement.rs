@@ -6,7 +6,7 @@
 use shared_types::geometry::wrap_angle;
 use shared_types::Pose2;
 
-use super::{separation, Candidate, GlobalFix, GlobalLocalizer, NotLocalized};
+use super::{basin, separation, Candidate, GlobalFix, GlobalLocalizer, NotLocalized};
 use crate::correlative::{Match, SubCell};
 use crate::localize::{refine, MatchOutcome, ScanGeometry};
 
@@ -44,11 +44,15 @@ impl GlobalLocalizer {
     /// map cell off each way. On a 5 cm grid the ICP has a local minimum per cell step of a wall
     /// (thesis §6.6; on the depot those settled 4–12 cm off with 15–23 mm RMS, which the gate
     /// rightly rejects), so a start within a cell of the truth is needed: one of these is.
-    fn polish(&self, points_in_base: &[[f64; 2]], search: Pose2) -> Polished {
+    fn polish(&self, points_in_base: &[[f64; 2]], search: Pose2, angle_step_rad: f64) -> Polished {
         let p = self.refiner.params();
         let sub_cell = self.field.refine(points_in_base, search, FIELD_INLIER_M, 30);
         let cell = self.map.resolution;
-        let starts = [(0.0, 0.0), (cell, 0.0), (-cell, 0.0), (0.0, cell), (0.0, -cell)].map(|(dx, dy)| Pose2::new(search.x + dx, search.y + dy, search.theta));
+        let offsets = [(0.0, 0.0), (cell, 0.0), (-cell, 0.0), (0.0, cell), (0.0, -cell)];
+        // The basins of the lattice around the search's pose on the exact field (`basin.rs`):
+        // the search's pose can lie a cell and more than half an angle step off the truth.
+        let basins = basin::starts(&self.field, points_in_base, search, self.matcher.grid().resolution(), angle_step_rad, FIELD_INLIER_M, 30);
+        let starts = offsets.map(|(dx, dy)| Pose2::new(search.x + dx, search.y + dy, search.theta)).into_iter().chain(basins.iter().map(|b| b.pose));
         let first = refine(self.refiner.map(), points_in_base, sub_cell.pose, &p.icp, p.metric, &p.gate);
         tracing::trace!(x = first.pose.x, y = first.pose.y, theta = first.pose.theta, cost = first.cost, rms_m = first.icp.rms_m, rejection = ?first.rejection, "global refinement sub-cell");
         let mut best_cost = first.cost;
@@ -100,8 +104,8 @@ impl GlobalLocalizer {
         Ok(GlobalFix { pose: refined.pose, search: best, sub_cell: polished.sub_cell, beams, refined, candidates })
     }
 
-    fn settle_one(&self, points_in_base: &[[f64; 2]], c: &Candidate, ranges: &[f64], geometry: &ScanGeometry) -> Settled {
-        let polished = self.polish(points_in_base, c.search.pose);
+    fn settle_one(&self, points_in_base: &[[f64; 2]], c: &Candidate, ranges: &[f64], geometry: &ScanGeometry, angle_step_rad: f64) -> Settled {
+        let polished = self.polish(points_in_base, c.search.pose, angle_step_rad);
         let candidate = match polished.accepted.first() {
             Some(outcome) => Candidate { search: Match { pose: outcome.pose, score: c.search.score }, beams: self.beams(outcome.pose, ranges, geometry) },
             None => *c,
@@ -122,16 +126,16 @@ impl GlobalLocalizer {
     /// is judged by them alone: a true place the ICP could not settle still makes a look-alike
     /// ambiguous (depot scan 52 of seed 11: the search missed the truth, and two wrong places,
     /// one gated, agreed 1.000 and 0.987).
-    pub(super) fn settle(&self, points_in_base: &[[f64; 2]], candidates: &[Candidate], ranges: &[f64], geometry: &ScanGeometry) -> Result<GlobalFix, NotLocalized> {
+    pub(super) fn settle(&self, points_in_base: &[[f64; 2]], candidates: &[Candidate], ranges: &[f64], geometry: &ScanGeometry, angle_step_rad: f64) -> Result<GlobalFix, NotLocalized> {
         let g = self.global;
         let best = candidates[0];
         let contenders = candidates.iter().filter(|c| separation(&best.beams, &c.beams) < g.ambiguity_sigmas).take(MAX_CONTENDERS).count().max(1);
-        let mut settled: Vec<Settled> = candidates[..contenders].iter().map(|c| self.settle_one(points_in_base, c, ranges, geometry)).collect();
+        let mut settled: Vec<Settled> = candidates[..contenders].iter().map(|c| self.settle_one(points_in_base, c, ranges, geometry, angle_step_rad)).collect();
         for c in candidates[contenders..].iter().take(MAX_REFINED.saturating_sub(contenders)) {
             if settled.iter().any(|s| !s.polished.accepted.is_empty()) || c.agreement() < g.min_agreement {
                 break;
             }
-            settled.push(self.settle_one(points_in_base, c, ranges, geometry));
+            settled.push(self.settle_one(points_in_base, c, ranges, geometry, angle_step_rad));
         }
         if settled.len() == 1 {
             let only = settled.remove(0);
