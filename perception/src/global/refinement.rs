@@ -151,15 +151,8 @@ impl GlobalLocalizer {
         }
         // The winner's claimed cost, not its best attempt's: the stricter comparison.
         let (w, cost) = (winner.candidate, winner.polished.accepted.first().map_or(f64::INFINITY, |o| o.cost));
-        // A winner whose residuals are within the sensor's noise explains the whole scan: then a
-        // gated look-alike that fits clearly worse (cost ratio) is no rival either. A winner that
-        // fits worse than the noise may be a twin of a true place the ICP could not settle, so a
-        // gated look-alike counts by its beams alone (scan 52 above: the wrong winner fitted with
-        // 13 mm RMS; depot seed 12 scan 73: the true winner 7.7 mm, its gated 180° twin 3× the cost).
-        let explained = winner.polished.accepted.first().is_some_and(|o| o.icp.rms_m <= self.refiner.params().gate.sensor_sd_m);
         let distinct = |c: &Candidate| c.search.pose.distance_to(&w.search.pose) > g.distinct_radius_m || wrap_angle(c.search.pose.theta - w.search.pose.theta).abs() > g.distinct_angle_rad;
-        let fits_worse = |s: &Settled| s.polished.best_cost >= self.cost_ratio() * cost;
-        let rival = |s: &&Settled| distinct(&s.candidate) && separation(&w.beams, &s.candidate.beams) < g.ambiguity_sigmas && !(fits_worse(s) && (explained || !s.polished.accepted.is_empty()));
+        let rival = |s: &&Settled| distinct(&s.candidate) && separation(&w.beams, &s.candidate.beams) < g.ambiguity_sigmas && (s.polished.accepted.is_empty() || s.polished.best_cost < self.cost_ratio() * cost);
         if let Some(alternative) = settled.iter().find(rival) {
             return Err(NotLocalized::Ambiguous { best: w, alternative: alternative.candidate });
         }
