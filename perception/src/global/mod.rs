@@ -132,7 +132,8 @@ pub enum NotLocalized {
     RefinementRejected {
         /// The search's match.
         best: Match,
-        /// The refinement (boxed: it holds the information matrix).
+        /// The best-fitting (lowest-cost) refinement the gate rejected, where the scan fits
+        /// best near the match (boxed: it holds the information matrix).
         refined: Option<Box<IcpResult>>,
         /// The gate's reason.
         why: String,

@@ -25,10 +25,9 @@ const MAX_REFINED: usize = 6;
 pub(super) struct Polished {
     sub_cell: SubCell,
     accepted: Vec<MatchOutcome>,
-    /// The refinement from the sub-cell start, kept to report why when none was accepted.
-    first: MatchOutcome,
-    /// The lowest cost of any refinement, accepted or not: how well the scan fits here at best.
-    best_cost: f64,
+    /// The lowest-cost refinement, accepted or not: how well the scan fits here at best, and,
+    /// when none was accepted, the one reported (the gate's verdict on the pose nearest a fit).
+    fittest: MatchOutcome,
 }
 
 /// A refined contender: its beams at the refined pose (at the search's pose if the gate rejected
@@ -55,18 +54,20 @@ impl GlobalLocalizer {
         let starts = offsets.map(|(dx, dy)| Pose2::new(search.x + dx, search.y + dy, search.theta)).into_iter().chain(basins.iter().map(|b| b.pose));
         let first = refine(self.refiner.map(), points_in_base, sub_cell.pose, &p.icp, p.metric, &p.gate);
         tracing::trace!(x = first.pose.x, y = first.pose.y, theta = first.pose.theta, cost = first.cost, rms_m = first.icp.rms_m, rejection = ?first.rejection, "global refinement sub-cell");
-        let mut best_cost = first.cost;
+        let mut fittest = first;
         let mut accepted: Vec<MatchOutcome> = Some(first).into_iter().filter(MatchOutcome::accepted).collect();
         for start in starts {
             let outcome = refine(self.refiner.map(), points_in_base, start, &p.icp, p.metric, &p.gate);
             tracing::trace!(x = outcome.pose.x, y = outcome.pose.y, theta = outcome.pose.theta, cost = outcome.cost, rms_m = outcome.icp.rms_m, rejection = ?outcome.rejection, "global refinement start");
-            best_cost = best_cost.min(outcome.cost);
+            if outcome.cost < fittest.cost {
+                fittest = outcome;
+            }
             if outcome.accepted() {
                 accepted.push(outcome);
             }
         }
         accepted.sort_by(|a, b| a.cost.total_cmp(&b.cost));
-        Polished { sub_cell, accepted, first, best_cost }
+        Polished { sub_cell, accepted, fittest }
     }
 
     /// The gate's own test for two ICP solutions (issue 18, `Gate::ambiguity_cost_ratio`): a
@@ -82,9 +83,9 @@ impl GlobalLocalizer {
     /// the chosen one's is a worse local minimum (a wall one cell off), not a rival.
     fn claim(&self, best: Match, polished: Polished, ranges: &[f64], geometry: &ScanGeometry, candidates: usize) -> Result<GlobalFix, NotLocalized> {
         let Some(chosen) = polished.accepted.first() else {
-            let first = polished.first;
-            let why = first.rejection.map(|r| r.to_string()).unwrap_or_default();
-            return Err(NotLocalized::RefinementRejected { best, refined: Some(Box::new(first.icp)), why });
+            let fittest = polished.fittest;
+            let why = fittest.rejection.map(|r| r.to_string()).unwrap_or_default();
+            return Err(NotLocalized::RefinementRejected { best, refined: Some(Box::new(fittest.icp)), why });
         };
         let rival = |o: &&MatchOutcome| o.pose.distance_to(&chosen.pose) > self.global.refine_consistency_m && o.cost < self.cost_ratio() * chosen.cost;
         if let Some(other) = polished.accepted.iter().find(rival) {
@@ -143,7 +144,10 @@ impl GlobalLocalizer {
         }
         settled.sort_by(|a, b| b.candidate.agreement().total_cmp(&a.candidate.agreement()));
         let Some(at) = settled.iter().position(|s| !s.polished.accepted.is_empty()) else {
-            return Err(NotLocalized::RefinementRejected { best: best.search, refined: None, why: format!("the gate rejected all {} look-alike candidates", settled.len()) });
+            // Reported: the best-fitting refinement of all, with the gate's reason.
+            let fittest = settled.iter().map(|s| s.polished.fittest).min_by(|a, b| a.cost.total_cmp(&b.cost));
+            let why = format!("the gate rejected all {} look-alike candidates; the best-fitting refinement: {}", settled.len(), fittest.and_then(|o| o.rejection).map(|r| r.to_string()).unwrap_or_default());
+            return Err(NotLocalized::RefinementRejected { best: best.search, refined: fittest.map(|o| Box::new(o.icp)), why });
         };
         let winner = settled.swap_remove(at);
         if winner.candidate.agreement() < g.min_agreement {
@@ -152,7 +156,7 @@ impl GlobalLocalizer {
         // The winner's claimed cost, not its best attempt's: the stricter comparison.
         let (w, cost) = (winner.candidate, winner.polished.accepted.first().map_or(f64::INFINITY, |o| o.cost));
         let distinct = |c: &Candidate| c.search.pose.distance_to(&w.search.pose) > g.distinct_radius_m || wrap_angle(c.search.pose.theta - w.search.pose.theta).abs() > g.distinct_angle_rad;
-        let rival = |s: &&Settled| distinct(&s.candidate) && separation(&w.beams, &s.candidate.beams) < g.ambiguity_sigmas && (s.polished.accepted.is_empty() || s.polished.best_cost < self.cost_ratio() * cost);
+        let rival = |s: &&Settled| distinct(&s.candidate) && separation(&w.beams, &s.candidate.beams) < g.ambiguity_sigmas && (s.polished.accepted.is_empty() || s.polished.fittest.cost < self.cost_ratio() * cost);
         if let Some(alternative) = settled.iter().find(rival) {
             return Err(NotLocalized::Ambiguous { best: w, alternative: alternative.candidate });
         }
