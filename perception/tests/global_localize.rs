@@ -130,3 +130,24 @@ fn a_rotationally_symmetric_room_is_ambiguous() {
         }
     }
 }
+
+/// The search's lattice pose can lie more than a cell and half an angle step off the truth; on the
+/// depot's shelves the ICP from there and from a cell off each way settles a wall cell off (6–11
+/// cm, rejected by the gate). The lattice around the match scored on the exact distance field
+/// gives a start in the truth's basin (`global/basin.rs`): these two scans of `sim dataset
+/// --seed 11` (its scans 34 and 179) were refused before and are claimed within 5 cm and 2° now.
+#[test]
+fn a_search_pose_a_cell_off_still_refines_to_the_truth() {
+    let grid = map("maps/nav2-depot.yaml");
+    let mut global = localizer(&grid);
+    let samples = dataset("maps/nav2-depot.yaml", 180, 11);
+    for (i, expected) in [(34, Pose2::new(0.74, 10.12, 176.5f64.to_radians())), (179, Pose2::new(13.70, 1.79, 169.0f64.to_radians()))] {
+        let (truth, scan) = &samples[i];
+        assert!(truth.distance_to(&expected) < 0.01 && wrap_angle(truth.theta - expected.theta).abs() < 0.01, "scan {i}: the dataset's pose {truth:?} is not the one this test was written for");
+        let fix = global.localize(&scan.ranges, &geometry(scan)).unwrap().result.unwrap_or_else(|why| panic!("scan {i}: {why}"));
+        let (d, a) = (fix.pose.distance_to(truth), wrap_angle(fix.pose.theta - truth.theta).abs());
+        assert!(d <= 0.05 && a <= 2f64.to_radians(), "scan {i}: claimed {:?}, truth {truth:?} ({d:.3} m, {a:.3} rad)", fix.pose);
+        // The search's own pose was too far off for the old starts: more than a cell (5 cm).
+        assert!(fix.search.pose.distance_to(truth) > 0.05, "scan {i}: the search pose {:?} is already within a cell of the truth", fix.search.pose);
+    }
+}
