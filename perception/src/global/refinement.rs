@@ -6,7 +6,7 @@
 use shared_types::geometry::wrap_angle;
 use shared_types::Pose2;
 
-use super::{separation, Candidate, GlobalFix, GlobalLocalizer, NotLocalized};
+use super::{basin, separation, Candidate, GlobalFix, GlobalLocalizer, NotLocalized};
 use crate::correlative::{Match, SubCell};
 use crate::localize::{refine, MatchOutcome, ScanGeometry};
 
@@ -25,10 +25,9 @@ const MAX_REFINED: usize = 6;
 pub(super) struct Polished {
     sub_cell: SubCell,
     accepted: Vec<MatchOutcome>,
-    /// The refinement from the sub-cell start, kept to report why when none was accepted.
-    first: MatchOutcome,
-    /// The lowest cost of any refinement, accepted or not: how well the scan fits here at best.
-    best_cost: f64,
+    /// The lowest-cost refinement, accepted or not: how well the scan fits here at best, and,
+    /// when none was accepted, the one reported (the gate's verdict on the pose nearest a fit).
+    fittest: MatchOutcome,
 }
 
 /// A refined contender: its beams at the refined pose (at the search's pose if the gate rejected
@@ -44,25 +43,31 @@ impl GlobalLocalizer {
     /// map cell off each way. On a 5 cm grid the ICP has a local minimum per cell step of a wall
     /// (thesis §6.6; on the depot those settled 4–12 cm off with 15–23 mm RMS, which the gate
     /// rightly rejects), so a start within a cell of the truth is needed: one of these is.
-    fn polish(&self, points_in_base: &[[f64; 2]], search: Pose2) -> Polished {
+    fn polish(&self, points_in_base: &[[f64; 2]], search: Pose2, angle_step_rad: f64) -> Polished {
         let p = self.refiner.params();
         let sub_cell = self.field.refine(points_in_base, search, FIELD_INLIER_M, 30);
         let cell = self.map.resolution;
-        let starts = [(0.0, 0.0), (cell, 0.0), (-cell, 0.0), (0.0, cell), (0.0, -cell)].map(|(dx, dy)| Pose2::new(search.x + dx, search.y + dy, search.theta));
+        let offsets = [(0.0, 0.0), (cell, 0.0), (-cell, 0.0), (0.0, cell), (0.0, -cell)];
+        // The basins of the lattice around the search's pose on the exact field (`basin.rs`):
+        // the search's pose can lie a cell and more than half an angle step off the truth.
+        let basins = basin::starts(&self.field, points_in_base, search, self.matcher.grid().resolution(), angle_step_rad, FIELD_INLIER_M, 30);
+        let starts = offsets.map(|(dx, dy)| Pose2::new(search.x + dx, search.y + dy, search.theta)).into_iter().chain(basins.iter().map(|b| b.pose));
         let first = refine(self.refiner.map(), points_in_base, sub_cell.pose, &p.icp, p.metric, &p.gate);
         tracing::trace!(x = first.pose.x, y = first.pose.y, theta = first.pose.theta, cost = first.cost, rms_m = first.icp.rms_m, rejection = ?first.rejection, "global refinement sub-cell");
-        let mut best_cost = first.cost;
+        let mut fittest = first;
         let mut accepted: Vec<MatchOutcome> = Some(first).into_iter().filter(MatchOutcome::accepted).collect();
         for start in starts {
             let outcome = refine(self.refiner.map(), points_in_base, start, &p.icp, p.metric, &p.gate);
             tracing::trace!(x = outcome.pose.x, y = outcome.pose.y, theta = outcome.pose.theta, cost = outcome.cost, rms_m = outcome.icp.rms_m, rejection = ?outcome.rejection, "global refinement start");
-            best_cost = best_cost.min(outcome.cost);
+            if outcome.cost < fittest.cost {
+                fittest = outcome;
+            }
             if outcome.accepted() {
                 accepted.push(outcome);
             }
         }
         accepted.sort_by(|a, b| a.cost.total_cmp(&b.cost));
-        Polished { sub_cell, accepted, first, best_cost }
+        Polished { sub_cell, accepted, fittest }
     }
 
     /// The gate's own test for two ICP solutions (issue 18, `Gate::ambiguity_cost_ratio`): a
@@ -78,9 +83,9 @@ impl GlobalLocalizer {
     /// the chosen one's is a worse local minimum (a wall one cell off), not a rival.
     fn claim(&self, best: Match, polished: Polished, ranges: &[f64], geometry: &ScanGeometry, candidates: usize) -> Result<GlobalFix, NotLocalized> {
         let Some(chosen) = polished.accepted.first() else {
-            let first = polished.first;
-            let why = first.rejection.map(|r| r.to_string()).unwrap_or_default();
-            return Err(NotLocalized::RefinementRejected { best, refined: Some(Box::new(first.icp)), why });
+            let fittest = polished.fittest;
+            let why = fittest.rejection.map(|r| r.to_string()).unwrap_or_default();
+            return Err(NotLocalized::RefinementRejected { best, refined: Some(Box::new(fittest.icp)), why });
         };
         let rival = |o: &&MatchOutcome| o.pose.distance_to(&chosen.pose) > self.global.refine_consistency_m && o.cost < self.cost_ratio() * chosen.cost;
         if let Some(other) = polished.accepted.iter().find(rival) {
@@ -100,8 +105,8 @@ impl GlobalLocalizer {
         Ok(GlobalFix { pose: refined.pose, search: best, sub_cell: polished.sub_cell, beams, refined, candidates })
     }
 
-    fn settle_one(&self, points_in_base: &[[f64; 2]], c: &Candidate, ranges: &[f64], geometry: &ScanGeometry) -> Settled {
-        let polished = self.polish(points_in_base, c.search.pose);
+    fn settle_one(&self, points_in_base: &[[f64; 2]], c: &Candidate, ranges: &[f64], geometry: &ScanGeometry, angle_step_rad: f64) -> Settled {
+        let polished = self.polish(points_in_base, c.search.pose, angle_step_rad);
         let candidate = match polished.accepted.first() {
             Some(outcome) => Candidate { search: Match { pose: outcome.pose, score: c.search.score }, beams: self.beams(outcome.pose, ranges, geometry) },
             None => *c,
@@ -122,16 +127,16 @@ impl GlobalLocalizer {
     /// is judged by them alone: a true place the ICP could not settle still makes a look-alike
     /// ambiguous (depot scan 52 of seed 11: the search missed the truth, and two wrong places,
     /// one gated, agreed 1.000 and 0.987).
-    pub(super) fn settle(&self, points_in_base: &[[f64; 2]], candidates: &[Candidate], ranges: &[f64], geometry: &ScanGeometry) -> Result<GlobalFix, NotLocalized> {
+    pub(super) fn settle(&self, points_in_base: &[[f64; 2]], candidates: &[Candidate], ranges: &[f64], geometry: &ScanGeometry, angle_step_rad: f64) -> Result<GlobalFix, NotLocalized> {
         let g = self.global;
         let best = candidates[0];
         let contenders = candidates.iter().filter(|c| separation(&best.beams, &c.beams) < g.ambiguity_sigmas).take(MAX_CONTENDERS).count().max(1);
-        let mut settled: Vec<Settled> = candidates[..contenders].iter().map(|c| self.settle_one(points_in_base, c, ranges, geometry)).collect();
+        let mut settled: Vec<Settled> = candidates[..contenders].iter().map(|c| self.settle_one(points_in_base, c, ranges, geometry, angle_step_rad)).collect();
         for c in candidates[contenders..].iter().take(MAX_REFINED.saturating_sub(contenders)) {
             if settled.iter().any(|s| !s.polished.accepted.is_empty()) || c.agreement() < g.min_agreement {
                 break;
             }
-            settled.push(self.settle_one(points_in_base, c, ranges, geometry));
+            settled.push(self.settle_one(points_in_base, c, ranges, geometry, angle_step_rad));
         }
         if settled.len() == 1 {
             let only = settled.remove(0);
@@ -139,7 +144,10 @@ impl GlobalLocalizer {
         }
         settled.sort_by(|a, b| b.candidate.agreement().total_cmp(&a.candidate.agreement()));
         let Some(at) = settled.iter().position(|s| !s.polished.accepted.is_empty()) else {
-            return Err(NotLocalized::RefinementRejected { best: best.search, refined: None, why: format!("the gate rejected all {} look-alike candidates", settled.len()) });
+            // Reported: the best-fitting refinement of all, with the gate's reason.
+            let fittest = settled.iter().map(|s| s.polished.fittest).min_by(|a, b| a.cost.total_cmp(&b.cost));
+            let why = format!("the gate rejected all {} look-alike candidates; the best-fitting refinement: {}", settled.len(), fittest.and_then(|o| o.rejection).map(|r| r.to_string()).unwrap_or_default());
+            return Err(NotLocalized::RefinementRejected { best: best.search, refined: fittest.map(|o| Box::new(o.icp)), why });
         };
         let winner = settled.swap_remove(at);
         if winner.candidate.agreement() < g.min_agreement {
@@ -148,7 +156,7 @@ impl GlobalLocalizer {
         // The winner's claimed cost, not its best attempt's: the stricter comparison.
         let (w, cost) = (winner.candidate, winner.polished.accepted.first().map_or(f64::INFINITY, |o| o.cost));
         let distinct = |c: &Candidate| c.search.pose.distance_to(&w.search.pose) > g.distinct_radius_m || wrap_angle(c.search.pose.theta - w.search.pose.theta).abs() > g.distinct_angle_rad;
-        let rival = |s: &&Settled| distinct(&s.candidate) && separation(&w.beams, &s.candidate.beams) < g.ambiguity_sigmas && (s.polished.accepted.is_empty() || s.polished.best_cost < self.cost_ratio() * cost);
+        let rival = |s: &&Settled| distinct(&s.candidate) && separation(&w.beams, &s.candidate.beams) < g.ambiguity_sigmas && (s.polished.accepted.is_empty() || s.polished.fittest.cost < self.cost_ratio() * cost);
         if let Some(alternative) = settled.iter().find(rival) {
             return Err(NotLocalized::Ambiguous { best: w, alternative: alternative.candidate });
         }
