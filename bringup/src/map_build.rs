@@ -36,6 +36,11 @@ pub struct CompareArgs {
     /// Wall-coverage radius in built cells.
     #[arg(long, default_value_t = 2.0)]
     tolerance_cells: f64,
+    /// Also draw the differences on the true grid (PNG, 2 px per true cell): true walls black
+    /// (blue where no built wall is within the tolerance), built occupied in true free orange
+    /// (within a built cell of a true wall) or red (farther), built unknown in true free yellow.
+    #[arg(long, value_name = "FILE")]
+    diff_png: Option<PathBuf>,
     /// Print the figures as one JSON object.
     #[arg(long)]
     json: bool,
@@ -105,6 +110,10 @@ fn compare(args: &CompareArgs) -> Result<()> {
     let (_, truth) = shared_types::map::load_map(&args.truth).with_context(|| format!("{}: cannot load the true map", args.truth.display()))?;
     let true_from_built = start.compose(&built_start(&args.built)?.inverse());
     let c = perception::slam::compare::compare(&built, &truth, true_from_built, args.tolerance_cells);
+    if let Some(path) = &args.diff_png {
+        let png = perception::slam::compare::diff_png(&built, &truth, true_from_built, args.tolerance_cells, 2).map_err(|e| anyhow::anyhow!("{}: cannot encode the picture: {e}", path.display()))?;
+        std::fs::write(path, png).with_context(|| format!("{}: cannot write the difference picture", path.display()))?;
+    }
     if args.json {
         println!("{}", serde_json::to_string(&c)?);
     } else {

@@ -96,6 +96,87 @@ pub fn compare(built: &OccupancyGrid, truth: &OccupancyGrid, true_from_built: Po
     }
 }
 
+/// Colours of [`diff_png`], one per kind of true-grid cell.
+pub mod diff_colours {
+    /// True wall surface with a built wall within the tolerance.
+    pub const WALL_COVERED: [u8; 3] = [0, 0, 0];
+    /// True wall surface with no built wall within the tolerance.
+    pub const WALL_MISSED: [u8; 3] = [40, 90, 255];
+    /// True wall interior (not counted).
+    pub const WALL_INSIDE: [u8; 3] = [150, 150, 150];
+    /// True free, built occupied within one built cell of a true wall (a thick or shifted wall).
+    pub const FALSE_NEAR: [u8; 3] = [255, 150, 0];
+    /// True free, built occupied farther from any true wall (a phantom or misplaced wall).
+    pub const FALSE_FAR: [u8; 3] = [230, 0, 0];
+    /// True free, built free.
+    pub const FREE: [u8; 3] = [255, 255, 255];
+    /// True free, built unknown (never seen).
+    pub const FREE_UNSEEN: [u8; 3] = [255, 240, 170];
+    /// True unknown.
+    pub const UNKNOWN: [u8; 3] = [200, 200, 200];
+}
+
+/// A picture of where `built` and `truth` differ, drawn on the true grid (one pixel per true
+/// cell, `scale`² pixels each, north up): the figures of [`compare`] made visible, so a doubled
+/// wall in one region (a pose error there), a halo along every wall (a systematic offset) and
+/// specks (noise) can be told apart. Colours: [`diff_colours`].
+pub fn diff_png(built: &OccupancyGrid, truth: &OccupancyGrid, true_from_built: Pose2, tolerance_cells: f64, scale: usize) -> Result<Vec<u8>, String> {
+    use diff_colours as c;
+    let built_from_true = true_from_built.inverse();
+    let radius = tolerance_cells * built.resolution;
+    let reach = tolerance_cells.ceil() as i64 + 1;
+    let near_steps = (built.resolution / truth.resolution).ceil() as i64 + 1;
+    let occupied_near = |grid: &OccupancyGrid, (x, y): (f64, f64), r: f64, steps: i64| {
+        let (cx, cy) = grid.cell_of(x, y);
+        (-steps..=steps).any(|dy| (-steps..=steps).any(|dx| grid.get(cx + dx, cy + dy) == Some(OCCUPIED) && { let (px, py) = grid.cell_center(cx + dx, cy + dy); (px - x).hypot(py - y) <= r + 1e-9 }))
+    };
+    let scale = scale.max(1);
+    let (w, h) = (truth.width * scale, truth.height * scale);
+    let mut rgb = vec![0u8; w * h * 3];
+    for iy in 0..truth.height as i64 {
+        for ix in 0..truth.width as i64 {
+            let (x, y) = truth.cell_center(ix, iy);
+            let (bx, by) = built_from_true.transform_point(x, y);
+            let (bix, biy) = built.cell_of(bx, by);
+            let colour = match truth.get(ix, iy) {
+                Some(OCCUPIED) => {
+                    let faces_free = [(1, 0), (-1, 0), (0, 1), (0, -1)].iter().any(|(dx, dy)| truth.get(ix + dx, iy + dy) == Some(FREE));
+                    if !faces_free {
+                        c::WALL_INSIDE
+                    } else if occupied_near(built, (bx, by), radius, reach) {
+                        c::WALL_COVERED
+                    } else {
+                        c::WALL_MISSED
+                    }
+                }
+                Some(FREE) => match built.get(bix, biy) {
+                    Some(OCCUPIED) if occupied_near(truth, (x, y), built.resolution, near_steps) => c::FALSE_NEAR,
+                    Some(OCCUPIED) => c::FALSE_FAR,
+                    Some(FREE) => c::FREE,
+                    _ => c::FREE_UNSEEN,
+                },
+                _ => c::UNKNOWN,
+            };
+            for sy in 0..scale {
+                let row = (truth.height - 1 - iy as usize) * scale + sy;
+                for sx in 0..scale {
+                    let i = (row * w + ix as usize * scale + sx) * 3;
+                    rgb[i..i + 3].copy_from_slice(&colour);
+                }
+            }
+        }
+    }
+    let mut out = Vec::new();
+    {
+        let mut encoder = png::Encoder::new(&mut out, w as u32, h as u32);
+        encoder.set_color(png::ColorType::Rgb);
+        encoder.set_depth(png::BitDepth::Eight);
+        let mut writer = encoder.write_header().map_err(|e| e.to_string())?;
+        writer.write_image_data(&rgb).map_err(|e| e.to_string())?;
+    }
+    Ok(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -155,5 +236,28 @@ mod tests {
         assert_eq!(c.true_wall_covered, 0);
         assert_eq!(c.built_occupied, 0);
         assert_eq!(c.occupied_in_free, 0.0);
+    }
+
+    /// Decodes `png` and counts pixels of `colour`.
+    fn count(png: &[u8], colour: [u8; 3]) -> usize {
+        let mut reader = png::Decoder::new(std::io::Cursor::new(png)).read_info().unwrap();
+        let mut buf = vec![0; reader.output_buffer_size().unwrap()];
+        let info = reader.next_frame(&mut buf).unwrap();
+        buf[..info.buffer_size()].chunks(3).filter(|p| *p == colour).count()
+    }
+
+    #[test]
+    fn the_diff_picture_shows_a_shifted_wall_and_none_for_the_truth() {
+        let truth = room(0.01);
+        let same = diff_png(&room(0.02), &truth, Pose2::default(), 2.0, 1).unwrap();
+        assert_eq!(count(&same, diff_colours::FALSE_NEAR) + count(&same, diff_colours::FALSE_FAR), 0);
+        assert_eq!(count(&same, diff_colours::WALL_MISSED), 0);
+        assert!(count(&same, diff_colours::WALL_COVERED) > 700);
+        let shifted = compare(&room(0.02), &truth, Pose2::new(0.1, 0.0, 0.0), 2.0);
+        let png = diff_png(&room(0.02), &truth, Pose2::new(0.1, 0.0, 0.0), 2.0, 2).unwrap();
+        // Each built 2 cm cell in true free space covers 2 × 2 true cells, drawn 2 × 2 each.
+        let false_px = count(&png, diff_colours::FALSE_NEAR) + count(&png, diff_colours::FALSE_FAR);
+        assert!(false_px > 0 && false_px <= shifted.built_occupied_in_free * 16, "{false_px} {shifted:?}");
+        assert_eq!(count(&png, diff_colours::WALL_MISSED), 4 * (shifted.true_wall_cells - shifted.true_wall_covered));
     }
 }
