@@ -4,7 +4,9 @@
 //! tests what the scan stamp means: with the right meaning SHIFT = 0 is best.
 //!
 //! `cargo run -p perception --example truth_grid -- DRIVE.mcap TRUE.yaml RESOLUTION SHIFT_S [per-beam|stamp] [all|still|straight|turn]`
-//! (env `MOUNT_DX`: move the laser mount along x, m; `TRUTH_TXT`: also write the truth as `t x y θ` lines).
+//! (env `MOUNT_DX`: move the laser mount along x, m; `TRUTH_TXT`: also write the truth as `t x y θ` lines;
+//! `LAT`: print per scan `LAT stamp kind decode−stamp_ms speed_m/s` on stderr, to see whether the
+//! stamp's latency differs between straight driving, turns and standstill).
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a diagnostic: a failure is a message
 
 use std::path::Path;
@@ -65,6 +67,9 @@ fn main() {
         let ahead = at(&truth, stamp + 100_000_000);
         let (dd, dth) = (ahead.distance_to(&base) / 0.1, shared_types::geometry::wrap_angle(ahead.theta - base.theta).abs() / 0.1);
         let kind = if dth > 0.1 { "turn" } else if dd > 0.03 { "straight" } else { "still" };
+        if std::env::var("LAT").is_ok() {
+            eprintln!("LAT {} {kind} {:.2} {:.2}", s.scan_stamp, (s.decoded_stamp as f64 - s.scan_stamp as f64) * 1e-6, dd);
+        }
         if !(select == "all" || select == kind) {
             continue;
         }

@@ -1,0 +1,96 @@
+//! Diagnostic (issue 12): the map builder on a simulated drive, its poses against the
+//! simulator's true poses (`sim/truth` in the same recording) and its grid against the true map,
+//! with the builder's settings overridable from the environment, so a change to the SLAM can be
+//! judged by pose error and map figures in seconds instead of a whole e2e run. Where
+//! `truth_grid` separates grid error from pose error (grid from the true poses), this shows
+//! where the built poses go wrong.
+//!
+//! `cargo run -p perception --example slam_vs_truth -- DRIVE.mcap TRUE.yaml START_X,START_Y,START_θ [TRAJECTORY_OUT]`
+//!
+//! Environment (all optional, defaults = `SlamConfig::for_resolution(RES)`): `RES` (output grid,
+//! m, default 0.02), `SUBMAP_RES`, `HIT_SIGMA`, `SUBMAP_SCANS`, `LOOP_MIN_SCORE`,
+//! `LOOP_SIGMA_T`, `LOOP_SIGMA_R`, `LASER_X` (mount x for logs without robot.toml), `EVERY`
+//! (print the pose error of every N-th scan, default 25).
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a diagnostic: a failure is a message
+
+use std::path::Path;
+
+use perception::slam::{compare, session::run_log, SlamConfig};
+use shared_types::geometry::wrap_angle;
+use shared_types::Pose2;
+
+#[derive(serde::Deserialize)]
+struct TruthRow {
+    stamp: u64,
+    x: f64,
+    y: f64,
+    theta: f64,
+}
+
+fn env(key: &str, default: f64) -> f64 {
+    std::env::var(key).ok().and_then(|v| v.parse().ok()).unwrap_or(default)
+}
+
+/// The true pose at `t` (ns), linear between the 100 Hz samples.
+fn at(truth: &[(u64, Pose2)], t: u64) -> Pose2 {
+    let i = truth.partition_point(|e| e.0 < t).clamp(1, truth.len() - 1);
+    let ((t0, a), (t1, b)) = (truth[i - 1], truth[i]);
+    let w = if t1 > t0 { (t as f64 - t0 as f64) / (t1 as f64 - t0 as f64) } else { 0.0 };
+    Pose2::new(a.x + w * (b.x - a.x), a.y + w * (b.y - a.y), a.theta + w * wrap_angle(b.theta - a.theta))
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let (mcap, true_map) = (Path::new(&args[1]), Path::new(&args[2]));
+    let s: Vec<f64> = args[3].split(',').map(|v| v.parse().unwrap()).collect();
+    let start = Pose2::new(s[0], s[1], s[2]);
+    let mut c = SlamConfig::for_resolution(env("RES", 0.02));
+    c.submap_resolution = env("SUBMAP_RES", c.submap_resolution);
+    c.hit_sigma = env("HIT_SIGMA", c.hit_sigma);
+    c.submap_scans = env("SUBMAP_SCANS", c.submap_scans as f64) as usize;
+    c.loop_min_score = env("LOOP_MIN_SCORE", c.loop_min_score);
+    c.loop_sigma = (env("LOOP_SIGMA_T", c.loop_sigma.0), env("LOOP_SIGMA_R", c.loop_sigma.1));
+    let session = run_log(mcap, &c, Pose2::new(env("LASER_X", 0.0), 0.0, 0.0), &mut |_: usize, _: usize| {}).unwrap();
+    let poses = &session.result.poses;
+    let true_from_built = start.compose(&poses[0].inverse());
+    let (_, truth_grid) = shared_types::map::load_map(true_map).unwrap();
+    let figures = compare::compare(&session.grid, &truth_grid, true_from_built, 2.0);
+    if let Some(out) = args.get(4) {
+        let text: String = session.stamps.iter().zip(poses).map(|(t, p)| format!("{t:.6} {} {} {}\n", p.x, p.y, p.theta)).collect();
+        std::fs::write(out, text).unwrap();
+    }
+    let mut truth = Vec::new();
+    recording::McapFile::open(mcap)
+        .unwrap()
+        .for_each_message(|m| {
+            if m.topic == "sim/truth" {
+                for r in m.records::<TruthRow>()? {
+                    truth.push((r.stamp, Pose2::new(r.x, r.y, r.theta)));
+                }
+            }
+            Ok(())
+        })
+        .unwrap();
+    truth.sort_by_key(|e| e.0);
+    let mut scores: Vec<f64> = session.result.loop_closures.iter().map(|l| l.score).collect();
+    scores.sort_by(f64::total_cmp);
+    println!("{} scans, {} loop closures (scores {:.3?}), {}", poses.len(), scores.len(), scores, serde_json::to_string(&figures).unwrap());
+    if truth.len() < 2 {
+        println!("no sim/truth in {}: no pose error", mcap.display());
+        return;
+    }
+    let every = env("EVERY", 25.0).max(1.0) as usize;
+    let (mut sum_m, mut sum_deg) = (0.0, 0.0);
+    for (k, (t, p)) in session.stamps.iter().zip(poses).enumerate() {
+        let built = true_from_built.compose(p);
+        let truth = at(&truth, (t * 1e9) as u64);
+        let (dx, dy, dth) = (built.x - truth.x, built.y - truth.y, wrap_angle(built.theta - truth.theta).to_degrees());
+        sum_m += dx.hypot(dy);
+        sum_deg += dth.abs();
+        if k % every == 0 {
+            println!("scan {k:4}: {:5.1} mm (dx {:+5.1}, dy {:+5.1}), {dth:+.2}°", 1e3 * dx.hypot(dy), 1e3 * dx, 1e3 * dy);
+        }
+    }
+    let n = poses.len() as f64;
+    println!("mean pose error {:.1} mm, {:.2}°", 1e3 * sum_m / n, sum_deg / n);
+}
