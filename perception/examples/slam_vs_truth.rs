@@ -10,12 +10,13 @@
 //! Environment (all optional, defaults = `SlamConfig::for_resolution(RES)`): `RES` (output grid,
 //! m, default 0.02), `SUBMAP_RES`, `HIT_SIGMA`, `SUBMAP_SCANS`, `LOOP_MIN_SCORE`,
 //! `LOOP_SIGMA_T`, `LOOP_SIGMA_R`, `LASER_X` (mount x for logs without robot.toml), `EVERY`
-//! (print the pose error of every N-th scan, default 25).
+//! (print the pose error of every N-th scan, default 25); `NO_DESKEW` (scans as measured),
+//! `ODOM_TRUTH` (the true poses as odometry: does the front end keep a perfect prediction?).
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a diagnostic: a failure is a message
 
 use std::path::Path;
 
-use perception::slam::{compare, session::run_log, SlamConfig};
+use perception::slam::{compare, SlamConfig};
 use shared_types::geometry::wrap_angle;
 use shared_types::Pose2;
 
@@ -39,26 +40,7 @@ fn at(truth: &[(u64, Pose2)], t: u64) -> Pose2 {
     Pose2::new(a.x + w * (b.x - a.x), a.y + w * (b.y - a.y), a.theta + w * wrap_angle(b.theta - a.theta))
 }
 
-fn main() {
-    let args: Vec<String> = std::env::args().collect();
-    let (mcap, true_map) = (Path::new(&args[1]), Path::new(&args[2]));
-    let s: Vec<f64> = args[3].split(',').map(|v| v.parse().unwrap()).collect();
-    let start = Pose2::new(s[0], s[1], s[2]);
-    let mut c = SlamConfig::for_resolution(env("RES", 0.02));
-    c.submap_resolution = env("SUBMAP_RES", c.submap_resolution);
-    c.hit_sigma = env("HIT_SIGMA", c.hit_sigma);
-    c.submap_scans = env("SUBMAP_SCANS", c.submap_scans as f64) as usize;
-    c.loop_min_score = env("LOOP_MIN_SCORE", c.loop_min_score);
-    c.loop_sigma = (env("LOOP_SIGMA_T", c.loop_sigma.0), env("LOOP_SIGMA_R", c.loop_sigma.1));
-    let session = run_log(mcap, &c, Pose2::new(env("LASER_X", 0.0), 0.0, 0.0), &mut |_: usize, _: usize| {}).unwrap();
-    let poses = &session.result.poses;
-    let true_from_built = start.compose(&poses[0].inverse());
-    let (_, truth_grid) = shared_types::map::load_map(true_map).unwrap();
-    let figures = compare::compare(&session.grid, &truth_grid, true_from_built, 2.0);
-    if let Some(out) = args.get(4) {
-        let text: String = session.stamps.iter().zip(poses).map(|(t, p)| format!("{t:.6} {} {} {}\n", p.x, p.y, p.theta)).collect();
-        std::fs::write(out, text).unwrap();
-    }
+fn read_truth(mcap: &Path) -> Vec<(u64, Pose2)> {
     let mut truth = Vec::new();
     recording::McapFile::open(mcap)
         .unwrap()
@@ -72,7 +54,42 @@ fn main() {
         })
         .unwrap();
     truth.sort_by_key(|e| e.0);
-    let mut scores: Vec<f64> = session.result.loop_closures.iter().map(|l| l.score).collect();
+    truth
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let (mcap, true_map) = (Path::new(&args[1]), Path::new(&args[2]));
+    let s: Vec<f64> = args[3].split(',').map(|v| v.parse().unwrap()).collect();
+    let start = Pose2::new(s[0], s[1], s[2]);
+    let mut c = SlamConfig::for_resolution(env("RES", 0.02));
+    c.submap_resolution = env("SUBMAP_RES", c.submap_resolution);
+    c.hit_sigma = env("HIT_SIGMA", c.hit_sigma);
+    c.submap_scans = env("SUBMAP_SCANS", c.submap_scans as f64) as usize;
+    c.loop_min_score = env("LOOP_MIN_SCORE", c.loop_min_score);
+    c.loop_sigma = (env("LOOP_SIGMA_T", c.loop_sigma.0), env("LOOP_SIGMA_R", c.loop_sigma.1));
+    let truth = read_truth(mcap);
+    let (mut scans, _) = perception::slam::mcap_input::scans_from_recording(mcap, Pose2::new(env("LASER_X", 0.0), 0.0, 0.0)).unwrap();
+    for scan in &mut scans {
+        if std::env::var("NO_DESKEW").is_ok() {
+            scan.beam_times.clear();
+        }
+        if std::env::var("ODOM_TRUTH").is_ok() && truth.len() > 1 {
+            scan.odom = at(&truth, (scan.stamp * 1e9) as u64);
+        }
+    }
+    let result = perception::slam::build(&scans, &c, "drive", &mut |_: usize, _: usize| {}).unwrap();
+    let grid = perception::slam::occupancy::grid(&perception::slam::deskew::with_poses(&scans, &result.poses), &result.poses, c.resolution, c.match_range).unwrap();
+    let stamps: Vec<f64> = scans.iter().map(|s| s.stamp).collect();
+    let poses = &result.poses;
+    let true_from_built = start.compose(&poses[0].inverse());
+    let (_, truth_grid) = shared_types::map::load_map(true_map).unwrap();
+    let figures = compare::compare(&grid, &truth_grid, true_from_built, 2.0);
+    if let Some(out) = args.get(4) {
+        let text: String = stamps.iter().zip(poses).map(|(t, p)| format!("{t:.6} {} {} {}\n", p.x, p.y, p.theta)).collect();
+        std::fs::write(out, text).unwrap();
+    }
+    let mut scores: Vec<f64> = result.loop_closures.iter().map(|l| l.score).collect();
     scores.sort_by(f64::total_cmp);
     println!("{} scans, {} loop closures (scores {:.3?}), {}", poses.len(), scores.len(), scores, serde_json::to_string(&figures).unwrap());
     if truth.len() < 2 {
@@ -81,7 +98,7 @@ fn main() {
     }
     let every = env("EVERY", 25.0).max(1.0) as usize;
     let (mut sum_m, mut sum_deg) = (0.0, 0.0);
-    for (k, (t, p)) in session.stamps.iter().zip(poses).enumerate() {
+    for (k, (t, p)) in stamps.iter().zip(poses).enumerate() {
         let built = true_from_built.compose(p);
         let truth = at(&truth, (t * 1e9) as u64);
         let (dx, dy, dth) = (built.x - truth.x, built.y - truth.y, wrap_angle(built.theta - truth.theta).to_degrees());
