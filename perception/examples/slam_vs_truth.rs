@@ -9,7 +9,7 @@
 //!
 //! Environment (all optional, defaults = `SlamConfig::for_resolution(RES)`): `RES` (output grid,
 //! m, default 0.02), `SUBMAP_RES`, `HIT_SIGMA`, `SUBMAP_SCANS`, `LOOP_MIN_SCORE`,
-//! `LOOP_SIGMA_T`, `LOOP_SIGMA_R`, `LASER_X` (mount x for logs without robot.toml), `EVERY`
+//! `VOXEL`, `PRIOR_T`, `PRIOR_R`, `LOOP_SIGMA_T`, `LOOP_SIGMA_R`, `LASER_X` (mount x for logs without robot.toml), `EVERY`
 //! (print the pose error of every N-th scan, default 25); `NO_DESKEW` (scans as measured),
 //! `ODOM_TRUTH` (the true poses as odometry: does the front end keep a perfect prediction?).
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a diagnostic: a failure is a message
@@ -57,6 +57,44 @@ fn read_truth(mcap: &Path) -> Vec<(u64, Pose2)> {
     truth
 }
 
+/// One point per `voxel` cell, within `range`.
+fn voxel_filter(points: &[[f64; 2]], voxel: f64, range: f64) -> Vec<[f64; 2]> {
+    let mut seen = std::collections::HashSet::new();
+    points.iter().filter(|p| p[0].hypot(p[1]) <= range && seen.insert(((p[0] / voxel).floor() as i64, (p[1] / voxel).floor() as i64))).copied().collect()
+}
+
+/// `FIELD_TRUTH`: is the true pose the matcher's optimum? Every 10th scan is refined from its
+/// true pose against a submap field made of the 50 scans before it at their true poses (each
+/// de-skewed by the true motion); prints how far the refinement moves it.
+fn field_truth(scans: &[perception::slam::ScanInput], truth: &[(u64, Pose2)], c: &SlamConfig) {
+    use perception::slam::{deskew, field::Field, scan_match};
+    let pose = |i: usize| at(truth, (scans[i].stamp * 1e9) as u64);
+    let points = |i: usize, voxel: f64| {
+        let j = (i + 1).min(scans.len() - 1);
+        let v = deskew::twist(&pose(i), scans[i].stamp, &pose(j), scans[j].stamp);
+        let mut out = Vec::new();
+        deskew::deskew(&scans[i], &v, &mut out);
+        voxel_filter(&out, voxel, c.match_range)
+    };
+    let (mut n, mut sum_m, mut sum_deg) = (0.0, 0.0, 0.0);
+    for i in (60..scans.len()).step_by(10) {
+        let mut field = Field::new(c.submap_resolution, c.hit_sigma);
+        for j in i - 50..i {
+            let p = pose(j);
+            let hits: Vec<[f64; 2]> = points(j, c.submap_resolution).iter().map(|q| { let (x, y) = p.transform_point(q[0], q[1]); [x, y] }).collect();
+            field.insert(&hits);
+        }
+        let t = pose(i);
+        let r = scan_match::refine(&field, &points(i, c.voxel), t, c.prior_weights, 20);
+        let (d, dth) = (r.pose.distance_to(&t), wrap_angle(r.pose.theta - t.theta).to_degrees());
+        println!("scan {i:4}: refined from the truth moves {:5.1} mm (dx {:+5.1}, dy {:+5.1}), {dth:+.2}°, score {:.3}", 1e3 * d, 1e3 * (r.pose.x - t.x), 1e3 * (r.pose.y - t.y), r.score);
+        n += 1.0;
+        sum_m += d;
+        sum_deg += dth.abs();
+    }
+    println!("mean move from the truth {:.1} mm, {:.2}°", 1e3 * sum_m / n, sum_deg / n);
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let (mcap, true_map) = (Path::new(&args[1]), Path::new(&args[2]));
@@ -65,6 +103,8 @@ fn main() {
     let mut c = SlamConfig::for_resolution(env("RES", 0.02));
     c.submap_resolution = env("SUBMAP_RES", c.submap_resolution);
     c.hit_sigma = env("HIT_SIGMA", c.hit_sigma);
+    c.voxel = env("VOXEL", c.voxel);
+    c.prior_weights = (env("PRIOR_T", c.prior_weights.0), env("PRIOR_R", c.prior_weights.1));
     c.submap_scans = env("SUBMAP_SCANS", c.submap_scans as f64) as usize;
     c.loop_min_score = env("LOOP_MIN_SCORE", c.loop_min_score);
     c.loop_sigma = (env("LOOP_SIGMA_T", c.loop_sigma.0), env("LOOP_SIGMA_R", c.loop_sigma.1));
@@ -77,6 +117,10 @@ fn main() {
         if std::env::var("ODOM_TRUTH").is_ok() && truth.len() > 1 {
             scan.odom = at(&truth, (scan.stamp * 1e9) as u64);
         }
+    }
+    if std::env::var("FIELD_TRUTH").is_ok() {
+        field_truth(&scans, &truth, &c);
+        return;
     }
     let result = perception::slam::build(&scans, &c, "drive", &mut |_: usize, _: usize| {}).unwrap();
     let grid = perception::slam::occupancy::grid(&perception::slam::deskew::with_poses(&scans, &result.poses), &result.poses, c.resolution, c.match_range).unwrap();

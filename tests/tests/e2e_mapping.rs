@@ -76,12 +76,17 @@ fn f(v: &serde_json::Value, key: &str) -> f64 {
 }
 
 #[test]
-#[ignore = "issue 12, not passing yet: measured 16 Dec 2026 in two runs (load 8, load 3): the built 2 cm map covered 96.7 % / 97.6 % of true wall cells but 5.8 % / 9.4 % of its occupied cells lay in true free space (target ≤ 2 %); the thesis run on the built map arrived without collision, 5.6 mm / 0.53° and 12.1 mm / 0.20° from the goal (target 1 cm / 1°)"]
+#[ignore = "issue 12, not passing yet: measured 16 Dec 2026 in two runs (load 8, load 3): the built 2 cm map covered 96.7 % / 97.6 % of true wall cells but 5.8 % / 9.4 % of its occupied cells lay in true free space (target ≤ 2 %); the thesis run on the built map arrived without collision, 5.6 mm / 0.53° and 12.1 mm / 0.20° from the goal (target 1 cm / 1°). A third drive (session 6, load 2): 96.3 % / 12.6 %, the builder's poses 14 mm / 0.29° from sim/truth on average (~20 mm from scan 300 on), the grid from the true poses 1.0 %: the front end's scan-to-submap matches, not the scans, are off (example slam_vs_truth)"]
 fn drive_build_and_navigate_on_the_built_map() {
     for name in ["sim", "perception", "rt-loop"] {
         bin(name);
     }
-    let dir = tempfile::tempdir().unwrap();
+    // `E2E_MAPPING_KEEP=1`: the folder (drive, built map, difference picture) is kept to look at.
+    let keep = std::env::var_os("E2E_MAPPING_KEEP").is_some();
+    let dir = tempfile::Builder::new().prefix("e2e-mapping-").keep(keep).tempdir().unwrap();
+    if keep {
+        eprintln!("keeping {}", dir.path().display());
+    }
     let (mcap, built) = (dir.path().join("drive.mcap"), dir.path().join("built"));
     let prefix = unique_prefix("mapping");
 
@@ -110,7 +115,9 @@ fn drive_build_and_navigate_on_the_built_map() {
     let yaml = built.join("map.yaml");
 
     // 3. The built map against the true one, aligned by the true start pose.
-    let c = json(&robot(&["map", "compare", yaml.to_str().unwrap(), "maps/lab.yaml", "--start", START, "--json"], Duration::from_secs(60)));
+    let diff = dir.path().join("diff.png");
+    let c = json(&robot(&["map", "compare", yaml.to_str().unwrap(), "maps/lab.yaml", "--start", START, "--diff-png", diff.to_str().unwrap(), "--json"], Duration::from_secs(60)));
+    assert!(std::fs::metadata(&diff).is_ok_and(|m| m.len() > 0), "no difference picture {}", diff.display());
     eprintln!("compare: {c}");
 
     // 4. The thesis run on the built map; the simulator keeps the true world. (The map figures

@@ -120,9 +120,20 @@ impl SlamConfig {
     /// error fell below 1 cm (issue 12, a simulated lab drive). Finer than 2.5 cm made it no
     /// better and costs 4× the memory per halving. 5 cm maps (the fr079 and mines benchmarks)
     /// keep 5 cm submaps.
+    ///
+    /// Finer submaps also get matching points one submap cell apart (not 5 cm) and a blur of
+    /// 0.6 cells. Chosen by how far a single scan-to-submap match moves a scan off its true pose
+    /// against a submap made of the 50 scans before it at their true poses (example
+    /// `slam_vs_truth`, `FIELD_TRUTH`; two simulated lab drives): 3.3 / 3.4 mm with 5 cm points
+    /// and a one-cell blur, 2.4 / 2.2 mm with 2.5 cm points, 1.7 / 1.6 mm with σ = 0.6 cells (the
+    /// minimum of 0.5–1 cells on both). These few millimetres per match random-walk through the
+    /// chain of submaps: the built poses were 14 / 10 mm off the truth on average, 4.4 / 3.8 mm
+    /// after (issue 12). 5 cm submaps keep the defaults chosen on fr079 and mines (no true poses
+    /// there to measure this by).
     pub fn for_resolution(resolution: f64) -> SlamConfig {
         let submap = resolution.clamp(0.025, 0.05);
-        SlamConfig { resolution, submap_resolution: submap, hit_sigma: submap, ..SlamConfig::default() }
+        let (voxel, hit_sigma) = if submap < SlamConfig::default().submap_resolution { (submap, 0.6 * submap) } else { (SlamConfig::default().voxel, submap) };
+        SlamConfig { resolution, submap_resolution: submap, hit_sigma, voxel, ..SlamConfig::default() }
     }
 }
 
