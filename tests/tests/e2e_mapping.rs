@@ -76,7 +76,7 @@ fn f(v: &serde_json::Value, key: &str) -> f64 {
 }
 
 #[test]
-#[ignore = "issue 12, not passing yet: measured 16 Dec 2026 in two runs (load 8, load 3): the built 2 cm map covered 96.7 % / 97.6 % of true wall cells but 5.8 % / 9.4 % of its occupied cells lay in true free space (target ≤ 2 %); the thesis run on the built map arrived without collision, 5.6 mm / 0.53° and 12.1 mm / 0.20° from the goal (target 1 cm / 1°). A third drive (session 6, load 2): 96.3 % / 12.6 %, the builder's poses 14 mm / 0.29° from sim/truth on average (~20 mm from scan 300 on), the grid from the true poses 1.0 %: the front end's scan-to-submap matches, not the scans, are off (example slam_vs_truth)"]
+#[ignore = "issue 12, not passing yet: session 6 (finer matching points and blur for 2.5 cm submaps, load 8): the built 2 cm map covered 96.5 % of true wall cells, 3.8 % of its occupied cells in true free space (target ≤ 2 %; 5.8 % / 9.4 % / 12.6 % before), the thesis run on it arrived without collision 11.4 mm / 0.52° from the goal (target 1 cm / 1°). The builder's poses were 6.0 mm / 0.08° from sim/truth on average (example slam_vs_truth), +9 mm along x after the westward drive; the grid from the true poses gives 1.2 %"]
 fn drive_build_and_navigate_on_the_built_map() {
     for name in ["sim", "perception", "rt-loop"] {
         bin(name);
