@@ -83,7 +83,7 @@ fn drive_build_and_navigate_on_the_built_map() {
     }
     // `E2E_MAPPING_KEEP=1`: the folder (drive, built map, difference picture) is kept to look at.
     let keep = std::env::var_os("E2E_MAPPING_KEEP").is_some();
-    let dir = tempfile::Builder::new().prefix("e2e-mapping-").keep(keep).tempdir().unwrap();
+    let dir = tempfile::Builder::new().prefix("e2e-mapping-").disable_cleanup(keep).tempdir().unwrap();
     if keep {
         eprintln!("keeping {}", dir.path().display());
     }
