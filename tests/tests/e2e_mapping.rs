@@ -76,7 +76,7 @@ fn f(v: &serde_json::Value, key: &str) -> f64 {
 }
 
 #[test]
-#[ignore = "issue 12, not passing yet: session 6 (finer matching points and blur for 2.5 cm submaps, load 8): the built 2 cm map covered 96.5 % of true wall cells, 3.8 % of its occupied cells in true free space (target ≤ 2 %; 5.8 % / 9.4 % / 12.6 % before), the thesis run on it arrived without collision 11.4 mm / 0.52° from the goal (target 1 cm / 1°). The builder's poses were 6.0 mm / 0.08° from sim/truth on average (example slam_vs_truth), +9 mm along x after the westward drive; the grid from the true poses gives 1.2 %"]
+#[ignore = "issue 12, passes 1 run in 3: session 6 (finer matching points and blur for 2.5 cm submaps), three runs at load 4-8: built 2 cm map 96.5 / 97.4 / 96.3 % of true wall cells covered, 3.8 / 1.3 / 3.6 % of its occupied cells in true free space (target ≤ 2 %; 5.8-12.6 % before), the thesis run on it without collision 11.4 / 6.8 / 7.9 mm and 0.52 / 0.48 / 0.54° from the goal (target 1 cm / 1°). Run 1's builder poses were 6.0 mm / 0.08° from sim/truth on average (example slam_vs_truth), +9 mm along x after the westward drive; the grid from the true poses gives 1.2 %"]
 fn drive_build_and_navigate_on_the_built_map() {
     for name in ["sim", "perception", "rt-loop"] {
         bin(name);
