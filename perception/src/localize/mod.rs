@@ -20,6 +20,7 @@ pub mod icp;
 pub mod localizer;
 pub mod map_cloud;
 pub mod median;
+pub mod min_pyramid;
 pub mod obstacles;
 pub mod points;
 pub mod prealign;

@@ -11,8 +11,11 @@
 
 use shared_types::Pose2;
 
+use super::min_pyramid::MinPyramid;
 use super::segment_grid::segment_distance2;
 use super::Cloud;
+
+mod bnb;
 
 /// Distances beyond this (m) cost as much as this: a point on an unknown object or a wall the
 /// map lacks adds a constant, whatever the pose, and cannot pull the search.
@@ -36,6 +39,9 @@ const FINE_CANDIDATES: usize = 3;
 const MAX_POINTS: usize = 120;
 /// Largest field (cells); a bigger map gets coarser cells.
 const MAX_CELLS: usize = 32 << 20;
+/// Levels of the branch and bound's lower bounds: blocks of up to 16 × 16 coarse shifts
+/// (0.8 m at 5 cm), one root block for the default ±0.35 m window (15 × 15 shifts).
+const PYRAMID_DEPTH: usize = 5;
 
 /// How far from the guess the search looks.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -68,6 +74,25 @@ pub struct DistanceGrid {
     pooled: Vec<u16>,
     /// Pooling radius (cells): the exact level's coarse step, ~2.5 cm.
     pool: i64,
+    /// Lower bounds of `pooled` over blocks of coarse lattice shifts (the branch and bound).
+    pyramid: MinPyramid,
+}
+
+/// One coarse turn's best lattice shift: pooled score, turn (coarse steps), shift (cells).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Coarse {
+    score: u64,
+    t: i32,
+    dx: i64,
+    dy: i64,
+}
+
+impl Coarse {
+    /// Lower score first, then the smaller turn, then the negative one (the order the turns
+    /// were scored in, which a stable sort kept).
+    fn rank(&self) -> (u64, u32, i32) {
+        (self.score, self.t.unsigned_abs(), self.t)
+    }
 }
 
 impl std::fmt::Debug for DistanceGrid {
@@ -132,7 +157,8 @@ impl DistanceGrid {
         let cost: Vec<u16> = d2.iter().map(|&v| (v.min(CAP_M * CAP_M) * scale).round() as u16).collect();
         let pool = ((COARSE_STEP_M / cell_m).round() as i64).max(1);
         let pooled = min_pool(&cost, width, height, pool as usize);
-        DistanceGrid { width, height, cell_m, min, cost, pooled, pool }
+        let pyramid = MinPyramid::new(&cost, width, height, pool as usize, PYRAMID_DEPTH);
+        DistanceGrid { width, height, cell_m, min, cost, pooled, pool, pyramid }
     }
 
     /// The cell size (m).
@@ -154,8 +180,20 @@ impl DistanceGrid {
     /// block from below, so a coarse step twice as wide as the exact one loses nothing that
     /// the block holds; then, around the [`FINE_CANDIDATES`] best coarse poses, the exact field
     /// at its cell and a quarter of the rotation step. `None` with fewer than 3 points.
-    /// Allocates (a few small vectors).
+    /// The coarse level is searched by branch and bound ([`MinPyramid`]), which finds the same
+    /// best coarse poses as scoring every lattice pose ([`DistanceGrid::align_exhaustive`]) with
+    /// a fraction of the lookups. Allocates (a few small vectors).
     pub fn align(&self, points_in_base: &[[f64; 2]], guess: Pose2, window: SearchWindow) -> Option<Aligned> {
+        self.align_with(points_in_base, guess, window, true)
+    }
+
+    /// [`DistanceGrid::align`] scoring every coarse lattice pose: the reference the branch and
+    /// bound must reproduce exactly (tests, benchmarks).
+    pub fn align_exhaustive(&self, points_in_base: &[[f64; 2]], guess: Pose2, window: SearchWindow) -> Option<Aligned> {
+        self.align_with(points_in_base, guess, window, false)
+    }
+
+    fn align_with(&self, points_in_base: &[[f64; 2]], guess: Pose2, window: SearchWindow, bound: bool) -> Option<Aligned> {
         if points_in_base.len() < 3 || !guess.is_finite() {
             return None;
         }
@@ -166,20 +204,26 @@ impl DistanceGrid {
         let turns = (window.half_theta_rad / COARSE_STEP_RAD).ceil() as i32;
         let mut scratch = Vec::with_capacity(points.len());
         // The best pooled (lower-bound) score per coarse turn; the few best turns are refined.
-        let mut coarse: Vec<(u64, f64, i64, i64)> = Vec::with_capacity(2 * turns as usize + 1);
-        for t in -turns..=turns {
-            let turn = f64::from(t) * COARSE_STEP_RAD;
-            self.place(&points, guess, turn, &mut scratch);
-            let (score, dx, dy) = self.best_shift(&self.pooled, &scratch, reach, step, (0, 0));
-            coarse.push((score, turn, dx, dy));
-        }
-        coarse.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.abs().total_cmp(&b.1.abs())));
+        let coarse = if bound {
+            self.coarse_bnb(&points, guess, turns, reach, step)
+        } else {
+            let mut coarse: Vec<Coarse> = Vec::with_capacity(2 * turns as usize + 1);
+            for t in -turns..=turns {
+                self.place(&points, guess, f64::from(t) * COARSE_STEP_RAD, &mut scratch);
+                let (score, dx, dy) = self.best_shift(&self.pooled, &scratch, reach, step, (0, 0));
+                coarse.push(Coarse { score, t, dx, dy });
+            }
+            coarse.sort_by_key(Coarse::rank);
+            coarse.truncate(FINE_CANDIDATES);
+            coarse
+        };
         let mut best = (u64::MAX, 0.0, 0i64, 0i64);
-        for &(_, coarse_turn, cdx, cdy) in coarse.iter().take(FINE_CANDIDATES) {
+        for c in &coarse {
+            let coarse_turn = f64::from(c.t) * COARSE_STEP_RAD;
             for t in -FINE_TURNS..=FINE_TURNS {
                 let turn = coarse_turn + f64::from(t) * COARSE_STEP_RAD / f64::from(FINE_TURNS);
                 self.place(&points, guess, turn, &mut scratch);
-                let (score, dx, dy) = self.best_shift(&self.cost, &scratch, step, 1, (cdx, cdy));
+                let (score, dx, dy) = self.best_shift(&self.cost, &scratch, step, 1, (c.dx, c.dy));
                 if score < best.0 {
                     best = (score, turn, dx, dy);
                 }
