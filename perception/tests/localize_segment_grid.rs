@@ -2,7 +2,7 @@
 //! map and the 1 cm lab, `Cloud::closest` returns the distance of the nearest wall segment found
 //! by brute force over every segment wherever the table answers (within its 0.2 m of a wall).
 //! Farther, the k-d-tree fallback (4 nearest midpoints, as before the table) may pick a farther
-//! segment, never a nearer one than exists.
+//! segment, never a nearer one than exists. `Cloud::closest_within` is `closest` cut at a limit.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed step is a failed test
 
 mod localize_common;
@@ -43,6 +43,16 @@ fn check(map: &str, queries: usize) {
             assert!((got - want).abs() <= 1e-12, "{map}: query {q:?}: closest d² {got}, nearest segment {want}");
         } else {
             assert!(got >= want - 1e-12, "{map}: query {q:?}: closest d² {got} below the nearest segment's {want}");
+        }
+        // `closest_within` answers far queries from the table alone: it must agree with
+        // `closest` on every limit, below and above the table's reach (0.2 m).
+        for limit in [0.05, 0.1, 0.15, 0.17, 0.3, 0.5] {
+            let within = cloud.closest_within(q, limit);
+            let full = cloud.closest(q);
+            assert_eq!(within, (full.d2 <= limit * limit).then_some(full), "{map}: query {q:?}, limit {limit} m");
+            if within.is_none() {
+                assert!(want > limit * limit, "{map}: query {q:?}: none within {limit} m, but a segment at {} m", want.sqrt());
+            }
         }
         if want.sqrt() < 0.19 {
             near += 1;

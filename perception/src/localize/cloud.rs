@@ -89,19 +89,47 @@ impl Cloud {
             let (i, d2) = self.nearest(query);
             return Closest { point: self.points[i], normal: self.normals[i], d2 };
         }
-        let mut best = Closest { point: query, normal: [0.0, 0.0], d2: f64::INFINITY };
-        // Near a wall: the exact nearest segment among the cell's few candidates.
         if let Some(candidates) = self.lookup.as_ref().and_then(|l| l.candidates(query)) {
-            let (mut best_i, mut best_d2) = (candidates[0] as usize, f64::INFINITY);
-            for &i in candidates {
-                let i = i as usize;
-                let d2 = segment_d2(query, self.points[i], self.half_segments[i]);
-                if d2 < best_d2 {
-                    (best_i, best_d2) = (i, d2);
-                }
-            }
-            return closest_on_segment(query, self.points[best_i], self.half_segments[best_i], self.normals[best_i]);
+            return self.nearest_candidate(query, candidates);
         }
+        self.closest_by_tree(query)
+    }
+
+    /// [`Cloud::closest`] when it is at most `max_m` away, else `None`, which a segment cloud
+    /// answers from its lookup table alone for a query it knows to be farther (issue 18, speed:
+    /// far queries went to the k-d tree, a sixth of a perturbed depot scan's instructions, for
+    /// ICP correspondences, costs and obstacle tests that discard them anyway). `Some` exactly
+    /// when [`Cloud::closest`]'s `d2 <= max_m * max_m`.
+    #[inline]
+    pub fn closest_within(&self, query: [f64; 2], max_m: f64) -> Option<Closest> {
+        let c = match self.lookup.as_ref() {
+            Some(lookup) => match lookup.candidates(query) {
+                Some(candidates) => self.nearest_candidate(query, candidates),
+                None if max_m <= lookup.far_bound_m() => return None,
+                None => self.closest_by_tree(query),
+            },
+            None => self.closest(query),
+        };
+        (c.d2 <= max_m * max_m).then_some(c)
+    }
+
+    /// Near a wall: the exact nearest segment among the cell's few candidates.
+    #[inline]
+    fn nearest_candidate(&self, query: [f64; 2], candidates: &[u32]) -> Closest {
+        let (mut best_i, mut best_d2) = (candidates[0] as usize, f64::INFINITY);
+        for &i in candidates {
+            let i = i as usize;
+            let d2 = segment_d2(query, self.points[i], self.half_segments[i]);
+            if d2 < best_d2 {
+                (best_i, best_d2) = (i, d2);
+            }
+        }
+        closest_on_segment(query, self.points[best_i], self.half_segments[best_i], self.normals[best_i])
+    }
+
+    /// The nearest of the segments of the [`SEGMENT_CANDIDATES`] midpoints nearest `query`.
+    fn closest_by_tree(&self, query: [f64; 2]) -> Closest {
+        let mut best = Closest { point: query, normal: [0.0, 0.0], d2: f64::INFINITY };
         let n = NonZeroUsize::new(SEGMENT_CANDIDATES).unwrap_or(NonZeroUsize::MIN);
         for nb in self.tree.query(&query).nearest_n::<SquaredEuclidean<f64>>(n).execute() {
             let i = nb.item as usize;

@@ -144,11 +144,9 @@ fn centroid(source: &[[f64; 2]], pose: &Pose2) -> [f64; 2] {
 fn correspondences(source: &[[f64; 2]], target: &Cloud, pose: &Pose2, limit: f64, center: [f64; 2], distances: &mut Vec<f64>) -> Matches {
     let mut m = Matches { line: LineSums::new(center), point: PairSums::default(), sum_d2: 0.0 };
     distances.clear();
-    let limit2 = limit * limit;
     for p in source {
         let (x, y) = pose.transform_point(p[0], p[1]);
-        let c = target.closest([x, y]);
-        if c.d2 <= limit2 {
+        if let Some(c) = target.closest_within([x, y], limit) {
             m.line.add([x, y], c.point, c.normal);
             m.point.add([x, y], c.point);
             m.sum_d2 += c.d2;

@@ -258,7 +258,6 @@ impl Localizer {
             None if !localized => Some(Miss::Unexplained(best.explained)),
             None => None,
         };
-        let extraction2 = self.params.obstacles.extraction_distance_m.powi(2);
         if best.source_is_all {
             matched_in_base.clone_from(&points_in_base);
         }
@@ -278,7 +277,7 @@ impl Localizer {
                     let (x, y) = pose_in_map.transform_point(p[0], p[1]);
                     [x, y]
                 })
-                .filter(|&q| !best.source_is_all || self.map.distance2(q) <= extraction2)
+                .filter(|&q| !best.source_is_all || self.map.closest_within(q, self.params.obstacles.extraction_distance_m).is_some())
                 .collect();
             self.previous_in_map = Cloud::without_normals(placed, "previous scan").ok();
         }

@@ -20,14 +20,13 @@ pub fn unknown_object_filter(
     params: &Obstacles,
 ) -> Vec<[f64; 2]> {
     let d1_2 = params.scan_distance_m * params.scan_distance_m;
-    let d2_2 = params.map_distance_m * params.map_distance_m;
     points
         .iter()
         .copied()
         .filter(|p| {
             let (x, y) = map_from_base.transform_point(p[0], p[1]);
             // The previous scan is asked only about points the map does not explain.
-            let far_from_map = map.distance2([x, y]) > d2_2;
+            let far_from_map = map.closest_within([x, y], params.map_distance_m).is_none();
             !(far_from_map && previous_in_map.is_none_or(|prev| prev.nearest([x, y]).1 > d1_2))
         })
         .collect()
@@ -36,13 +35,12 @@ pub fn unknown_object_filter(
 /// The second pass (§6.7): points (in `base`) placed by the matched `map_from_base` that lie
 /// farther than `distance` from the map, returned in `map`.
 pub fn extract_obstacles(points: &[[f64; 2]], map_from_base: &Pose2, map: &Cloud, distance: f64) -> Vec<[f64; 2]> {
-    let limit2 = distance * distance;
     points
         .iter()
         .map(|p| {
             let (x, y) = map_from_base.transform_point(p[0], p[1]);
             [x, y]
         })
-        .filter(|&q| map.distance2(q) > limit2)
+        .filter(|&q| map.closest_within(q, distance).is_none())
         .collect()
 }

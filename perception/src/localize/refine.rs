@@ -239,11 +239,14 @@ pub fn truncated_cost(map: &Cloud, points_in_base: &[[f64; 2]], pose: &Pose2, ta
     if points_in_base.is_empty() {
         return f64::INFINITY;
     }
+    // Points farther than τ cost τ² whatever their distance: the map need not find it (asked a
+    // hair beyond τ, so the `min` below truncates exactly as before).
+    let reach = tau2.sqrt() * (1.0 + 1e-9);
     let sum: f64 = points_in_base
         .iter()
         .map(|p| {
             let (x, y) = pose.transform_point(p[0], p[1]);
-            map.distance2([x, y]).min(tau2)
+            map.closest_within([x, y], reach).map_or(tau2, |c| c.d2.min(tau2))
         })
         .sum();
     sum / points_in_base.len() as f64

@@ -115,6 +115,14 @@ impl SegmentGrid {
         }
     }
 
+    /// Every query for which [`SegmentGrid::candidates`] is `None` (outside the grid or in a far
+    /// cell) is farther than this (m) from every segment: a far cell's centre is more than
+    /// [`CUTOFF_M`] from them and the query within half a diagonal of it; the grid reaches
+    /// beyond the segments by more than [`CUTOFF_M`].
+    pub fn far_bound_m(&self) -> f64 {
+        CUTOFF_M - self.cell_m * std::f64::consts::FRAC_1_SQRT_2
+    }
+
     /// The candidate segments of the cell holding `q`; `None` outside the grid or in a far cell.
     #[inline]
     pub fn candidates(&self, q: [f64; 2]) -> Option<&[u32]> {
