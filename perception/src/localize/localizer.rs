@@ -21,6 +21,17 @@ const RETRY_BELOW_INLIER_RATIO: f64 = 0.9;
 /// a fifth of the beams on unknown boxes.
 const RETRY_BELOW_EXPLAINED: f64 = 0.7;
 
+/// A point within this (m) of a wall at the guess counts as near one …
+const NEAR_WALL_M: f64 = 0.05;
+/// … and below this fraction of such points the pre-alignment runs before ICP from the guess.
+/// Depot benchmark (seeds 11, 12): at 0.3 m / 15° off ~95 % of the scans are below it, at
+/// 0.1 m / 5° about a third; accepted / within 2 cm / beyond 5 cm came out the same or better
+/// than with ICP from the guess first (seed 12 at 0.1 m / 5°: 186 / 184 / 0 where it gave
+/// 186 / 182 / 0). The committed lab runs' tracking scans lie at 0.33 or above and replay as
+/// before; 0.5 would have sent a quarter of them to the search first (a different, equally
+/// accepted fix, up to 0.25 mm away), so the margin to tracking is thin and stays so.
+const NEAR_WALL_FRACTION: f64 = 0.3;
+
 /// One registration and what it leaves unexplained.
 struct Candidate {
     /// The refinement and the gate's verdict.
@@ -201,10 +212,25 @@ impl Localizer {
     /// moves far walls out of ICP's first correspondence limit, the search does not need one
     /// (issue 18: at 0.3 m / 15° off it put 186 of the 200 depot scans in ICP's basin where the
     /// turned retries got 78, and costs less than the three retries did).
+    ///
+    /// When fewer than [`NEAR_WALL_FRACTION`] of the points lie near a wall at the guess, the
+    /// guess is far off and ICP from it mostly wasted (issue 18, speed): the search goes first,
+    /// and ICP from the guess only runs when the match from the search is not good.
     fn best_match(&self, filtered: &[[f64; 2]], all: &[[f64; 2]], guess: Pose2) -> Candidate {
-        let best = self.candidate(filtered, all, guess);
         // No retry can match more points than the scan has.
-        if best.good() || all.len() < self.params.gate.min_inliers {
+        let retry = all.len() >= self.params.gate.min_inliers;
+        if retry && self.near_wall_fraction(all, guess) < NEAR_WALL_FRACTION {
+            if let Some(aligned) = self.field.align(all, guess, self.params.window) {
+                let c = self.candidate(all, all, aligned.pose);
+                if c.good() {
+                    return c;
+                }
+                let best = self.candidate(filtered, all, guess);
+                return if c.beats(&best) { c } else { best };
+            }
+        }
+        let best = self.candidate(filtered, all, guess);
+        if best.good() || !retry {
             return best;
         }
         match self.field.align(all, guess, self.params.window) {
@@ -218,6 +244,19 @@ impl Localizer {
             }
             None => best,
         }
+    }
+
+    /// The fraction of `points` (in `base`) within [`NEAR_WALL_M`] of a wall at `guess`, read off
+    /// the pre-alignment's field (one lookup per point).
+    fn near_wall_fraction(&self, points: &[[f64; 2]], guess: Pose2) -> f64 {
+        let near = points
+            .iter()
+            .filter(|p| {
+                let (x, y) = guess.transform_point(p[0], p[1]);
+                self.field.cost_at(x, y) < NEAR_WALL_M * NEAR_WALL_M
+            })
+            .count();
+        near as f64 / points.len().max(1) as f64
     }
 
     /// One scan: `ranges` (m, raw, error codes included) with their `geometry`, and the initial
