@@ -81,7 +81,7 @@ impl DistanceGrid {
         let limit = |best: &Option<(u64, i64, i64)>| best.map_or(threshold, |b| b.0.min(threshold));
         stack.clear();
         let mut sorted: Vec<Node> = roots.to_vec();
-        sorted.sort_unstable_by(|x, y| y.bound.cmp(&x.bound));
+        sorted.sort_unstable_by_key(|x| std::cmp::Reverse(x.bound));
         stack.extend(sorted);
         let mut children: Vec<Node> = Vec::with_capacity(4);
         while let Some(node) = stack.pop() {
@@ -111,7 +111,7 @@ impl DistanceGrid {
                 }
             }
             // Best child on top of the stack.
-            children.sort_unstable_by(|x, y| y.bound.cmp(&x.bound));
+            children.sort_unstable_by_key(|x| std::cmp::Reverse(x.bound));
             stack.extend_from_slice(&children);
         }
         best.map(|(score, dx, dy)| Coarse { score, t: 0, dx, dy })
