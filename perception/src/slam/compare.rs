@@ -166,15 +166,7 @@ pub fn diff_png(built: &OccupancyGrid, truth: &OccupancyGrid, true_from_built: P
             }
         }
     }
-    let mut out = Vec::new();
-    {
-        let mut encoder = png::Encoder::new(&mut out, w as u32, h as u32);
-        encoder.set_color(png::ColorType::Rgb);
-        encoder.set_depth(png::BitDepth::Eight);
-        let mut writer = encoder.write_header().map_err(|e| e.to_string())?;
-        writer.write_image_data(&rgb).map_err(|e| e.to_string())?;
-    }
-    Ok(out)
+    super::output::rgb_png(w, h, &rgb)
 }
 
 #[cfg(test)]

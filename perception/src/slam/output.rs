@@ -67,13 +67,18 @@ pub fn render_png(grid: &OccupancyGrid, poses: &[Pose2], closures: &[LoopClosure
     for p in poses {
         plot(p.x, p.y, [30, 60, 230]);
     }
+    rgb_png(w, h, &rgb)
+}
+
+/// `rgb` (8-bit RGB rows, top row first) of a `w` × `h` picture as PNG bytes.
+pub(crate) fn rgb_png(w: usize, h: usize, rgb: &[u8]) -> Result<Vec<u8>, String> {
     let mut out = Vec::new();
     {
         let mut encoder = png::Encoder::new(&mut out, w as u32, h as u32);
         encoder.set_color(png::ColorType::Rgb);
         encoder.set_depth(png::BitDepth::Eight);
         let mut writer = encoder.write_header().map_err(|e| e.to_string())?;
-        writer.write_image_data(&rgb).map_err(|e| e.to_string())?;
+        writer.write_image_data(rgb).map_err(|e| e.to_string())?;
     }
     Ok(out)
 }
