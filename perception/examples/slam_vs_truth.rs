@@ -20,41 +20,12 @@ use perception::slam::{compare, SlamConfig};
 use shared_types::geometry::wrap_angle;
 use shared_types::Pose2;
 
-#[derive(serde::Deserialize)]
-struct TruthRow {
-    stamp: u64,
-    x: f64,
-    y: f64,
-    theta: f64,
-}
+#[path = "shared/sim_truth.rs"]
+mod sim_truth;
+use sim_truth::at;
 
 fn env(key: &str, default: f64) -> f64 {
     std::env::var(key).ok().and_then(|v| v.parse().ok()).unwrap_or(default)
-}
-
-/// The true pose at `t` (ns), linear between the 100 Hz samples.
-fn at(truth: &[(u64, Pose2)], t: u64) -> Pose2 {
-    let i = truth.partition_point(|e| e.0 < t).clamp(1, truth.len() - 1);
-    let ((t0, a), (t1, b)) = (truth[i - 1], truth[i]);
-    let w = if t1 > t0 { (t as f64 - t0 as f64) / (t1 as f64 - t0 as f64) } else { 0.0 };
-    Pose2::new(a.x + w * (b.x - a.x), a.y + w * (b.y - a.y), a.theta + w * wrap_angle(b.theta - a.theta))
-}
-
-fn read_truth(mcap: &Path) -> Vec<(u64, Pose2)> {
-    let mut truth = Vec::new();
-    recording::McapFile::open(mcap)
-        .unwrap()
-        .for_each_message(|m| {
-            if m.topic == "sim/truth" {
-                for r in m.records::<TruthRow>()? {
-                    truth.push((r.stamp, Pose2::new(r.x, r.y, r.theta)));
-                }
-            }
-            Ok(())
-        })
-        .unwrap();
-    truth.sort_by_key(|e| e.0);
-    truth
 }
 
 /// One point per `voxel` cell, within `range`.
@@ -108,7 +79,7 @@ fn main() {
     c.submap_scans = env("SUBMAP_SCANS", c.submap_scans as f64) as usize;
     c.loop_min_score = env("LOOP_MIN_SCORE", c.loop_min_score);
     c.loop_sigma = (env("LOOP_SIGMA_T", c.loop_sigma.0), env("LOOP_SIGMA_R", c.loop_sigma.1));
-    let truth = read_truth(mcap);
+    let truth = sim_truth::read(mcap);
     let (mut scans, _) = perception::slam::mcap_input::scans_from_recording(mcap, Pose2::new(env("LASER_X", 0.0), 0.0, 0.0)).unwrap();
     for scan in &mut scans {
         if std::env::var("NO_DESKEW").is_ok() {

@@ -15,21 +15,9 @@ use perception::slam::{compare, occupancy, ScanInput};
 use shared_types::config::RobotConfig;
 use shared_types::Pose2;
 
-#[derive(serde::Deserialize)]
-struct TruthRow {
-    stamp: u64,
-    x: f64,
-    y: f64,
-    theta: f64,
-}
-
-fn at(truth: &[(u64, Pose2)], t: u64) -> Pose2 {
-    let i = truth.partition_point(|e| e.0 < t).clamp(1, truth.len() - 1);
-    let ((t0, a), (t1, b)) = (truth[i - 1], truth[i]);
-    let w = if t1 > t0 { (t as f64 - t0 as f64) / (t1 as f64 - t0 as f64) } else { 0.0 };
-    let dth = shared_types::geometry::wrap_angle(b.theta - a.theta);
-    Pose2::new(a.x + w * (b.x - a.x), a.y + w * (b.y - a.y), a.theta + w * dth)
-}
+#[path = "shared/sim_truth.rs"]
+mod sim_truth;
+use sim_truth::at;
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
@@ -37,19 +25,7 @@ fn main() {
     let per_beam = args.get(5).is_none_or(|m| m == "per-beam");
     let select = args.get(6).cloned().unwrap_or_else(|| "all".into());
     let rec = perception::replay::load(mcap).unwrap();
-    let mut truth = Vec::new();
-    recording::McapFile::open(mcap)
-        .unwrap()
-        .for_each_message(|m| {
-            if m.topic == "sim/truth" {
-                for r in m.records::<TruthRow>()? {
-                    truth.push((r.stamp, Pose2::new(r.x, r.y, r.theta)));
-                }
-            }
-            Ok(())
-        })
-        .unwrap();
-    truth.sort_by_key(|e| e.0);
+    let truth = sim_truth::read(mcap);
     if let Ok(out) = std::env::var("TRUTH_TXT") {
         let text: String = truth.iter().map(|(t, p)| format!("{:.9} {} {} {}\n", *t as f64 * 1e-9, p.x, p.y, p.theta)).collect();
         std::fs::write(out, text).unwrap();
