@@ -1,6 +1,7 @@
-//! The pre-alignment's branch and bound (issue 18, speed) must give exactly what scoring every
-//! coarse lattice pose gives: same pose, same cost, on the depot (5 cm, ROS-made) and the lab
-//! at 5 cm, from guesses near and far, with the default window, a window larger than one root
+//! The pre-alignment's branch and bound (issue 18, speed), on its coarse and its fine level, must
+//! give exactly what scoring every lattice pose gives: same pose, same cost, on the depot (5 cm,
+//! ROS-made), the lab at 5 cm and the lab at 1 cm (the fine level's largest lattice, 13 × 13
+//! shifts), from guesses near and far, with the default window, a window larger than one root
 //! block of the bounds and a window of a single shift.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
@@ -62,6 +63,12 @@ fn depot_default_window_far_and_near() {
 fn lab_5cm_default_window() {
     let near = same_answers("maps/lab-5cm.yaml", 30, 0.3, 15.0, SearchWindow::default());
     assert!(near >= 15, "only {near} of 30 aligned within 5 cm");
+}
+
+#[test]
+fn lab_1cm_default_window() {
+    let near = same_answers("maps/lab.yaml", 20, 0.1, 5.0, SearchWindow::default());
+    assert!(near >= 10, "only {near} of 20 aligned within 5 cm");
 }
 
 #[test]

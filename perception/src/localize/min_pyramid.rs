@@ -4,11 +4,12 @@
 //! squared distances, so the search keeps its exact scores and answers.
 //!
 //! The coarse lattice of [`super::DistanceGrid::align`] shifts the scan by multiples of `step`
-//! cells and scores it on the field min-pooled over ± `pool` cells (`step = 2 pool`). Level k
-//! holds, per cell c, the minimum of the field over the window [c − pool, c − pool + step·2^k]
-//! in x and y, clipped to the grid: one lookup per point bounds from below the pooled score of
-//! every lattice shift of the 2^k × 2^k block starting at c (level 0 is the pooled field itself,
-//! with the grid's edge cells' windows kept beyond the edge). Each level is the minimum of four
+//! cells and scores it on the field min-pooled over ± `pool` cells (`step = 2 pool`); the fine
+//! level shifts it by single cells on the field itself (`pool` 0, `step` 1). Level k holds, per
+//! cell c, the minimum of the field over the window [c − pool, c + pool + step·(2^k − 1)] in x
+//! and y, clipped to the grid: one lookup per point bounds from below the score of every
+//! lattice shift of the 2^k × 2^k block starting at c (level 0 would be the pooled field itself;
+//! the grid's edge cells' windows are kept beyond the edge). Each level is the minimum of four
 //! cells of the one below, `step·2^(k−1)` apart.
 
 /// One level: values for cells c ∈ [−lo, width − lo) × [−lo, height − lo).
@@ -31,19 +32,22 @@ impl Level {
     }
 }
 
-/// Min-grids for blocks of 1, 2, 4, … 2^(depth − 1) lattice shifts.
+/// Min-grids for blocks of 2, 4, … 2^(depth − 1) lattice shifts (level 0, one shift, is the
+/// pooled field the search scores leaves on: it is not kept here a second time).
 #[derive(Debug, Clone)]
 pub struct MinPyramid {
+    /// Levels 1 … depth − 1.
     levels: Vec<Level>,
     step: i64,
 }
 
 impl MinPyramid {
-    /// `depth` (≥ 1) levels over `field` (`width × height`, row-major) for a lattice of `2 pool`
-    /// cells pooled over ± `pool`. Builds in O(depth × cells).
-    pub fn new(field: &[u16], width: usize, height: usize, pool: usize, depth: usize) -> MinPyramid {
-        let (w, h, p) = (width as i64, height as i64, pool as i64);
-        let step = 2 * p;
+    /// `depth` (≥ 2) levels over `field` (`width × height`, row-major) for a lattice of `step`
+    /// cells scored on `field` min-pooled over ± `pool`: the coarse level pools over
+    /// `pool` = step / 2, the fine level (`pool` 0, `step` 1) scores the field itself. Level k
+    /// then covers the window [c − pool, c + pool + step·(2^k − 1)]. Builds in O(depth × cells).
+    pub fn new(field: &[u16], width: usize, height: usize, pool: usize, step: usize, depth: usize) -> MinPyramid {
+        let (w, h, p, step) = (width as i64, height as i64, pool as i64, step.max(1) as i64);
         // Level 0: rows first (in-grid rows, padded columns), then columns.
         let (w0, h0) = (w + 2 * p, h + 2 * p);
         let mut rows = vec![u16::MAX; (h * w0) as usize];
@@ -65,11 +69,13 @@ impl MinPyramid {
                 values[(sy * w0 + sx) as usize] = (a..=b).map(|y| rows[(y * w0 + sx) as usize]).min().unwrap_or(u16::MAX);
             }
         }
-        let mut levels = vec![Level { lo: p, width: w0, height: h0, values }];
-        for k in 1..depth.max(1) {
-            let below = &levels[k - 1];
+        drop(rows);
+        let mut below = Level { lo: p, width: w0, height: h0, values };
+        let mut levels = Vec::with_capacity(depth.saturating_sub(1));
+        for k in 1..depth.max(2) {
             let half = step << (k - 1);
-            let lo = (step << k) - p;
+            // Cells whose window [c − p, c + p + step·(2^k − 1)] meets the grid.
+            let lo = p + step * ((1 << k) - 1);
             let (wk, hk) = (w + lo + p, h + lo + p);
             let mut values = vec![u16::MAX; (wk * hk) as usize];
             for sy in 0..hk {
@@ -79,14 +85,19 @@ impl MinPyramid {
                     values[(sy * wk + sx) as usize] = v;
                 }
             }
-            levels.push(Level { lo, width: wk, height: hk, values });
+            let level = Level { lo, width: wk, height: hk, values };
+            levels.push(below);
+            below = level;
         }
+        levels.push(below);
+        // Drop level 0 (the first pushed): the search scores single shifts on its own field.
+        levels.remove(0);
         MinPyramid { levels, step }
     }
 
-    /// Number of levels.
+    /// Number of levels, counting level 0.
     pub fn depth(&self) -> usize {
-        self.levels.len()
+        self.levels.len() + 1
     }
 
     /// The lattice step (cells).
@@ -94,11 +105,11 @@ impl MinPyramid {
         self.step
     }
 
-    /// A lower bound of the pooled score Σ pooled(c + (dx, dy)) of every lattice shift
-    /// (dx + step·i, dy + step·j), 0 ≤ i, j < 2^level, of the points at `cells`.
+    /// A lower bound (`level` ≥ 1) of the pooled score Σ pooled(c + (dx, dy)) of every lattice
+    /// shift (dx + step·i, dy + step·j), 0 ≤ i, j < 2^level, of the points at `cells`.
     #[inline]
     pub fn bound(&self, level: usize, cells: &[(i64, i64)], dx: i64, dy: i64) -> u64 {
-        let l = &self.levels[level.min(self.levels.len() - 1)];
+        let l = &self.levels[level.clamp(1, self.levels.len()) - 1];
         cells.iter().map(|&(x, y)| u64::from(l.get(x + dx, y + dy))).sum()
     }
 }

@@ -42,6 +42,9 @@ const MAX_CELLS: usize = 32 << 20;
 /// Levels of the branch and bound's lower bounds: blocks of up to 16 × 16 coarse shifts
 /// (0.8 m at 5 cm), one root block for the default ±0.35 m window (15 × 15 shifts).
 const PYRAMID_DEPTH: usize = 5;
+/// Levels of the fine level's bounds: blocks of up to 16 × 16 single-cell shifts, one root block
+/// for its ± one coarse step (at most 13 × 13 shifts, on a 1 cm map).
+const FINE_PYRAMID_DEPTH: usize = 5;
 
 /// How far from the guess the search looks.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -76,6 +79,8 @@ pub struct DistanceGrid {
     pool: i64,
     /// Lower bounds of `pooled` over blocks of coarse lattice shifts (the branch and bound).
     pyramid: MinPyramid,
+    /// Lower bounds of `cost` over blocks of single-cell shifts (the fine level's).
+    fine_pyramid: MinPyramid,
 }
 
 /// One coarse turn's best lattice shift: pooled score, turn (coarse steps), shift (cells).
@@ -157,8 +162,9 @@ impl DistanceGrid {
         let cost: Vec<u16> = d2.iter().map(|&v| (v.min(CAP_M * CAP_M) * scale).round() as u16).collect();
         let pool = ((COARSE_STEP_M / cell_m).round() as i64).max(1);
         let pooled = min_pool(&cost, width, height, pool as usize);
-        let pyramid = MinPyramid::new(&cost, width, height, pool as usize, PYRAMID_DEPTH);
-        DistanceGrid { width, height, cell_m, min, cost, pooled, pool, pyramid }
+        let pyramid = MinPyramid::new(&cost, width, height, pool as usize, 2 * pool as usize, PYRAMID_DEPTH);
+        let fine_pyramid = MinPyramid::new(&cost, width, height, 0, 1, FINE_PYRAMID_DEPTH);
+        DistanceGrid { width, height, cell_m, min, cost, pooled, pool, pyramid, fine_pyramid }
     }
 
     /// The cell size (m).
@@ -218,13 +224,19 @@ impl DistanceGrid {
             coarse
         };
         let mut best = (u64::MAX, 0.0, 0i64, 0i64);
+        let mut stack = Vec::new();
         for c in &coarse {
             let coarse_turn = f64::from(c.t) * COARSE_STEP_RAD;
             for t in -FINE_TURNS..=FINE_TURNS {
                 let turn = coarse_turn + f64::from(t) * COARSE_STEP_RAD / f64::from(FINE_TURNS);
                 self.place(&points, guess, turn, &mut scratch);
-                let (score, dx, dy) = self.best_shift(&self.cost, &scratch, step, 1, (c.dx, c.dy));
-                if score < best.0 {
+                let found = if bound {
+                    // Only a score below the best so far replaces it (the scan's strict `<`).
+                    best.0.checked_sub(1).and_then(|threshold| self.fine_bnb(&scratch, threshold, step, (c.dx, c.dy), &mut stack))
+                } else {
+                    Some(self.best_shift(&self.cost, &scratch, step, 1, (c.dx, c.dy)))
+                };
+                if let Some((score, dx, dy)) = found.filter(|f| f.0 < best.0) {
                     best = (score, turn, dx, dy);
                 }
             }
