@@ -223,25 +223,34 @@ impl DistanceGrid {
             coarse.truncate(FINE_CANDIDATES);
             coarse
         };
-        let mut best = (u64::MAX, 0.0, 0i64, 0i64);
+        // The fine turns in scan order are indexed ci · (2 FINE_TURNS + 1) + t + FINE_TURNS; the
+        // branch and bound visits each candidate's own turn first (t = 0, the likely best: a
+        // tight threshold for the rest) and keeps the scan's answer: the lowest score, among
+        // equal ones the first in scan order.
+        let per_candidate = 2 * FINE_TURNS as usize + 1;
+        let mut order: Vec<(i32, usize, i32)> = (0..coarse.len()).flat_map(|ci| (-FINE_TURNS..=FINE_TURNS).map(move |t| (t.abs(), ci, t))).collect();
+        if bound {
+            order.sort_unstable();
+        }
+        let mut best = (u64::MAX, 0.0, 0i64, 0i64, usize::MAX);
         let mut stack = Vec::new();
-        for c in &coarse {
-            let coarse_turn = f64::from(c.t) * COARSE_STEP_RAD;
-            for t in -FINE_TURNS..=FINE_TURNS {
-                let turn = coarse_turn + f64::from(t) * COARSE_STEP_RAD / f64::from(FINE_TURNS);
-                self.place(&points, guess, turn, &mut scratch);
-                let found = if bound {
-                    // Only a score below the best so far replaces it (the scan's strict `<`).
-                    best.0.checked_sub(1).and_then(|threshold| self.fine_bnb(&scratch, threshold, step, (c.dx, c.dy), &mut stack))
-                } else {
-                    Some(self.best_shift(&self.cost, &scratch, step, 1, (c.dx, c.dy)))
-                };
-                if let Some((score, dx, dy)) = found.filter(|f| f.0 < best.0) {
-                    best = (score, turn, dx, dy);
-                }
+        for &(_, ci, t) in &order {
+            let c = &coarse[ci];
+            let index = ci * per_candidate + (t + FINE_TURNS) as usize;
+            let turn = f64::from(c.t) * COARSE_STEP_RAD + f64::from(t) * COARSE_STEP_RAD / f64::from(FINE_TURNS);
+            self.place(&points, guess, turn, &mut scratch);
+            let found = if bound {
+                // A turn scanned before the best so far wins a tie; one scanned after must beat it.
+                let threshold = if index < best.4 { Some(best.0) } else { best.0.checked_sub(1) };
+                threshold.and_then(|threshold| self.fine_bnb(&scratch, threshold, step, (c.dx, c.dy), &mut stack))
+            } else {
+                Some(self.best_shift(&self.cost, &scratch, step, 1, (c.dx, c.dy)))
+            };
+            if let Some((score, dx, dy)) = found.filter(|f| f.0 < best.0 || (f.0 == best.0 && index < best.4)) {
+                best = (score, turn, dx, dy, index);
             }
         }
-        let (score, turn, dx, dy) = best;
+        let (score, turn, dx, dy, _) = best;
         // A shift of whole cells from where the guess's rotated points fell.
         let pose = Pose2::new(guess.x + dx as f64 * self.cell_m, guess.y + dy as f64 * self.cell_m, shared_types::geometry::wrap_angle(guess.theta + turn));
         let unit = CAP_M * CAP_M / f64::from(u16::MAX) / points.len() as f64;
