@@ -266,7 +266,7 @@ impl DistanceGrid {
         let pose = Pose2::new(guess.x, guess.y, guess.theta + turn);
         for p in points {
             let (x, y) = pose.transform_point(p[0], p[1]);
-            out.push((((x - self.min[0]) / self.cell_m).floor() as i64, ((y - self.min[1]) / self.cell_m).floor() as i64));
+            out.push((floor_i64((x - self.min[0]) / self.cell_m), floor_i64((y - self.min[1]) / self.cell_m)));
         }
     }
 
@@ -303,6 +303,19 @@ impl DistanceGrid {
                 }
             })
             .sum()
+    }
+}
+
+/// `v.floor() as i64` without the call to libm's `floor` (x86-64's baseline has no rounding
+/// instruction): a tenth of the search's instructions went there (callgrind). Same value for
+/// every `f64`, NaN and infinities included (the cast saturates).
+#[inline]
+fn floor_i64(v: f64) -> i64 {
+    let t = v as i64;
+    if (t as f64) > v {
+        t.saturating_sub(1)
+    } else {
+        t
     }
 }
 

@@ -272,9 +272,10 @@ fn ambiguity(map: &Cloud, points: &[[f64; 2]], result: &IcpResult, cost: f64, pa
             p.distance_to(&result.pose) < RETURNED_FRACTION * gate.distinct_m && wrap_angle(p.theta - result.pose.theta).abs() < RETURNED_FRACTION * gate.distinct_rad
         };
         // Every second point first: a restart that comes back on half the scan is stopped at
-        // half the lookups (most restarts come back; they were 23 % of a perturbed depot scan's
-        // instructions). One that does not is run again on all points from the same start,
-        // exactly as before, and only that run can name a rival.
+        // half the lookups (the restarts were 23 % of a perturbed depot scan's instructions).
+        // One that does not is run again on all points from the same start, exactly as before,
+        // and only that run can name a rival. (Going on from where the half run settled
+        // instead lost a rival on depot seed 12, scan 61: not conservative.)
         if points.len() >= 2 * SUBSET_MIN_POINTS {
             let half: Vec<[f64; 2]> = points.iter().step_by(2).copied().collect();
             if returned(&icp_until(&half, map, start, params, metric, returned).pose) {
