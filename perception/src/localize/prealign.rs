@@ -338,3 +338,16 @@ fn min_pool(field: &[u16], width: usize, height: usize, r: usize) -> Vec<u16> {
     }
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::floor_i64;
+
+    #[test]
+    fn floor_without_libm_matches_floor() {
+        let values = [0.0, -0.0, 0.5, -0.5, 1.0, -1.0, 2.999_999, -2.000_001, 1e-300, -1e-300, 123_456.75, -123_456.75, 1e19, -1e19, f64::INFINITY, f64::NEG_INFINITY, f64::NAN];
+        for v in values {
+            assert_eq!(floor_i64(v), v.floor() as i64, "floor of {v}");
+        }
+    }
+}
