@@ -42,6 +42,9 @@ const MAX_CELLS: usize = 32 << 20;
 /// Levels of the branch and bound's lower bounds: blocks of up to 16 × 16 coarse shifts
 /// (0.8 m at 5 cm), one root block for the default ±0.35 m window (15 × 15 shifts).
 const PYRAMID_DEPTH: usize = 5;
+/// Levels of the fine level's bounds: blocks of up to 16 × 16 single-cell shifts, one root block
+/// for its ± one coarse step (at most 13 × 13 shifts, on a 1 cm map).
+const FINE_PYRAMID_DEPTH: usize = 5;
 
 /// How far from the guess the search looks.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -76,6 +79,8 @@ pub struct DistanceGrid {
     pool: i64,
     /// Lower bounds of `pooled` over blocks of coarse lattice shifts (the branch and bound).
     pyramid: MinPyramid,
+    /// Lower bounds of `cost` over blocks of single-cell shifts (the fine level's).
+    fine_pyramid: MinPyramid,
 }
 
 /// One coarse turn's best lattice shift: pooled score, turn (coarse steps), shift (cells).
@@ -157,8 +162,9 @@ impl DistanceGrid {
         let cost: Vec<u16> = d2.iter().map(|&v| (v.min(CAP_M * CAP_M) * scale).round() as u16).collect();
         let pool = ((COARSE_STEP_M / cell_m).round() as i64).max(1);
         let pooled = min_pool(&cost, width, height, pool as usize);
-        let pyramid = MinPyramid::new(&cost, width, height, pool as usize, PYRAMID_DEPTH);
-        DistanceGrid { width, height, cell_m, min, cost, pooled, pool, pyramid }
+        let pyramid = MinPyramid::new(&cost, width, height, pool as usize, 2 * pool as usize, PYRAMID_DEPTH);
+        let fine_pyramid = MinPyramid::new(&cost, width, height, 0, 1, FINE_PYRAMID_DEPTH);
+        DistanceGrid { width, height, cell_m, min, cost, pooled, pool, pyramid, fine_pyramid }
     }
 
     /// The cell size (m).
@@ -217,19 +223,34 @@ impl DistanceGrid {
             coarse.truncate(FINE_CANDIDATES);
             coarse
         };
-        let mut best = (u64::MAX, 0.0, 0i64, 0i64);
-        for c in &coarse {
-            let coarse_turn = f64::from(c.t) * COARSE_STEP_RAD;
-            for t in -FINE_TURNS..=FINE_TURNS {
-                let turn = coarse_turn + f64::from(t) * COARSE_STEP_RAD / f64::from(FINE_TURNS);
-                self.place(&points, guess, turn, &mut scratch);
-                let (score, dx, dy) = self.best_shift(&self.cost, &scratch, step, 1, (c.dx, c.dy));
-                if score < best.0 {
-                    best = (score, turn, dx, dy);
-                }
+        // The fine turns in scan order are indexed ci · (2 FINE_TURNS + 1) + t + FINE_TURNS; the
+        // branch and bound visits each candidate's own turn first (t = 0, the likely best: a
+        // tight threshold for the rest) and keeps the scan's answer: the lowest score, among
+        // equal ones the first in scan order.
+        let per_candidate = 2 * FINE_TURNS as usize + 1;
+        let mut order: Vec<(i32, usize, i32)> = (0..coarse.len()).flat_map(|ci| (-FINE_TURNS..=FINE_TURNS).map(move |t| (t.abs(), ci, t))).collect();
+        if bound {
+            order.sort_unstable();
+        }
+        let mut best = (u64::MAX, 0.0, 0i64, 0i64, usize::MAX);
+        let mut stack = Vec::new();
+        for &(_, ci, t) in &order {
+            let c = &coarse[ci];
+            let index = ci * per_candidate + (t + FINE_TURNS) as usize;
+            let turn = f64::from(c.t) * COARSE_STEP_RAD + f64::from(t) * COARSE_STEP_RAD / f64::from(FINE_TURNS);
+            self.place(&points, guess, turn, &mut scratch);
+            let found = if bound {
+                // A turn scanned before the best so far wins a tie; one scanned after must beat it.
+                let threshold = if index < best.4 { Some(best.0) } else { best.0.checked_sub(1) };
+                threshold.and_then(|threshold| self.fine_bnb(&scratch, threshold, step, (c.dx, c.dy), &mut stack))
+            } else {
+                Some(self.best_shift(&self.cost, &scratch, step, 1, (c.dx, c.dy)))
+            };
+            if let Some((score, dx, dy)) = found.filter(|f| f.0 < best.0 || (f.0 == best.0 && index < best.4)) {
+                best = (score, turn, dx, dy, index);
             }
         }
-        let (score, turn, dx, dy) = best;
+        let (score, turn, dx, dy, _) = best;
         // A shift of whole cells from where the guess's rotated points fell.
         let pose = Pose2::new(guess.x + dx as f64 * self.cell_m, guess.y + dy as f64 * self.cell_m, shared_types::geometry::wrap_angle(guess.theta + turn));
         let unit = CAP_M * CAP_M / f64::from(u16::MAX) / points.len() as f64;
@@ -245,7 +266,7 @@ impl DistanceGrid {
         let pose = Pose2::new(guess.x, guess.y, guess.theta + turn);
         for p in points {
             let (x, y) = pose.transform_point(p[0], p[1]);
-            out.push((((x - self.min[0]) / self.cell_m).floor() as i64, ((y - self.min[1]) / self.cell_m).floor() as i64));
+            out.push((floor_i64((x - self.min[0]) / self.cell_m), floor_i64((y - self.min[1]) / self.cell_m)));
         }
     }
 
@@ -285,6 +306,19 @@ impl DistanceGrid {
     }
 }
 
+/// `v.floor() as i64` without the call to libm's `floor` (x86-64's baseline has no rounding
+/// instruction): a tenth of the search's instructions went there (callgrind). Same value for
+/// every `f64`, NaN and infinities included (the cast saturates).
+#[inline]
+fn floor_i64(v: f64) -> i64 {
+    let t = v as i64;
+    if (t as f64) > v {
+        t.saturating_sub(1)
+    } else {
+        t
+    }
+}
+
 /// Minimum of `field` over the (2r + 1)² cells around each cell (separable: rows, then columns).
 fn min_pool(field: &[u16], width: usize, height: usize, r: usize) -> Vec<u16> {
     let mut rows = vec![u16::MAX; field.len()];
@@ -303,4 +337,17 @@ fn min_pool(field: &[u16], width: usize, height: usize, r: usize) -> Vec<u16> {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::floor_i64;
+
+    #[test]
+    fn floor_without_libm_matches_floor() {
+        let values = [0.0, -0.0, 0.5, -0.5, 1.0, -1.0, 2.999_999, -2.000_001, 1e-300, -1e-300, 123_456.75, -123_456.75, 1e19, -1e19, f64::INFINITY, f64::NEG_INFINITY, f64::NAN];
+        for v in values {
+            assert_eq!(floor_i64(v), v.floor() as i64, "floor of {v}");
+        }
+    }
 }
