@@ -25,10 +25,6 @@ use super::{icp, Cloud, IcpResult, Metric};
 /// so a restart that close has nowhere else to go.
 const RETURNED_FRACTION: f64 = 0.25;
 
-/// An ambiguity restart first runs on every second point when the scan has at least twice
-/// this many (the gate's own minimum of matched points).
-const SUBSET_MIN_POINTS: usize = 50;
-
 /// The gate's thresholds. `Default` holds the values measured on the depot and lab datasets
 /// (see ARCHITECTURE.md, "Localisation"); [`Gate::from_icp`] takes RMS and inlier limits from
 /// `perception.toml` `[icp]`.
@@ -271,17 +267,6 @@ fn ambiguity(map: &Cloud, points: &[[f64; 2]], result: &IcpResult, cost: f64, pa
         let returned = |p: &Pose2| {
             p.distance_to(&result.pose) < RETURNED_FRACTION * gate.distinct_m && wrap_angle(p.theta - result.pose.theta).abs() < RETURNED_FRACTION * gate.distinct_rad
         };
-        // Every second point first: a restart that comes back on half the scan is stopped at
-        // half the lookups (the restarts were 23 % of a perturbed depot scan's instructions).
-        // One that does not is run again on all points from the same start, exactly as before,
-        // and only that run can name a rival. (Going on from where the half run settled
-        // instead lost a rival on depot seed 12, scan 61: not conservative.)
-        if points.len() >= 2 * SUBSET_MIN_POINTS {
-            let half: Vec<[f64; 2]> = points.iter().step_by(2).copied().collect();
-            if returned(&icp_until(&half, map, start, params, metric, returned).pose) {
-                continue;
-            }
-        }
         let other = icp_until(points, map, start, params, metric, returned);
         if returned(&other.pose) {
             continue;
