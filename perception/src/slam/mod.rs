@@ -93,7 +93,13 @@ impl Default for SlamConfig {
             submap_resolution: 0.05,
             hit_sigma: 0.05,
             match_range: 15.0,
-            voxel: 0.05,
+            // Matching points 2.5 cm apart, also on 5 cm submaps: half a cell keeps the far
+            // walls' beams (a SICK's 1° beams lie 8.7 cm apart at 5 m, kept either way) and the
+            // near ones twice as dense, which pins the rotation down better (fr079: rotation
+            // error 0.5015° → 0.4860°, translation 0.0324 → 0.0318 m, session 7; on simulated
+            // lab drives 2.5 cm points had already beaten 5 cm ones against the truth, see
+            // `for_resolution`).
+            voxel: 0.025,
             submap_scans: 25,
             node_every: 5,
             min_frontend_score: 0.25,
@@ -121,19 +127,20 @@ impl SlamConfig {
     /// better and costs 4× the memory per halving. 5 cm maps (the fr079 and mines benchmarks)
     /// keep 5 cm submaps.
     ///
-    /// Finer submaps also get matching points one submap cell apart (not 5 cm) and a blur of
-    /// 0.6 cells. Chosen by how far a single scan-to-submap match moves a scan off its true pose
+    /// Matching points lie 2.5 cm apart on every submap (the default `voxel`); finer submaps
+    /// also get a blur of 0.6 cells. Chosen by how far a single scan-to-submap match moves a scan off its true pose
     /// against a submap made of the 50 scans before it at their true poses (example
     /// `slam_vs_truth`, `FIELD_TRUTH`; two simulated lab drives): 3.3 / 3.4 mm with 5 cm points
     /// and a one-cell blur, 2.4 / 2.2 mm with 2.5 cm points, 1.7 / 1.6 mm with σ = 0.6 cells (the
     /// minimum of 0.5–1 cells on both). These few millimetres per match random-walk through the
     /// chain of submaps: the built poses were 14 / 10 mm off the truth on average, 4.4 / 3.8 mm
-    /// after (issue 12). 5 cm submaps keep the defaults chosen on fr079 and mines (no true poses
-    /// there to measure this by).
+    /// after (issue 12). 5 cm submaps keep the one-cell blur chosen on fr079 and mines (no true
+    /// poses there to measure this by; 0.6 cells, 3 cm, lost a third of fr079's loop closures
+    /// and broke one region, rotation error 1.97°).
     pub fn for_resolution(resolution: f64) -> SlamConfig {
         let submap = resolution.clamp(0.025, 0.05);
-        let (voxel, hit_sigma) = if submap < SlamConfig::default().submap_resolution { (submap, 0.6 * submap) } else { (SlamConfig::default().voxel, submap) };
-        SlamConfig { resolution, submap_resolution: submap, hit_sigma, voxel, ..SlamConfig::default() }
+        let hit_sigma = if submap < SlamConfig::default().submap_resolution { 0.6 * submap } else { submap };
+        SlamConfig { resolution, submap_resolution: submap, hit_sigma, ..SlamConfig::default() }
     }
 }
 
