@@ -66,7 +66,11 @@ impl Mapper {
     /// A mapper with no submaps yet.
     pub fn new(config: &PerceptionConfig, robot: &RobotConfig) -> Mapper {
         Mapper {
-            slam: SlamConfig::default(),
+            // Matching points 5 cm apart here, not the builder's 2.5 cm: this front end has no
+            // loop closures to correct its drift, and on two simulated lab drives (URG, 5 cm
+            // submaps, example `slam_vs_truth`) 2.5 cm points drifted more, 34.5 → 50.1 and
+            // 39.7 → 57.5 mm mean from the truth (issue 12, session 7).
+            slam: SlamConfig { voxel: 0.05, ..SlamConfig::default() },
             config: config.clone(),
             robot: robot.clone(),
             zone: None,
