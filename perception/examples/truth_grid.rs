@@ -4,7 +4,7 @@
 //! tests what the scan stamp means: with the right meaning SHIFT = 0 is best.
 //!
 //! `cargo run -p perception --example truth_grid -- DRIVE.mcap TRUE.yaml RESOLUTION SHIFT_S [per-beam|stamp] [all|still|straight|turn]`
-//! (env `MOUNT_DX`: move the laser mount along x, m; `TRUTH_TXT`: also write the truth as `t x y θ` lines;
+//! (env `MOUNT_DX`: move the laser mount along x, m; `START`: draw the grid in that pose's frame; `TRUTH_TXT`: also write the truth as `t x y θ` lines;
 //! `LAT`: print per scan `LAT stamp kind decode−stamp_ms speed_m/s` on stderr, to see whether the
 //! stamp's latency differs between straight driving, turns and standstill).
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a diagnostic: a failure is a message
@@ -62,8 +62,16 @@ fn main() {
         scans.push(ScanInput { stamp: stamp as f64 * 1e-9, odom: base, points, beam_times: Vec::new(), base_from_laser: mount });
         poses.push(base);
     }
+    // `START=x,y,θ`: draw the grid in the frame of that pose, as `robot map build` draws a built
+    // map in its first pose's frame (cells turned against the true map's), and compare it
+    // aligned by that pose, as `robot map compare --start` does.
+    let start = std::env::var("START").ok().map_or(Pose2::default(), |v| {
+        let v: Vec<f64> = v.split(',').map(|t| t.parse().unwrap()).collect();
+        Pose2::new(v[0], v[1], v[2])
+    });
+    let poses: Vec<Pose2> = poses.iter().map(|p| start.inverse().compose(p)).collect();
     let grid = occupancy::grid(&scans, &poses, resolution, 5.6).unwrap();
     let (_, true_grid) = shared_types::map::load_map(true_map).unwrap();
-    let c = compare::compare(&grid, &true_grid, Pose2::default(), 2.0);
+    let c = compare::compare(&grid, &true_grid, start, 2.0);
     println!("shift {shift_s:+.3} s, {}: {} scans, {}", if per_beam { "per-beam" } else { "stamp" }, scans.len(), serde_json::to_string(&c).unwrap());
 }
