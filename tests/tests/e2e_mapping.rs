@@ -76,7 +76,7 @@ fn f(v: &serde_json::Value, key: &str) -> f64 {
 }
 
 #[test]
-#[ignore = "issue 12, passes 1 run in 3: session 6 (finer matching points and blur for 2.5 cm submaps), three runs at load 4-8: built 2 cm map 96.5 / 97.4 / 96.3 % of true wall cells covered, 3.8 / 1.3 / 3.6 % of its occupied cells in true free space (target ≤ 2 %; 5.8-12.6 % before), the thesis run on it without collision 11.4 / 6.8 / 7.9 mm and 0.52 / 0.48 / 0.54° from the goal (target 1 cm / 1°). Run 1's builder poses were 6.0 mm / 0.08° from sim/truth on average (example slam_vs_truth), +9 mm along x after the westward drive; the grid from the true poses gives 1.2 %"]
+#[ignore = "issue 12, passes 1 run in 3 (sessions 6 and 7): occupied cells in true free space 3.8 / 1.3 / 3.6 % (session 6), 1.83 / 3.26 / 3.60 % (session 7, load 8-10; target <= 2 %; none more than a cell from a true wall), coverage 96.4-97.3 %, the thesis run 6.6 / 11.7 / 8.7 mm and 0.51-0.54 deg from the goal. Not a lag: the sim-to-driver chain's ranges match sim/truth to -1.3 ms when driving straight, -0.6 ms in turns, mount +0.1 mm (example truth_grid_lag). The figure moves by 1.8-2.3 points when the comparison's start is moved 5 mm along x, and the grid drawn from the TRUE poses in the built map's frame scores 4.7 % (example truth_grid, START): at this start pose the grid model itself, not the poses, is above the target"]
 fn drive_build_and_navigate_on_the_built_map() {
     for name in ["sim", "perception", "rt-loop"] {
         bin(name);
