@@ -62,9 +62,11 @@ fn main() {
         scans.push(ScanInput { stamp: stamp as f64 * 1e-9, odom: base, points, beam_times: Vec::new(), base_from_laser: mount });
         poses.push(base);
     }
-    // `START=x,y,θ`: draw the grid in the frame of that pose, as `robot map build` draws a built
-    // map in its first pose's frame (cells turned against the true map's), and compare it
-    // aligned by that pose, as `robot map compare --start` does.
+    // `START=x,y,θ`: draw the grid in the frame of that pose and compare it aligned by that pose
+    // (`robot map compare --start`), i.e. as a map whose frame is its first pose, cells turned
+    // against the true map's. Maps from `robot map record` are not like that: their frame is the
+    // operator's initial pose's frame (in the simulator the true one), so their cells are
+    // parallel to the true map's and START should stay unset for them.
     let start = std::env::var("START").ok().map_or(Pose2::default(), |v| {
         let v: Vec<f64> = v.split(',').map(|t| t.parse().unwrap()).collect();
         Pose2::new(v[0], v[1], v[2])

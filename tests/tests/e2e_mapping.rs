@@ -76,7 +76,7 @@ fn f(v: &serde_json::Value, key: &str) -> f64 {
 }
 
 #[test]
-#[ignore = "issue 12, passes 1 run in 3 (sessions 6 and 7): occupied cells in true free space 3.8 / 1.3 / 3.6 % (session 6), 1.83 / 3.26 / 3.60 % (session 7, load 8-10; target <= 2 %; none more than a cell from a true wall), coverage 96.4-97.3 %, the thesis run 6.6 / 11.7 / 8.7 mm and 0.51-0.54 deg from the goal. Not a lag: the sim-to-driver chain's ranges match sim/truth to -1.3 ms when driving straight, -0.6 ms in turns, mount +0.1 mm (example truth_grid_lag). The figure moves by 1.8-2.3 points when the comparison's start is moved 5 mm along x, and the grid drawn from the TRUE poses in the built map's frame scores 4.7 % (example truth_grid, START): at this start pose the grid model itself, not the poses, is above the target"]
+#[ignore = "issue 12, passes 1 run in 3 (sessions 6 and 7): occupied cells in true free space 3.8 / 1.3 / 3.6 % (session 6), 1.83 / 3.26 / 3.60 % (session 7, load 8-10; target <= 2 %; none more than a cell from a true wall), coverage 96.4-97.3 %, the thesis run 6.6 / 11.7 / 8.7 mm and 0.51-0.54 deg from the goal. Not a lag: the sim-to-driver chain's ranges match sim/truth to -1.3 ms when driving straight, -0.6 ms in turns, mount +0.1 mm (example truth_grid_lag). The figure moves by 1.8-2.3 points when the comparison's start is moved 5 mm along x; the grid drawn from the TRUE poses scores 0.97 % (example truth_grid); counting only built cells that overlap no true wall cell gives 1.1 / 3.4 / 3.1 % on session 7's maps: the failing maps have walls a whole cell off"]
 fn drive_build_and_navigate_on_the_built_map() {
     for name in ["sim", "perception", "rt-loop"] {
         bin(name);
