@@ -41,6 +41,11 @@ pub struct SoakArgs {
     /// Give up on a run after this long (s).
     #[arg(long, default_value_t = 150.0)]
     pub timeout: f64,
+    /// Make only run K (from 1) of the seed's sequence: the same scenario, map and draws as in
+    /// the full soak (a scenario's seed depends only on the soak's seed and the run's index), to
+    /// repeat one failed run of a long soak (`--runs` is then ignored).
+    #[arg(long, value_name = "K")]
+    pub only: Option<usize>,
 }
 
 /// One run's outcome.
@@ -123,10 +128,15 @@ pub fn soak(args: &SoakArgs) -> Result<bool> {
         bail!("--runs must be at least 1");
     }
     let maps = parse_maps(&args.maps)?;
+    let indices: Vec<usize> = match args.only {
+        Some(0) => bail!("--only counts runs from 1"),
+        Some(k) => vec![k - 1],
+        None => (0..args.runs).collect(),
+    };
     let (robot, perception) = (args.config_dir.join("robot.toml"), args.config_dir.join("perception.toml"));
     std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
     let mut runs = Vec::new();
-    for index in 0..args.runs {
+    for index in indices {
         let map = &maps[index % maps.len()];
         let generated = generate::generate(&args.out, index, args.seed, map, &robot, &perception)?;
         let recording = generated.path.with_extension("mcap");
@@ -187,7 +197,7 @@ pub fn soak(args: &SoakArgs) -> Result<bool> {
                 stood: Vec::new(),
             },
         };
-        let line = run_line(&result, args.runs);
+        let line = run_line(&result, args.only.unwrap_or(args.runs));
         if args.json {
             eprintln!("{line}");
         } else {
