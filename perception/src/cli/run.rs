@@ -306,6 +306,7 @@ pub fn run(args: Args) -> Result<()> {
                         tracing::debug!("scan {:?} missed the gate from {guess:?} ({:?} of its points near the map): {why}", scan.scan_stamp, inliers);
                     }
                     let verdict = Tracked::of(result.pose_fix.is_some(), result.miss.as_ref());
+                    global.tracked_scan(scan.scan_stamp, result.pose_fix.is_some(), result.miss.as_ref());
                     if let Decision::Lost(why) = global.recovery.tracked(verdict, inliers, scan.scan_stamp) {
                         tracing::warn!("lost: {why}; relocalising globally");
                         pipeline.reset_localization();

@@ -22,11 +22,42 @@ pub(super) struct Global {
     last_refusal: (String, Option<std::time::Instant>),
     /// "Waiting for rt-loop" was logged.
     waiting_logged: bool,
+    /// The first tracked scan since the last pose fix, and when the drought was last warned of.
+    drought: (Option<Stamp>, Option<Stamp>),
 }
+
+/// Tracking that has given no pose fix for this long (s) says so: rt-loop dead-reckons on and
+/// faults `pose_fix_lost` at its own timeout (1 s), and the operator must see why (issue 13
+/// soak run 20: fixes stopped at 69.5 s without a word) …
+const DROUGHT_WARN_S: f64 = 0.5;
+/// … and again every this long (s) while it lasts, not at every scan.
+const DROUGHT_REPEAT_S: f64 = 5.0;
 
 impl Global {
     pub fn new(relocaliser: Option<Relocaliser>, recovery: Recovery) -> Global {
-        Global { relocaliser, recovery, last_refusal: (String::new(), None), waiting_logged: false }
+        Global { relocaliser, recovery, last_refusal: (String::new(), None), waiting_logged: false, drought: (None, None) }
+    }
+
+    /// A tracked scan at `scan_stamp` gave a fix, or not for the reason `miss`: a stretch
+    /// without fixes longer than [`DROUGHT_WARN_S`] is warned of with the last reason, at most
+    /// every [`DROUGHT_REPEAT_S`].
+    pub fn tracked_scan(&mut self, scan_stamp: Stamp, fixed: bool, miss: Option<&perception::localize::Miss>) {
+        if fixed {
+            if let (Some(since), Some(_)) = self.drought {
+                tracing::info!("pose fixes again after {:.1} s without", scan_stamp.secs_since(since));
+            }
+            self.drought = (None, None);
+            return;
+        }
+        let since = *self.drought.0.get_or_insert(scan_stamp);
+        let without = scan_stamp.secs_since(since);
+        let due = self.drought.1.is_none_or(|warned| scan_stamp.secs_since(warned) >= DROUGHT_REPEAT_S);
+        if without >= DROUGHT_WARN_S && due {
+            let why = miss.map_or_else(|| "no reason given".to_string(), |m| m.to_string());
+            let kind = if miss.is_some_and(|m| m.contradicts_map()) { "contradicts the map" } else { "doubtful, not counted toward LOST" };
+            tracing::warn!("no pose fix for {without:.1} s while tracking; the last scan: {why} ({kind}); rt-loop dead-reckons until its pose-fix timeout");
+            self.drought.1 = Some(scan_stamp);
+        }
     }
 
     /// Hands `scan` to the search thread when it is idle and the mode wants a search (`tracked`:

@@ -5,6 +5,7 @@ use shared_types::config::perception::{Filters, Icp, Obstacles};
 use shared_types::config::PerceptionConfig;
 use shared_types::Pose2;
 
+use super::occlusion::through_walls;
 use super::points::is_valid_range;
 use super::refine::{refine, Gate, MatchOutcome, Rejection};
 use super::{extract_obstacles, median_filter, reduction_filter, scan_to_points, unknown_object_filter};
@@ -20,6 +21,11 @@ const RETRY_BELOW_INLIER_RATIO: f64 = 0.9;
 /// extraction distance of the map). A correct match explains ~1.0 in the empty lab and ~0.8 with
 /// a fifth of the beams on unknown boxes.
 const RETRY_BELOW_EXPLAINED: f64 = 0.7;
+
+/// A scan whose misses would contradict the map is still consistent with it when fewer than
+/// this fraction of its points lie beyond a mapped wall at the guess ([`super::occlusion`]):
+/// what the map does not explain is short of its walls, occluders.
+const MAX_THROUGH_FRACTION: f64 = 0.05;
 
 /// A point within this (m) of a wall at the guess counts as near one …
 const NEAR_WALL_M: f64 = 0.05;
@@ -104,6 +110,19 @@ pub enum Miss {
     /// The gate accepted the match, but the map explains less than `[icp] min_inlier_ratio` of
     /// the whole scan (the fraction explained).
     Unexplained(f64),
+    /// The match was rejected for its residuals or inliers, or explains too little of the scan,
+    /// yet hardly a beam passed through a wall of the map at the guess (fewer
+    /// than `MAX_THROUGH_FRACTION` of the points): what the map does not explain lies short of its
+    /// walls, unknown objects occluding them, which cannot contradict the map (issue 13 soak:
+    /// boxes in view, true error 1 cm, "residual RMS 15.7 mm too high" three times: LOST).
+    Occluded {
+        /// The gate's reason; `None` when the gate accepted but the map explained too little.
+        rejection: Option<Rejection>,
+        /// The fraction of the whole scan the map explained at the match.
+        explained: f64,
+        /// The fraction of the points beyond a mapped wall at the guess.
+        through_walls: f64,
+    },
 }
 
 impl Miss {
@@ -115,6 +134,7 @@ impl Miss {
             Miss::Rejected(r) => r.contradicts_map(),
             Miss::Weak { .. } => false,
             Miss::Unexplained(_) => true,
+            Miss::Occluded { .. } => false,
         }
     }
 }
@@ -126,6 +146,13 @@ impl std::fmt::Display for Miss {
             Miss::Rejected(r) => write!(f, "{r}"),
             Miss::Weak { rejection, inliers } => write!(f, "{rejection} (on only {inliers} matched points)"),
             Miss::Unexplained(e) => write!(f, "the map explains only {:.0} % of the scan", e * 1e2),
+            Miss::Occluded { rejection, explained, through_walls } => {
+                match rejection {
+                    Some(r) => write!(f, "{r}")?,
+                    None => write!(f, "the map explains only {:.0} % of the scan", explained * 1e2)?,
+                }
+                write!(f, ", but only {:.1} % of the beams pass through a mapped wall: occluded, not contradicting the map", through_walls * 1e2)
+            }
         }
     }
 }
@@ -246,6 +273,26 @@ impl Localizer {
         }
     }
 
+    /// `miss` (one that contradicts the map) as [`Miss::Occluded`] when fewer than
+    /// [`MAX_THROUGH_FRACTION`] of `points` lie beyond a mapped wall at `guess`: the evidence
+    /// against the believed pose is a beam through a wall, not a point the map lacks. Only the
+    /// guess counts, not the match: it is the pose the robot drives on, and a match may slide on
+    /// the unknown objects' points to where nothing crosses a wall (a kidnap in the empty lab
+    /// did, `tests/global_lost_occluded.rs`).
+    fn occluded(&self, miss: Miss, points: &[[f64; 2]], guess: Pose2, explained: f64) -> Miss {
+        let through = through_walls(&self.map, points, guess, &self.base_from_laser) as f64 / points.len().max(1) as f64;
+        tracing::trace!(through, %miss, "miss checked for beams through walls");
+        let rejection = match miss {
+            Miss::Rejected(r) => Some(r),
+            _ => None,
+        };
+        if through < MAX_THROUGH_FRACTION {
+            Miss::Occluded { rejection, explained, through_walls: through }
+        } else {
+            miss
+        }
+    }
+
     /// The fraction of `points` (in `base`) within [`NEAR_WALL_M`] of a wall at `guess`, read off
     /// the pre-alignment's field (one lookup per point).
     fn near_wall_fraction(&self, points: &[[f64; 2]], guess: Pose2) -> f64 {
@@ -291,12 +338,15 @@ impl Localizer {
         // The config's inlier ratio also bounds the share of the whole scan the map must explain.
         let localized = best.accepted() && best.explained >= self.params.icp.min_inlier_ratio;
         let inliers = best.refined.icp.inliers;
-        let miss = match best.refined.rejection {
+        let mut miss = match best.refined.rejection {
             Some(rejection @ Rejection::Residuals { .. }) if inliers < self.params.gate.min_inliers => Some(Miss::Weak { rejection, inliers }),
             Some(r) => Some(Miss::Rejected(r)),
             None if !localized => Some(Miss::Unexplained(best.explained)),
             None => None,
         };
+        if let Some(m) = miss.filter(Miss::contradicts_map) {
+            miss = Some(self.occluded(m, &points_in_base, guess, best.explained));
+        }
         if best.source_is_all {
             matched_in_base.clone_from(&points_in_base);
         }

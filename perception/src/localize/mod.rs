@@ -22,6 +22,7 @@ pub mod map_cloud;
 pub mod median;
 pub mod min_pyramid;
 pub mod obstacles;
+pub mod occlusion;
 pub mod points;
 pub mod prealign;
 pub mod reduction;
