@@ -11,7 +11,7 @@ fn stamp(ms: u64) -> Stamp {
 }
 
 fn beams(considered: usize, agreeing: usize) -> BeamCheck {
-    BeamCheck { considered, agreeing, through_walls: 0 }
+    BeamCheck { considered, agreeing, through_walls: 0, short: 0 }
 }
 
 fn fix(pose: Pose2, agreeing: usize) -> GlobalFix {

@@ -19,6 +19,9 @@ pub struct BeamCheck {
     pub agreeing: usize,
     /// Beams that read farther than a wall of the map: they went through it.
     pub through_walls: usize,
+    /// Beams that came back short of the map's first wall (or where the map has none in range):
+    /// something the map does not have, or a wrong pose.
+    pub short: usize,
 }
 
 impl BeamCheck {
@@ -28,6 +31,21 @@ impl BeamCheck {
             0.0
         } else {
             self.agreeing as f64 / self.considered as f64
+        }
+    }
+
+    /// Agreeing / (considered − short): the agreement with short beams neutral, as occluders
+    /// (issue 13 soak: boxes in view blocked 10–14 % of the beams of the true pose, which then
+    /// agreed 0.86–0.90 and was refused against the 0.95 a fix needs). A short beam is also
+    /// what a wrong pose shows, so this alone is no veto: [`BeamCheck::agreement`] still bounds
+    /// the share of beams on walls, and beams through walls and "no return" where the map has
+    /// a wall still disagree.
+    pub fn agreement_occluded(&self) -> f64 {
+        let unoccluded = self.considered.saturating_sub(self.short);
+        if unoccluded == 0 {
+            0.0
+        } else {
+            self.agreeing as f64 / unoccluded as f64
         }
     }
 }
@@ -89,7 +107,7 @@ pub fn check_beams(grid: &OccupancyGrid, map_from_laser: Pose2, ranges: &[f64], 
             (true, Some(_)) => {}
             (false, Some(e)) if e < r - tolerance => check.through_walls += 1,
             (false, Some(_)) => check.agreeing += 1,
-            (false, None) => {}
+            (false, None) => check.short += 1,
         }
     }
     check

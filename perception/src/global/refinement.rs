@@ -98,7 +98,9 @@ impl GlobalLocalizer {
             return Err(NotLocalized::RefinementDisagrees { best, moved_m, turned_rad });
         }
         let beams = self.beams(refined.pose, ranges, geometry);
-        if beams.agreement() < self.global.min_fix_agreement {
+        // Short beams are neutral at the refined pose (occluders), but the beams on walls must
+        // still reach the search's `min_agreement`: a claim rests on what the map explains.
+        if beams.agreement_occluded() < self.global.min_fix_agreement || beams.agreement() < self.global.min_agreement {
             let best = Candidate { search: Match { pose: refined.pose, score: best.score }, beams };
             return Err(NotLocalized::BeamsDisagree { best, min_agreement: self.global.min_fix_agreement });
         }
