@@ -23,8 +23,8 @@ const RETRY_BELOW_INLIER_RATIO: f64 = 0.9;
 const RETRY_BELOW_EXPLAINED: f64 = 0.7;
 
 /// A scan whose misses would contradict the map is still consistent with it when fewer than
-/// this fraction of its points lie beyond a mapped wall at the guess ([`super::occlusion`]):
-/// what the map does not explain is short of its walls, occluders.
+/// this fraction of its points lie beyond a mapped wall at the guess or at the match
+/// ([`super::occlusion`]): what the map does not explain is short of its walls, occluders.
 const MAX_THROUGH_FRACTION: f64 = 0.05;
 
 /// A point within this (m) of a wall at the guess counts as near one …
@@ -111,7 +111,7 @@ pub enum Miss {
     /// the whole scan (the fraction explained).
     Unexplained(f64),
     /// The match was rejected for its residuals or inliers, or explains too little of the scan,
-    /// yet hardly a beam passed through a wall of the map at the guess (fewer
+    /// yet hardly a beam passed through a wall of the map at the guess or the match (fewer
     /// than `MAX_THROUGH_FRACTION` of the points): what the map does not explain lies short of its
     /// walls, unknown objects occluding them, which cannot contradict the map (issue 13 soak:
     /// boxes in view, true error 1 cm, "residual RMS 15.7 mm too high" three times: LOST).
@@ -120,7 +120,7 @@ pub enum Miss {
         rejection: Option<Rejection>,
         /// The fraction of the whole scan the map explained at the match.
         explained: f64,
-        /// The fraction of the points beyond a mapped wall at the guess.
+        /// The fraction of the points beyond a mapped wall (at the better of guess and match).
         through_walls: f64,
     },
 }
@@ -274,13 +274,19 @@ impl Localizer {
     }
 
     /// `miss` (one that contradicts the map) as [`Miss::Occluded`] when fewer than
-    /// [`MAX_THROUGH_FRACTION`] of `points` lie beyond a mapped wall at `guess`: the evidence
-    /// against the believed pose is a beam through a wall, not a point the map lacks. Only the
-    /// guess counts, not the match: it is the pose the robot drives on, and a match may slide on
-    /// the unknown objects' points to where nothing crosses a wall (a kidnap in the empty lab
-    /// did, `tests/global_lost_occluded.rs`).
-    fn occluded(&self, miss: Miss, points: &[[f64; 2]], guess: Pose2, explained: f64) -> Miss {
-        let through = through_walls(&self.map, points, guess, &self.base_from_laser) as f64 / points.len().max(1) as f64;
+    /// [`MAX_THROUGH_FRACTION`] of `points` lie beyond a mapped wall at `guess` or at `matched`:
+    /// the evidence against a pose is a beam through a wall, not a point the map lacks. Both
+    /// must be contradicted: the guess can be a degree off while the robot turns (soak seed 1
+    /// run 6: 15–17 mm residuals while aligning, far beams past wall ends at the guess), and a
+    /// scan consistent with the map at the match is the "fits elsewhere" case, which the
+    /// whole-map search and the terrible-fit rule judge (`relocalise.rs`), not this count.
+    fn occluded(&self, miss: Miss, points: &[[f64; 2]], guess: Pose2, matched: Pose2, explained: f64) -> Miss {
+        let n = points.len().max(1) as f64;
+        let at = |pose: Pose2| through_walls(&self.map, points, pose, &self.base_from_laser) as f64 / n;
+        let mut through = at(guess);
+        if through >= MAX_THROUGH_FRACTION {
+            through = through.min(at(matched));
+        }
         tracing::trace!(through, %miss, "miss checked for beams through walls");
         let rejection = match miss {
             Miss::Rejected(r) => Some(r),
@@ -345,7 +351,7 @@ impl Localizer {
             None => None,
         };
         if let Some(m) = miss.filter(Miss::contradicts_map) {
-            miss = Some(self.occluded(m, &points_in_base, guess, best.explained));
+            miss = Some(self.occluded(m, &points_in_base, guess, best.refined.pose, best.explained));
         }
         if best.source_is_all {
             matched_in_base.clone_from(&points_in_base);
