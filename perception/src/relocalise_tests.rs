@@ -11,7 +11,7 @@ fn stamp(ms: u64) -> Stamp {
 }
 
 fn beams(considered: usize, agreeing: usize) -> BeamCheck {
-    BeamCheck { considered, agreeing, through_walls: 0, short: 0 }
+    BeamCheck { considered: considered as u32, agreeing: agreeing as u32, through_walls: 0, short: 0 }
 }
 
 fn fix(pose: Pose2, agreeing: usize) -> GlobalFix {

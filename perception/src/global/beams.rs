@@ -9,19 +9,20 @@ use shared_types::Pose2;
 
 use crate::localize::{ScanGeometry, DMIN_M};
 
-/// What the beams of one scan say about one pose.
+/// What the beams of one scan say about one pose (counts as `u32`: the refusals that carry two
+/// of these stay small to return).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct BeamCheck {
     /// Beams with an expectation: a range or "no return", and no unknown cell on the way.
-    pub considered: usize,
+    pub considered: u32,
     /// Beams whose reading matches the map's first wall within the tolerance (or no return with
     /// no wall in range).
-    pub agreeing: usize,
+    pub agreeing: u32,
     /// Beams that read farther than a wall of the map: they went through it.
-    pub through_walls: usize,
+    pub through_walls: u32,
     /// Beams that came back short of the map's first wall (or where the map has none in range):
     /// something the map does not have, or a wrong pose.
-    pub short: usize,
+    pub short: u32,
 }
 
 impl BeamCheck {
