@@ -83,3 +83,11 @@ fn two_generated_lab_runs_report_lines_a_summary_and_keep_what_failed() {
     assert_eq!((summary["runs"].as_u64(), summary["successes"].as_u64()), (Some(2), Some(successes as u64)));
     assert_eq!(out.status.code(), Some(if successes == 2 { 0 } else { 1 }));
 }
+
+/// `--only K` counts runs from 1: `--only 0` is refused with the reason, before any run starts.
+#[test]
+fn only_zero_is_refused_with_the_reason() {
+    let refused = Command::new(env!("CARGO_BIN_EXE_robot")).current_dir(repo()).args(["soak", "--only", "0"]).env_remove("CARGO").output().unwrap();
+    assert!(!refused.status.success());
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("--only counts runs from 1"), "{}", String::from_utf8_lossy(&refused.stderr));
+}
