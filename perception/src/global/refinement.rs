@@ -8,7 +8,7 @@ use shared_types::Pose2;
 
 use super::{basin, separation, Candidate, GlobalFix, GlobalLocalizer, NotLocalized};
 use crate::correlative::{Match, SubCell};
-use crate::localize::{refine, MatchOutcome, ScanGeometry};
+use crate::localize::{refine, LocalizeParams, MatchOutcome, ScanGeometry};
 
 /// Points farther than this from a wall do not pull the sub-cell refinement (m).
 const FIELD_INLIER_M: f64 = 0.15;
@@ -165,3 +165,29 @@ impl GlobalLocalizer {
         self.claim(winner.origin, winner.polished, ranges, geometry, candidates.len())
     }
 }
+
+/// A global claim promises a pose within 5 cm and 2° of the truth, which tracking then refines
+/// (issue 13, "success"); its gate is derived from that promise rather than copied from the
+/// tracking gate, which guards a 1 kHz controller's every correction:
+/// - a solution is "distinct" only beyond half the promise ([`CLAIM_DISTINCT_M`], 1°): two ICP
+///   solutions closer than that are neighbours, either within the promise of a truth near the
+///   other (issue: "a different place, not a neighbour of the best"; depot seed 11 scan 90
+///   was refused for a restart 2.4 cm away, both within 5 cm of the truth);
+/// - the pose's standard deviation may reach a tenth of the promise ([`CLAIM_MAX_SD_M`]):
+///   still ten sigmas inside it (seed 11 scan 1 was refused at 4.1 mm against tracking's 4.0).
+///
+/// Every other test (residuals, inliers, degeneracy, cost against the guess) stays as tracking's.
+pub(super) fn claim_params(params: &LocalizeParams) -> LocalizeParams {
+    let mut claim = params.clone();
+    claim.gate.distinct_m = claim.gate.distinct_m.max(CLAIM_DISTINCT_M);
+    claim.gate.distinct_rad = claim.gate.distinct_rad.max(CLAIM_DISTINCT_RAD);
+    claim.gate.max_sd_m = claim.gate.max_sd_m.max(CLAIM_MAX_SD_M);
+    claim
+}
+
+/// Half the claim's 5 cm promise (m) …
+const CLAIM_DISTINCT_M: f64 = 0.025;
+/// … and half its 2° (rad).
+const CLAIM_DISTINCT_RAD: f64 = 0.017_453_292_519_943_295;
+/// A tenth of the promise (m).
+const CLAIM_MAX_SD_M: f64 = 0.005;
