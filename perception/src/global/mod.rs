@@ -41,9 +41,10 @@ pub struct GlobalParams {
     pub candidate_within: f64,
     /// The claimed candidate's beams must agree at least this much (0…1) …
     pub min_agreement: f64,
-    /// … and at least this much at the refined pose (0…1): the true place refined agrees
-    /// ≥ 0.99 on the lab and depot datasets; the wrong claims the ICP gate let through (a 90°
-    /// turn in the lab) agreed 0.88–0.90.
+    /// … and at least this much at the refined pose (0…1), short beams neutral
+    /// ([`BeamCheck::agreement_occluded`]; the beams on walls must still reach `min_agreement`):
+    /// the true place refined agrees ≥ 0.99 on the lab and depot datasets; the wrong claims the
+    /// ICP gate let through (a 90° turn in the lab) agreed 0.88–0.90.
     pub min_fix_agreement: f64,
     /// A distinct candidate is an ambiguity unless its disagreeing beams outnumber the best's by
     /// this many standard deviations: (n_alt − n_best) / √(n_alt + n_best + 1), the count
@@ -112,7 +113,7 @@ pub enum NotLocalized {
         min_score: f64,
     },
     /// The best candidate's beams disagree with the map.
-    #[error("cannot localise: the best candidate's beams agree {:.2} with the map, at least {min_agreement:.2} is needed ({best:?})", best.agreement())]
+    #[error("cannot localise: the best candidate's beams agree {:.2} with the map ({:.2} with short beams neutral), at least {min_agreement:.2} is needed ({best:?})", best.agreement(), best.beams.agreement_occluded())]
     BeamsDisagree {
         /// The best candidate by beam agreement.
         best: Candidate,
@@ -245,7 +246,7 @@ impl GlobalLocalizer {
     pub fn new(map: &OccupancyGrid, params: LocalizeParams, base_from_laser: Pose2, global: GlobalParams) -> Result<GlobalLocalizer, GlobalError> {
         check_params(&global)?;
         let matcher = CorrelativeMatcher::new(MatchGrid::from_occupancy(map, &global.grid)?, global.depth);
-        let refiner = Localizer::new(map_cloud(map)?, params.clone(), base_from_laser);
+        let refiner = Localizer::new(map_cloud(map)?, refinement::claim_params(&params), base_from_laser);
         let field = DistanceField::from_occupancy(map, FIELD_CAP_M);
         Ok(GlobalLocalizer { map: map.clone(), matcher, field, refiner, params, base_from_laser, global })
     }
