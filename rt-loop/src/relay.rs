@@ -5,27 +5,25 @@
 //!
 //! When it runs (issue #17: an input must be used by the first cycle that starts after it was
 //! published): it waits (`ppoll`, ns timeout) for `robot/rt_wake`, which perception notifies
-//! after each pose fix and safety verdict, and takes those inputs at once; and it ticks once per
-//! period [`LEAD_NS`] before the cycle's next deadline (the cycle publishes it), taking
-//! everything else (commands, plans, encoders) and sending the cycle's outputs. With a poll
-//! window (`[realtime] relay_poll_window_us`) the tick comes that early and the relay then polls
-//! pose fixes, verdicts and commands until the cycle has run, so neither its wake latency nor
-//! the tick's work can make an input miss the cycle. After a stall the tick skips to the next
-//! slot on that grid instead of running a catch-up burst. `relay_trace.rs` records which pass
-//! took each input.
+//! after each pose fix and safety verdict, and takes those inputs at once; when perception says
+//! a scan started it polls for that scan's fix and verdict until they came (the scan poll,
+//! `relay_poll.rs`); and it ticks once per period [`LEAD_NS`] before the cycle's next deadline
+//! (the cycle publishes it), taking everything else (commands, plans, encoders) and sending the
+//! cycle's outputs. With a poll window (`[realtime] relay_poll_window_us`) the tick comes that
+//! early and the relay then polls pose fixes, verdicts and commands until the cycle has run.
+//! After a stall the tick skips to the next slot on that grid instead of running a catch-up
+//! burst. `relay_trace.rs` records which pass took each input.
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{mpsc, Arc};
 use std::thread::JoinHandle;
 
-use iceoryx2::port::listener::Listener;
-use iceoryx2::port::publisher::Publisher;
-use iceoryx2::port::subscriber::Subscriber;
-use iceoryx2::prelude::*;
 use shared_types::channels::{Command, EncoderCounts, MotorDuties, Odometry, PoseFix, Safety, Status, TimedPath, TimingBatch};
-use shared_types::{Channel, Stamp};
+use shared_types::Stamp;
 
-use crate::relay_trace::{tracer, TraceRecord, TracedInput, Tracer, Via};
+use crate::relay_poll::{thread_cpu_ns, ScanPolls};
+use crate::relay_ports::{open_ports, RelaySide};
+use crate::relay_trace::{tracer, TraceRecord, Via};
 use crate::spsc::{ring, Consumer, Producer};
 
 /// A channel could not be opened.
@@ -86,7 +84,7 @@ impl NextDeadline {
         self.0.store(deadline.nanos, Ordering::Relaxed);
     }
 
-    fn get(&self) -> Stamp {
+    pub(crate) fn get(&self) -> Stamp {
         Stamp::from_nanos(self.0.load(Ordering::Relaxed))
     }
 }
@@ -98,7 +96,7 @@ pub const LEAD_NS: u64 = 200_000;
 /// Event wakes allowed between two ticks before the relay falls back to sleeping to the tick.
 const MAX_WAKES_PER_TICK: u32 = 16;
 /// The relay's period when the cycle has not said its deadline yet (ns).
-const PERIOD_NS: u64 = 1_000_000;
+pub(crate) const PERIOD_NS: u64 = 1_000_000;
 
 /// The relay's next tick after `now`: `lead_ns` ([`LEAD_NS`], or the poll window) before a deadline on the cycle's grid
 /// (`cycle_deadline` and whole periods from it), the first still ahead. After a stall, slots
@@ -112,196 +110,6 @@ pub fn next_tick(cycle_deadline: Stamp, now: Stamp, period_ns: u64, lead_ns: u64
         return slot;
     }
     slot.add_nanos((now.nanos_since(slot) / period_ns + 1) * period_ns)
-}
-
-struct RelaySide {
-    command: Producer<Command>,
-    path: Producer<TimedPath>,
-    pose_fix: Producer<PoseFix>,
-    safety: Producer<Safety>,
-    encoder: Producer<EncoderCounts>,
-    odometry: Consumer<Odometry>,
-    status: Consumer<Status>,
-    timing: Consumer<TimingBatch>,
-    motor: Consumer<MotorDuties>,
-    /// The newest plan that found the ring full; sent first next tick (a plan is never lost).
-    pending_path: Option<Box<TimedPath>>,
-    /// Where the relay was when it took each input.
-    trace: Tracer,
-    /// The cycle's next deadline.
-    deadline: NextDeadline,
-}
-
-struct Ports {
-    command: Subscriber<ipc::Service, Command, ()>,
-    path: Subscriber<ipc::Service, TimedPath, ()>,
-    pose_fix: Subscriber<ipc::Service, PoseFix, ()>,
-    safety: Subscriber<ipc::Service, Safety, ()>,
-    encoder: Subscriber<ipc::Service, EncoderCounts, ()>,
-    odometry: Publisher<ipc::Service, Odometry, ()>,
-    status: Publisher<ipc::Service, Status, ()>,
-    timing: Publisher<ipc::Service, TimingBatch, ()>,
-    motor: Option<Publisher<ipc::Service, MotorDuties, ()>>,
-    /// `robot/rt_wake`: perception published a pose fix or safety verdict.
-    wake: Listener<ipc::Service>,
-    _node: Node<ipc::Service>,
-}
-
-fn subscriber<T: Channel>(node: &Node<ipc::Service>, prefix: &str) -> Result<Subscriber<ipc::Service, T, ()>, IoError> {
-    shared_types::channel::open::<ipc::Service, T>(node, prefix)?
-        .subscriber_builder()
-        .create()
-        .map_err(|e| IoError::Port { name: T::SPEC.name, port: "subscriber", reason: format!("{e:?}") })
-}
-
-fn publisher<T: Channel>(node: &Node<ipc::Service>, prefix: &str) -> Result<Publisher<ipc::Service, T, ()>, IoError> {
-    shared_types::channel::open::<ipc::Service, T>(node, prefix)?
-        .publisher_builder()
-        .create()
-        .map_err(|e| IoError::Port { name: T::SPEC.name, port: "publisher", reason: format!("{e:?}") })
-}
-
-fn open_ports(prefix: &str, with_motor: bool) -> Result<Ports, IoError> {
-    // rt-loop handles SIGINT/SIGTERM itself, to reach neutral first.
-    let node = NodeBuilder::new()
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
-        .map_err(|e| IoError::Node(format!("{e:?}")))?;
-    Ok(Ports {
-        command: subscriber(&node, prefix)?,
-        path: subscriber(&node, prefix)?,
-        pose_fix: subscriber(&node, prefix)?,
-        safety: subscriber(&node, prefix)?,
-        encoder: subscriber(&node, prefix)?,
-        odometry: publisher(&node, prefix)?,
-        status: publisher(&node, prefix)?,
-        timing: publisher(&node, prefix)?,
-        motor: if with_motor { Some(publisher(&node, prefix)?) } else { None },
-        wake: shared_types::channels::rt_wake::open(&node, prefix)?
-            .listener_builder()
-            .create()
-            .map_err(|e| IoError::Port { name: shared_types::channels::rt_wake::NAME, port: "listener", reason: format!("{e:?}") })?,
-        _node: node,
-    })
-}
-
-/// Moves every received sample into its ring (dropped and counted by the ring when full).
-fn forward<T: Channel + Copy + Send>(sub: &Subscriber<ipc::Service, T, ()>, ring: &mut Producer<T>) {
-    while let Ok(Some(sample)) = sub.receive() {
-        ring.push(*sample);
-    }
-}
-
-/// [`forward`] for the inputs whose latency is measured, each recorded in the trace with its
-/// seq and publish stamp (`stamps`). Returns whether anything came.
-fn forward_traced<T: Channel + Copy + Send>(
-    sub: &Subscriber<ipc::Service, T, ()>,
-    ring: &mut Producer<T>,
-    trace: &mut Tracer,
-    input: TracedInput,
-    deadline: &NextDeadline,
-    stamps: impl Fn(&T) -> (u64, Stamp),
-) -> bool {
-    let mut any = false;
-    while let Ok(Some(sample)) = sub.receive() {
-        ring.push(*sample);
-        let (seq, publish) = stamps(&sample);
-        trace.record(input, seq, publish, deadline.get());
-        any = true;
-    }
-    any
-}
-
-impl Ports {
-    /// Takes everything received. Cheap when nothing came (one atomic check per subscriber).
-    fn receive(&self, r: &mut RelaySide) {
-        if let Some(path) = r.pending_path.take_if(|_| !r.path.is_full()) {
-            r.path.push(*path);
-        }
-        while let Ok(Some(sample)) = self.path.receive() {
-            if r.path.is_full() {
-                let pending = r.pending_path.get_or_insert_with(|| Box::new(TimedPath::EMPTY));
-                **pending = *sample;
-            } else {
-                r.path.push(*sample);
-            }
-        }
-        self.receive_inputs(r);
-        forward(&self.encoder, &mut r.encoder);
-    }
-
-    /// Takes the inputs the cycle must use in the first cycle after their publish: pose fixes,
-    /// safety verdicts, commands. What the poll window repeats.
-    fn receive_inputs(&self, r: &mut RelaySide) -> bool {
-        let (t, d) = (&mut r.trace, &r.deadline);
-        let fix = forward_traced(&self.pose_fix, &mut r.pose_fix, t, TracedInput::PoseFix, d, |f: &PoseFix| (f.seq, f.publish_stamp));
-        let safety = forward_traced(&self.safety, &mut r.safety, t, TracedInput::Safety, d, |s: &Safety| (s.seq, s.publish_stamp));
-        let command = forward_traced(&self.command, &mut r.command, t, TracedInput::Command, d, |c: &Command| (c.seq, c.stamp));
-        fix || safety || command
-    }
-
-    /// Waits until `robot/rt_wake` is readable or `timeout_ns` passed; true when readable.
-    /// `ppoll` on the listener's socket, because its timeout is an hrtimer at ns resolution:
-    /// iceoryx2 0.10's WaitSet rounds a timeout up to whole milliseconds (`epoll_wait`) and the
-    /// listener's own timed wait goes by socket timeouts in jiffies, either of which put the
-    /// relay's tick up to 1 ms after its slot, so inputs taken there waited a cycle (measured:
-    /// 105 of 197 stop commands late, issue #17).
-    fn wait_for_wake(&self, timeout_ns: u64) -> bool {
-        // SAFETY: the fd lives as long as the listener, which outlives this call; ppoll only
-        // reads it.
-        let fd = unsafe { self.wake.file_descriptor().native_handle() };
-        let mut pfd = libc::pollfd { fd, events: libc::POLLIN, revents: 0 };
-        let ts = libc::timespec { tv_sec: (timeout_ns / 1_000_000_000) as libc::time_t, tv_nsec: (timeout_ns % 1_000_000_000) as libc::c_long };
-        // SAFETY: one valid pollfd, a valid timespec, no signal mask change.
-        let n = unsafe { libc::ppoll(&mut pfd, 1, &ts, core::ptr::null()) };
-        n > 0 && pfd.revents & libc::POLLIN != 0
-    }
-
-    /// The poll window: takes pose fixes, safety verdicts and commands as they come until the
-    /// cycle has run past the deadline the tick was for (at most half a period after it, should
-    /// the cycle stall), so one published before the cycle reads is not left for the next tick.
-    fn poll_until_read(&self, r: &mut RelaySide) {
-        let d = r.deadline.get();
-        if d.is_zero() {
-            return;
-        }
-        let cap = d.add_nanos(PERIOD_NS / 2);
-        r.trace.pass = (Via::Poll, Stamp::now());
-        while r.deadline.get() == d && Stamp::now() < cap {
-            self.receive_inputs(r);
-            core::hint::spin_loop();
-        }
-        // What the notifications announced was taken here: drain them (then a last look, for one
-        // that came between), or the next wait returns at once.
-        let _ = self.wake.try_wait(|_| {});
-        self.receive_inputs(r);
-    }
-
-    /// A refused send (a slow subscriber) is that subscriber's loss, never the cycle's.
-    fn send(&self, r: &mut RelaySide) {
-        while let Some(d) = r.motor.pop() {
-            if let Some(m) = &self.motor {
-                let _ = m.send_copy(d);
-            }
-        }
-        while let Some(o) = r.odometry.pop() {
-            let _ = self.odometry.send_copy(o);
-        }
-        while let Some(s) = r.status.pop() {
-            let _ = self.status.send_copy(s);
-        }
-        let trace = &mut r.trace;
-        while r.timing.pop_with(|t| {
-            if trace.dumping() {
-                trace.cycles(t.valid_records());
-            }
-            if let Ok(sample) = self.timing.loan_uninit() {
-                let _ = sample.write_payload(*t).send();
-            }
-        })
-        .is_some()
-        {}
-    }
 }
 
 /// How the relay thread runs.
@@ -358,6 +166,7 @@ pub fn spawn(prefix: &str, with_motor: bool, setup: RelaySetup) -> Result<(Cycle
         pending_path: None,
         trace,
         deadline: next_deadline.clone(),
+        safety_seq: 0,
     };
     let stop = Arc::new(AtomicBool::new(false));
     let deadline = next_deadline.clone();
@@ -390,6 +199,7 @@ pub fn spawn(prefix: &str, with_motor: bool, setup: RelaySetup) -> Result<(Cycle
             // Wakes since the last tick: more than a handful per period means the listener stays
             // readable (a broken peer); then sleep to the tick rather than spin under SCHED_FIFO.
             let mut wakes = 0u32;
+            let mut polls = ScanPolls::default();
             while !thread_stop.load(Ordering::Acquire) {
                 let now = Stamp::now();
                 if now >= tick {
@@ -406,10 +216,14 @@ pub fn spawn(prefix: &str, with_motor: bool, setup: RelaySetup) -> Result<(Cycle
                 wakes += 1;
                 if wakes <= MAX_WAKES_PER_TICK && ports.wait_for_wake(tick.nanos_since(now)) {
                     // Woken by perception: drain the notifications (level-triggered, or the next
-                    // wait returns at once), then take what they announced.
-                    let _ = ports.wake.try_wait(|_| {});
+                    // wait returns at once), then take what they announced; a scan that started
+                    // is polled for.
+                    let scan = ports.take_wakes();
                     relay.trace.pass = (Via::Wake, Stamp::now());
                     ports.receive(&mut relay);
+                    if let Some(cpu) = scan {
+                        tick = ports.poll_scan(&mut relay, &mut polls, cpu, tick, lead_ns);
+                    }
                 } else if Stamp::now() < tick {
                     // The listener keeps waking (or cannot be waited on): the grid alone.
                     let ts = tick.to_timespec();
@@ -419,6 +233,18 @@ pub fn spawn(prefix: &str, with_motor: bool, setup: RelaySetup) -> Result<(Cycle
             }
             ports.send(&mut relay);
             relay.trace.write_dump();
+            let ScanPolls { events, polls: n, capped, skipped: [same_core, unknown, too_soon], spin_ns, .. } = polls;
+            tracing::info!(
+                scan_events = events,
+                scan_polls = n,
+                capped,
+                skipped_same_core = same_core,
+                skipped_cpu_unknown = unknown,
+                skipped_too_soon = too_soon,
+                spin_ms = spin_ns as f64 / 1e6,
+                relay_cpu_ms = thread_cpu_ns() as f64 / 1e6,
+                "relay stopped"
+            );
         })
         .map_err(|e| IoError::Node(format!("cannot start the relay thread: {e}")))?;
     let cycle = CycleSide { command, path, pose_fix, safety, encoder, odometry, status, timing, motor: with_motor.then_some(motor), next_deadline, trace: Some(trace_rx) };

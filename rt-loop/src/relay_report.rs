@@ -64,16 +64,18 @@ pub fn report(records: &[TraceRecord], cycles: &[CycleTimes]) -> String {
         let via = |set: &[&Judged], v: Via| set.iter().filter(|j| j.rec.via == v).count();
         let _ = writeln!(
             out,
-            "{name}: {} traced, {} pushed after their cycle woke ({:.1} %); taken by tick/wake/poll: all {}/{}/{}, missed {}/{}/{}",
+            "{name}: {} traced, {} pushed after their cycle woke ({:.1} %); taken by tick/wake/poll/scan poll: all {}/{}/{}/{}, missed {}/{}/{}/{}",
             all.len(),
             missed.len(),
             100.0 * missed.len() as f64 / all.len().max(1) as f64,
             via(&all, Via::Tick),
             via(&all, Via::Wake),
             via(&all, Via::Poll),
+            via(&all, Via::Scan),
             via(&missed, Via::Tick),
             via(&missed, Via::Wake),
-            via(&missed, Via::Poll)
+            via(&missed, Via::Poll),
+            via(&missed, Via::Scan)
         );
         if all.is_empty() {
             continue;
@@ -82,6 +84,11 @@ pub fn report(records: &[TraceRecord], cycles: &[CycleTimes]) -> String {
         let resp: Vec<f64> = woken.iter().map(|j| us(j.rec.pass_start, j.rec.publish)).collect();
         let work: Vec<f64> = woken.iter().map(|j| us(j.rec.pushed, j.rec.pass_start)).collect();
         let _ = writeln!(out, "  taken on a wake ({}): publish → pass began {}; pass began → pushed {}", woken.len(), spread(&resp), spread(&work));
+        // δ of the scan poll: publish → in the ring, while the relay was polling for it.
+        let polled: Vec<f64> = all.iter().filter(|j| j.rec.via == Via::Scan).map(|j| us(j.rec.pushed, j.rec.publish)).collect();
+        if !polled.is_empty() {
+            let _ = writeln!(out, "  taken by a scan poll ({}): publish → pushed {}", polled.len(), spread(&polled));
+        }
         // Over one period from publish to the wake of the cycle that used it, though not missed:
         // that cycle woke late against the one before (the wake jitter).
         let over: usize = all.iter().filter(|j| !j.missed && us(j.cycle.wake, j.rec.publish) > 1000.0).count();

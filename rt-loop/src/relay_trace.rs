@@ -45,6 +45,8 @@ pub enum Via {
     Wake,
     /// Its poll window just before the cycle reads.
     Poll,
+    /// Its scan poll, between a scan's start and its verdict (`relay_poll.rs`).
+    Scan,
 }
 
 /// One input as the relay took it.

@@ -152,6 +152,14 @@ impl Outputs {
         Ok(())
     }
 
+    /// Tells the relay that this scan's fix and verdict follow in a few ms, with the CPU this
+    /// thread is on (it polls for them then, unless that is its own core: issue #17).
+    fn scan_started(&self) {
+        // SAFETY: no arguments; -1 on failure, then the CPU is unknown.
+        let cpu = usize::try_from(unsafe { libc::sched_getcpu() }).ok();
+        let _ = self.rt_wake.notify_with_custom_event_id(shared_types::channels::rt_wake::scan_started(cpu));
+    }
+
     fn safety(&mut self, mut safety: Safety) -> Result<()> {
         self.safety_seq += 1;
         safety.seq = self.safety_seq;
@@ -273,6 +281,7 @@ pub fn run(args: Args) -> Result<()> {
         match event {
             Some(LidarEvent::State(state)) => lidar_ok = state == LidarState::Streaming,
             Some(LidarEvent::Scan(scan)) => {
+                out.scan_started();
                 lidar_ok = true;
                 if !ready {
                     println!("perception: ready lidar={}", lidar.device.display());

@@ -1,0 +1,196 @@
+//! How the relay waits and polls (issue #17): the `ppoll` on `robot/rt_wake`, the scan poll and
+//! the old poll window. Split from `relay.rs`, which owns the ports and the loop.
+//!
+//! The scan poll. An event wake costs δ ≈ 40–85 µs on the VM from a fix's send to the relay
+//! running (iceoryx2's `notify()` alone takes 47–64 µs), so a fix sent in the last δ before the
+//! cycle reads its rings waits one cycle: 3–7 % of fixes, which put p99 publish → applied just
+//! above 1 ms. Perception notifies [`rt_wake::scan_started`] when it begins a scan, a few ms
+//! before that scan's fix and verdict; the relay then polls the subscribers (`receive()` is a
+//! lock-free check) until the scan's last output, its safety verdict, came (or
+//! [`SCAN_POLL_CAP_NS`]), so δ is the send and one poll (a few µs). It keeps its ticks meanwhile.
+//! It runs at the cycle's priority − 10 on the cycle's core: the cycle preempts it, and it takes
+//! that core from nobody but CFS threads there, which it would starve until the poll ends: so
+//! it does not poll when perception's thread is on its core (the id says where) and polls at
+//! most once per [`SCAN_POLL_MIN_GAP_NS`], so a peer that notifies without end costs at most
+//! cap / gap of the core.
+//!
+//! Why the old always-on poll window (`relay_poll_window_us`) made p99 worse here: it spun
+//! 200 µs of every 1 ms under SCHED_FIFO on core 1 of two, so a perception thread the scheduler
+//! had put on core 1 could not run (and publish) until the window ended, i.e. after the cycle
+//! read: the fix it was about to publish missed that cycle, and one fifth of core 1 was gone.
+
+use iceoryx2::prelude::*;
+use shared_types::channels::rt_wake;
+use shared_types::Stamp;
+
+use crate::relay::{next_tick, PERIOD_NS};
+use crate::relay_ports::{Ports, RelaySide};
+use crate::relay_trace::Via;
+
+/// The longest scan poll (ns): perception's localisation and planning of one scan take ~1–3 ms
+/// (release build, README "Speed"); a slower scan's outputs come through the event wake.
+pub const SCAN_POLL_CAP_NS: u64 = 5_000_000;
+/// The least time between the starts of two scan polls (ns): the lidar sends a scan every
+/// 100 ms, so this only binds a broken or hostile notifier (then at most cap / gap = 25 % of
+/// the cycle's core under SCHED_FIFO, never all of it).
+pub const SCAN_POLL_MIN_GAP_NS: u64 = 20_000_000;
+
+/// Why a scan-started event did not start a poll.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Skip {
+    /// Perception's thread was on the relay's core: polling would starve it.
+    SameCore,
+    /// Perception or the relay did not know its CPU.
+    UnknownCpu,
+    /// Less than [`SCAN_POLL_MIN_GAP_NS`] since the last poll began.
+    TooSoon,
+}
+
+/// Whether a scan started on `perception_cpu` may be polled for by the relay on `own_cpu`,
+/// `since_last_ns` after the last poll began (`None`: none yet).
+pub fn may_poll(perception_cpu: Option<usize>, own_cpu: Option<usize>, since_last_ns: Option<u64>) -> Result<(), Skip> {
+    let (Some(p), Some(own)) = (perception_cpu, own_cpu) else {
+        return Err(Skip::UnknownCpu);
+    };
+    if p == own {
+        return Err(Skip::SameCore);
+    }
+    if since_last_ns.is_some_and(|d| d < SCAN_POLL_MIN_GAP_NS) {
+        return Err(Skip::TooSoon);
+    }
+    Ok(())
+}
+
+/// What the scan polls did, logged when the relay stops.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct ScanPolls {
+    /// Scan-started events heard.
+    pub events: u64,
+    /// Polls run.
+    pub polls: u64,
+    /// Polls that ended at the cap, not on the scan's verdict.
+    pub capped: u64,
+    /// Skipped: perception on the relay's core / CPU unknown / too soon.
+    pub skipped: [u64; 3],
+    /// Time spent polling (ns), the relay's cost.
+    pub spin_ns: u64,
+    /// When the last poll began.
+    last_start: Option<Stamp>,
+}
+
+fn own_cpu() -> Option<usize> {
+    // SAFETY: no arguments; -1 on failure.
+    usize::try_from(unsafe { libc::sched_getcpu() }).ok()
+}
+
+impl Ports {
+    /// Waits until `robot/rt_wake` is readable or `timeout_ns` passed; true when readable.
+    /// `ppoll` on the listener's socket, because its timeout is an hrtimer at ns resolution:
+    /// iceoryx2 0.10's WaitSet rounds a timeout up to whole milliseconds (`epoll_wait`) and the
+    /// listener's own timed wait goes by socket timeouts in jiffies, either of which put the
+    /// relay's tick up to 1 ms after its slot, so inputs taken there waited a cycle (measured:
+    /// 105 of 197 stop commands late, issue #17).
+    pub(crate) fn wait_for_wake(&self, timeout_ns: u64) -> bool {
+        // SAFETY: the fd lives as long as the listener, which outlives this call; ppoll only
+        // reads it.
+        let fd = unsafe { self.wake.file_descriptor().native_handle() };
+        let mut pfd = libc::pollfd { fd, events: libc::POLLIN, revents: 0 };
+        let ts = libc::timespec { tv_sec: (timeout_ns / 1_000_000_000) as libc::time_t, tv_nsec: (timeout_ns % 1_000_000_000) as libc::c_long };
+        // SAFETY: one valid pollfd, a valid timespec, no signal mask change.
+        let n = unsafe { libc::ppoll(&mut pfd, 1, &ts, core::ptr::null()) };
+        n > 0 && pfd.revents & libc::POLLIN != 0
+    }
+
+    /// Drains the notifications (level-triggered, or the next wait returns at once); returns
+    /// the CPU of the last scan-started among them (`Some(None)`: CPU unknown), if any.
+    pub(crate) fn take_wakes(&self) -> Option<Option<usize>> {
+        let mut scan = None;
+        let _ = self.wake.try_wait(|a| {
+            if let Some(cpu) = rt_wake::scan_started_on(a.id) {
+                scan = Some(cpu);
+            }
+        });
+        scan
+    }
+
+    /// The scan poll (module doc), when [`may_poll`] allows it; returns the next tick (the poll
+    /// runs the ticks that come due meanwhile).
+    pub(crate) fn poll_scan(&self, r: &mut RelaySide, polls: &mut ScanPolls, cpu: Option<usize>, mut tick: Stamp, lead_ns: u64) -> Stamp {
+        polls.events += 1;
+        let start = Stamp::now();
+        if let Err(skip) = may_poll(cpu, own_cpu(), polls.last_start.map(|s| start.nanos_since(s))) {
+            polls.skipped[skip as usize] += 1;
+            return tick;
+        }
+        polls.polls += 1;
+        polls.last_start = Some(start);
+        let cap = start.add_nanos(SCAN_POLL_CAP_NS);
+        let verdict_seq = r.safety_seq;
+        r.trace.pass = (Via::Scan, start);
+        let mut now = start;
+        // The scan's verdict is its last output; the first verdict after the event is it.
+        while r.safety_seq == verdict_seq && now < cap {
+            if now >= tick {
+                r.trace.pass = (Via::Tick, now);
+                self.receive(r);
+                self.send(r);
+                tick = next_tick(r.deadline.get(), Stamp::now(), PERIOD_NS, lead_ns);
+                r.trace.pass = (Via::Scan, start);
+            } else {
+                self.receive_inputs(r);
+                core::hint::spin_loop();
+            }
+            now = Stamp::now();
+        }
+        polls.capped += u64::from(r.safety_seq == verdict_seq);
+        polls.spin_ns += now.nanos_since(start);
+        // The fix's and verdict's notifications were for what this poll took.
+        let _ = self.take_wakes();
+        tick
+    }
+
+    /// The poll window: takes pose fixes, safety verdicts and commands as they come until the
+    /// cycle has run past the deadline the tick was for (at most half a period after it, should
+    /// the cycle stall), so one published before the cycle reads is not left for the next tick.
+    /// Still the only poll that takes stop commands (they come from `robot`, not with a scan),
+    /// for an isolated core only (module doc).
+    pub(crate) fn poll_until_read(&self, r: &mut RelaySide) {
+        let d = r.deadline.get();
+        if d.is_zero() {
+            return;
+        }
+        let cap = d.add_nanos(PERIOD_NS / 2);
+        r.trace.pass = (Via::Poll, Stamp::now());
+        while r.deadline.get() == d && Stamp::now() < cap {
+            self.receive_inputs(r);
+            core::hint::spin_loop();
+        }
+        // What the notifications announced was taken here: drain them (then a last look, for one
+        // that came between), or the next wait returns at once.
+        let _ = self.wake.try_wait(|_| {});
+        self.receive_inputs(r);
+    }
+}
+
+/// The relay thread's CPU time so far (ns), for its cost in the stop log.
+pub fn thread_cpu_ns() -> u64 {
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: valid out pointer; the calling thread's clock.
+    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn polls_only_off_its_own_core_and_not_more_often_than_the_gap() {
+        assert_eq!(may_poll(Some(0), Some(1), None), Ok(()));
+        assert_eq!(may_poll(Some(1), Some(1), None), Err(Skip::SameCore));
+        assert_eq!(may_poll(None, Some(1), None), Err(Skip::UnknownCpu));
+        assert_eq!(may_poll(Some(0), None, None), Err(Skip::UnknownCpu));
+        assert_eq!(may_poll(Some(0), Some(1), Some(SCAN_POLL_MIN_GAP_NS - 1)), Err(Skip::TooSoon));
+        assert_eq!(may_poll(Some(0), Some(1), Some(SCAN_POLL_MIN_GAP_NS)), Ok(()));
+    }
+}
