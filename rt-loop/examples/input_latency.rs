@@ -1,7 +1,8 @@
 //! Benchmark (issue #17): how long an input takes from its publisher to the cycle that uses it,
 //! through real iceoryx2 channels and the relay thread. A stand-in perception publishes a pose
 //! fix and a safety verdict every 100 ms at a random phase against the cycle, each followed by
-//! the `robot/rt_wake` notification as perception does; a stand-in operator sends a stop
+//! the `robot/rt_wake` notification, and 2 ms before them the scan-started event (with its CPU),
+//! as perception does; a stand-in operator sends a stop
 //! command every 100 ms, notified as `robot` (`bringup/src/link.rs`) does. Prints rt-loop's
 //! `--timing-summary` figures: publish → the wake of the first cycle that used it, and stop →
 //! neutral duties written. The real-time setup runs best-effort, as in the binary.
@@ -46,6 +47,11 @@ fn peers(prefix: String, seconds: f64, stop: Arc<AtomicBool>) -> anyhow::Result<
         let now = Stamp::now();
         match k % 3 {
             0 => {
+                // As perception when a scan comes: the event, then ~2 ms of matching.
+                // SAFETY: no arguments; -1 on failure.
+                let cpu = usize::try_from(unsafe { libc::sched_getcpu() }).ok();
+                let _ = wake.notify_with_custom_event_id(rt_wake::scan_started(cpu));
+                std::thread::sleep(Duration::from_millis(2));
                 let scan_stamp = Stamp::from_nanos(now.nanos - 100_000_000);
                 // As perception's run.rs: the stamp, loan, write, send, then the notification.
                 let stamp = Stamp::now();
@@ -56,11 +62,11 @@ fn peers(prefix: String, seconds: f64, stop: Arc<AtomicBool>) -> anyhow::Result<
                 let _ = wake.notify();
                 let us = |a: Stamp, b: Stamp| a.nanos_since(b) as f64 * 1e-3;
                 costs.push([us(loaned, stamp), us(sent, loaned), us(Stamp::now(), sent)]);
-            }
-            1 => {
-                safety.send_copy(Safety { scan_stamp: now, publish_stamp: Stamp::now(), nearest_m: 1.0, seq: k, ..Default::default() })?;
+                // The scan's verdict right after its fix, its last output.
+                safety.send_copy(Safety { scan_stamp, publish_stamp: Stamp::now(), nearest_m: 1.0, seq: k, ..Default::default() })?;
                 let _ = wake.notify();
             }
+            1 => {}
             _ => {
                 command.send_copy(Command::new(CommandKind::Stop, Pose2::default(), k))?;
                 let _ = wake.notify();
