@@ -8,6 +8,7 @@ use shared_types::Pose2;
 use super::occlusion::through_walls;
 use super::points::is_valid_range;
 use super::refine::{refine, Gate, MatchOutcome, Rejection};
+use super::wall_match::match_on_walls;
 use super::{extract_obstacles, median_filter, reduction_filter, scan_to_points, unknown_object_filter};
 use super::{Cloud, DistanceGrid, IcpResult, LocalizeError, Metric, ScanGeometry, SearchWindow};
 
@@ -340,9 +341,21 @@ impl Localizer {
             let obstacles_in_map = extract_obstacles(&points_in_base, &guess, &self.map, self.params.obstacles.extraction_distance_m);
             return Ok(ScanOutcome { points_in_base, matched_in_base, icp: None, refined: None, pose_in_map: guess, localized: false, miss: Some(Miss::NoPoints), obstacles_in_map });
         }
-        let best = self.best_match(&matched_in_base, &points_in_base, guess);
+        let mut best = self.best_match(&matched_in_base, &points_in_base, guess);
         // The config's inlier ratio also bounds the share of the whole scan the map must explain.
-        let localized = best.accepted() && best.explained >= self.params.icp.min_inlier_ratio;
+        let mut localized = best.accepted() && best.explained >= self.params.icp.min_inlier_ratio;
+        if !localized {
+            // Refused: again on the wall points alone, the occluders set aside ([`super::wall_match`]).
+            match match_on_walls(&self.map, &self.params, &self.base_from_laser, &points_in_base, best.refined.pose, MAX_THROUGH_FRACTION) {
+                Ok(m) => {
+                    let obstacles = extract_obstacles(&points_in_base, &m.refined.pose, &self.map, self.params.obstacles.extraction_distance_m);
+                    matched_in_base = m.split.wall;
+                    best = Candidate { refined: m.refined, obstacles, explained: m.split.near as f64 / points_in_base.len().max(1) as f64, source_is_all: false };
+                    localized = true;
+                }
+                Err(why) => tracing::trace!(?why, "no match on the wall points"),
+            }
+        }
         let inliers = best.refined.icp.inliers;
         let mut miss = match best.refined.rejection {
             Some(rejection @ Rejection::Residuals { .. }) if inliers < self.params.gate.min_inliers => Some(Miss::Weak { rejection, inliers }),

@@ -30,6 +30,7 @@ pub mod refine;
 pub mod scan_to_scan;
 pub mod segment_grid;
 pub mod too_close;
+pub mod wall_match;
 
 pub use cloud::{Closest, Cloud};
 pub use icp::{icp, IcpResult, Metric};
