@@ -38,8 +38,8 @@ pub enum WallMiss {
     /// The gate refused the match on the wall points, or the map explains too little of them
     /// at it (`explained`).
     Refused {
-        /// The refined match on the wall points.
-        refined: MatchOutcome,
+        /// The refined match on the wall points (boxed: the error stays small).
+        refined: Box<MatchOutcome>,
         /// The share of the wall points the map explains at it.
         explained: f64,
     },
@@ -87,7 +87,7 @@ pub fn match_on_walls(
     }
     let explained = split.explained();
     if !refined.accepted() || explained < params.icp.min_inlier_ratio {
-        return Err(WallMiss::Refused { refined, explained });
+        return Err(WallMiss::Refused { refined: Box::new(refined), explained });
     }
     Ok(WallMatch { refined, split })
 }
