@@ -76,8 +76,9 @@ fn bad_input_cannot_localise_with_a_reason() {
     ranges[100..110].copy_from_slice(&scan.ranges[100..110]);
     let outcome = global.localize(&ranges, &geometry(&scan)).unwrap();
     let why = outcome.result.unwrap_err();
-    // The refinement's gate needs its `min_inliers` matched points, so fewer are refused up front.
-    let needed = 40.max(LocalizeParams::from(&perception_config()).gate.min_inliers);
+    // Under the floor of `min_points` no claim is tried (a few-point scan above it needs a proof,
+    // `global_few_points.rs`).
+    let needed = GlobalParams::default().min_points;
     assert!(matches!(why, NotLocalized::TooFewPoints { needed: n, .. } if n == needed), "{why:?}");
     assert!(why.to_string().starts_with("cannot localise: the scan has"), "{why}");
 

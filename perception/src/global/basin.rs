@@ -19,8 +19,8 @@ use shared_types::Pose2;
 
 use crate::correlative::{DistanceField, SubCell};
 
-/// Lattice half-width in search cells (±1 cell: the search pose's cell and its neighbours) …
-const SPAN_CELLS: f64 = 1.0;
+/// The lattice spans `span_cells` search cells each way (±1 for a full scan: the search pose's
+/// cell and its neighbours; more for a few-point scan, whose peak is broad) …
 /// … in steps of this fraction of a cell …
 const STEP_CELLS: f64 = 0.5;
 /// … and in heading ±1 angle step of the search, in half steps.
@@ -33,9 +33,10 @@ const SAME_FRACTION: f64 = 0.4;
 /// Up to [`STARTS`] sub-cell poses near `search` (a lattice pose of a search with `cell_m` cells
 /// and `angle_step_rad` headings), best field cost first; each is the sub-cell least squares
 /// (points within `inlier_m` of a wall, `iterations` steps) from one of the best lattice poses.
-pub(super) fn starts(field: &DistanceField, points_in_base: &[[f64; 2]], search: Pose2, cell_m: f64, angle_step_rad: f64, inlier_m: f64, iterations: usize) -> Vec<SubCell> {
+#[allow(clippy::too_many_arguments)] // the search's lattice and the least squares' settings
+pub(super) fn starts(field: &DistanceField, points_in_base: &[[f64; 2]], search: Pose2, cell_m: f64, angle_step_rad: f64, span_cells: f64, inlier_m: f64, iterations: usize) -> Vec<SubCell> {
     let tau2 = inlier_m * inlier_m;
-    let n = (SPAN_CELLS / STEP_CELLS).round() as i32;
+    let n = (span_cells / STEP_CELLS).round() as i32;
     let dxy = STEP_CELLS * cell_m;
     let dth = 0.5 * angle_step_rad;
     let turns = if angle_step_rad > 0.0 { (SPAN_STEPS / 0.5).round() as i32 } else { 0 };

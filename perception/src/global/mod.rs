@@ -12,6 +12,7 @@
 
 mod basin;
 pub mod beams;
+mod params;
 mod refinement;
 
 use std::collections::HashSet;
@@ -19,81 +20,14 @@ use std::collections::HashSet;
 use shared_types::map::OccupancyGrid;
 use shared_types::Pose2;
 
-use crate::correlative::{CorrelativeError, CorrelativeMatcher, DistanceField, Distinct, GridParams, Match, MatchGrid, SearchStats, SearchWindow, SubCell};
+use crate::correlative::{CorrelativeError, CorrelativeMatcher, DistanceField, Distinct, Match, MatchGrid, SearchStats, SearchWindow, SubCell};
 pub use beams::{check_beams, BeamCheck};
+pub use params::GlobalParams;
+use params::check_params;
 use crate::localize::{filtered_points, map_cloud, IcpResult, LocalizeError, LocalizeParams, Localizer, ScanGeometry};
 
 /// The distance field is exact up to this (m).
 const FIELD_CAP_M: f64 = 0.5;
-
-/// Tuning of the global search. Defaults are set from the lab and Nav2 depot maps (issue 13).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct GlobalParams {
-    /// The search grid.
-    pub grid: GridParams,
-    /// Pyramid levels (7 at 5 cm: blocks up to 3.2 m, as Cartographer).
-    pub depth: usize,
-    /// Lowest mean likelihood a candidate may have.
-    pub min_score: f64,
-    /// At most this many distinct candidates are checked beam by beam …
-    pub candidates: usize,
-    /// … each scoring at least this fraction of the best.
-    pub candidate_within: f64,
-    /// The claimed candidate's beams must agree at least this much (0…1) …
-    pub min_agreement: f64,
-    /// … and at least this much at the refined pose (0…1), short beams neutral
-    /// ([`BeamCheck::agreement_occluded`]; the beams on walls must still reach `min_agreement`):
-    /// the true place refined agrees ≥ 0.99 on the lab and depot datasets; the wrong claims the
-    /// ICP gate let through (a 90° turn in the lab) agreed 0.88–0.90.
-    pub min_fix_agreement: f64,
-    /// A distinct candidate is an ambiguity unless its disagreeing beams outnumber the best's by
-    /// this many standard deviations: (n_alt − n_best) / √(n_alt + n_best + 1), the count
-    /// difference of two Poisson counts.
-    pub ambiguity_sigmas: f64,
-    /// Points fed to the search are thinned to one per square of this side (m).
-    pub search_spacing_m: f64,
-    /// The refinement is repeated from starts this far off the search's pose (m) …
-    pub refine_spread_m: f64,
-    /// … and all accepted results must lie within this of the first (m): a refinement that
-    /// depends on its start has found a local minimum, not the place.
-    pub refine_consistency_m: f64,
-    /// A beam agrees when within this of the map's first wall (m).
-    pub beam_tolerance_m: f64,
-    /// Poses farther than this from the best are distinct places (m)…
-    pub distinct_radius_m: f64,
-    /// … and so are poses turned by more than this (rad).
-    pub distinct_angle_rad: f64,
-    /// Fewer filtered points than this: cannot localise.
-    pub min_points: usize,
-    /// The refined pose must lie within this of the search's pose (m) …
-    pub agreement_m: f64,
-    /// … and turn less than this (rad).
-    pub agreement_rad: f64,
-}
-
-impl Default for GlobalParams {
-    fn default() -> GlobalParams {
-        GlobalParams {
-            grid: GridParams::default(),
-            depth: 7,
-            min_score: 0.5,
-            candidates: 16,
-            candidate_within: 0.88,
-            min_agreement: 0.8,
-            min_fix_agreement: 0.95,
-            ambiguity_sigmas: 3.0,
-            search_spacing_m: 0.1,
-            refine_spread_m: 0.02,
-            refine_consistency_m: 0.04,
-            beam_tolerance_m: 0.15,
-            distinct_radius_m: 0.5,
-            distinct_angle_rad: 20f64.to_radians(),
-            min_points: 40,
-            agreement_m: 0.15,
-            agreement_rad: 3f64.to_radians(),
-        }
-    }
-}
 
 /// Why no pose was claimed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -103,8 +37,16 @@ pub enum NotLocalized {
     TooFewPoints {
         /// Filtered points of the scan.
         points: usize,
-        /// [`GlobalParams::min_points`], or the refinement gate's `min_inliers` if larger.
+        /// [`GlobalParams::min_points`].
         needed: usize,
+    },
+    /// A scan with few points fits more distinct places than can be told apart.
+    #[error("cannot localise: the scan has {points} usable points and at least {places} distinct places of the map fit it; too few to tell them apart")]
+    TooManyPlaces {
+        /// Filtered points of the scan.
+        points: usize,
+        /// Distinct places listed ([`GlobalParams::few_candidates`], the list was full).
+        places: usize,
     },
     /// No pose of the map explains the scan well enough.
     #[error("cannot localise: no pose of the map scores {min_score:.2} or more (the scan fits nowhere)")]
@@ -160,6 +102,47 @@ pub enum NotLocalized {
         turned_rad: f64,
     },
 }
+
+/// How one scan's claim is decided: the beam margin and the refinement gate's inlier count,
+/// both set by the scan's points ([`GlobalParams::few_points`]).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Rule {
+    /// Beam separation a claim needs over every distinct alternative (σ).
+    sigmas: f64,
+    /// The refinement gate's minimum of matched points.
+    min_inliers: usize,
+    /// A few-point scan: every listed distinct candidate is a potential rival.
+    few: bool,
+    /// The refined pose must lie within this of the search's pose (m) …
+    agreement_m: f64,
+    /// … and turn less than this (rad).
+    agreement_rad: f64,
+    /// The refinement's starts come from the exact field's lattice this many cells each way.
+    span_cells: f64,
+}
+
+impl Rule {
+    /// The rule of a scan with `n` (< [`GlobalParams::few_points`]) points. Its lattice peak is
+    /// broad (scores in steps of 1/n; depot seed 11 scan 26, 46 points: the best lattice pose in
+    /// the truth's neighbourhood lay 0.23 m and 3.2° off it), so the refinement starts from a
+    /// wider lattice and may move up to half the distinct radius and a quarter of the distinct
+    /// angle: the proof covers the whole neighbourhood of the search's pose (every distinct
+    /// place was checked), so a refined pose inside it is no other place. Inliers: the gate's
+    /// minimum becomes the scan's floor; the gate's inlier ratio, residuals and covariance stay.
+    fn few(g: &GlobalParams, n: usize, gate_min_inliers: usize) -> Rule {
+        Rule {
+            sigmas: g.margin_sigmas(n),
+            min_inliers: gate_min_inliers.min(g.min_points),
+            few: true,
+            agreement_m: g.agreement_m.max(0.5 * g.distinct_radius_m),
+            agreement_rad: g.agreement_rad.max(0.25 * g.distinct_angle_rad),
+            span_cells: FEW_SPAN_CELLS,
+        }
+    }
+}
+
+/// The lattice of a few-point scan's refinement starts spans ±4 search cells (±0.2 m at 5 cm).
+const FEW_SPAN_CELLS: f64 = 4.0;
 
 /// A pose of the search with its beam check.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -268,16 +251,24 @@ impl GlobalLocalizer {
         let points_in_base = filtered_points(ranges, geometry, &self.base_from_laser, &self.params.filters)?;
         // The refinement's gate needs `min_inliers` matched points: a scan with fewer can only be
         // refused after the whole search, so it is refused now, with the number.
-        let needed = g.min_points.max(self.params.gate.min_inliers);
-        if points_in_base.len() < needed {
-            return Ok(GlobalOutcome { result: Err(NotLocalized::TooFewPoints { points: points_in_base.len(), needed }), stats: None });
+        let n = points_in_base.len();
+        if n < g.min_points {
+            return Ok(GlobalOutcome { result: Err(NotLocalized::TooFewPoints { points: n, needed: g.min_points }), stats: None });
         }
+        // Under `few_points` the claim needs a proof (`GlobalParams::few_points`): a longer list
+        // of distinct places, complete (not full), and a wider beam margin over all of them.
+        let few = n < g.few_points;
+        let rule = if few { Rule::few(&g, n, self.params.gate.min_inliers) } else { Rule { sigmas: g.ambiguity_sigmas, min_inliers: self.params.gate.min_inliers, few, agreement_m: g.agreement_m, agreement_rad: g.agreement_rad, span_cells: 1.0 } };
         let sparse = one_per_cell(&points_in_base, g.search_spacing_m.max(self.matcher.grid().resolution()));
-        let distinct = Distinct { count: g.candidates, within: g.candidate_within, radius_m: g.distinct_radius_m, angle_rad: g.distinct_angle_rad };
+        let (count, within) = if few { (g.few_candidates, g.few_candidate_within) } else { (g.candidates, g.candidate_within) };
+        let distinct = Distinct { count, within, radius_m: g.distinct_radius_m, angle_rad: g.distinct_angle_rad };
         let search_start = std::time::Instant::now();
         let (matches, stats) = self.matcher.distinct_best(&sparse, window, g.min_score, &distinct)?;
         if matches.is_empty() {
             return Ok(GlobalOutcome { result: Err(NotLocalized::NoMatch { min_score: g.min_score }), stats: Some(stats) });
+        }
+        if few && matches.len() >= count {
+            return Ok(GlobalOutcome { result: Err(NotLocalized::TooManyPlaces { points: n, places: matches.len() }), stats: Some(stats) });
         }
         let beams_start = std::time::Instant::now();
         let mut candidates: Vec<Candidate> = matches.iter().map(|m| Candidate { search: *m, beams: self.beams(m.pose, ranges, geometry) }).collect();
@@ -290,7 +281,7 @@ impl GlobalLocalizer {
             return Ok(GlobalOutcome { result: Err(NotLocalized::BeamsDisagree { best, min_agreement: g.min_agreement }), stats: Some(stats) });
         }
         let refine_start = std::time::Instant::now();
-        let result = self.settle(&points_in_base, &candidates, ranges, geometry, stats.angle_step_rad);
+        let result = self.settle(&points_in_base, &candidates, ranges, geometry, stats.angle_step_rad, &rule);
         let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3;
         tracing::trace!(target: "perception::global::timing", search_ms = ms(beams_start - search_start), beams_ms = ms(refine_start - beams_start), refine_ms = ms(refine_start.elapsed()), "global timing");
         Ok(GlobalOutcome { result, stats: Some(stats) })
@@ -338,35 +329,6 @@ impl GlobalLocalizer {
 pub fn separation(best: &BeamCheck, other: &BeamCheck) -> f64 {
     let disagreeing = |b: &BeamCheck| b.considered.saturating_sub(b.agreeing) as f64;
     (disagreeing(other) - disagreeing(best)) / (disagreeing(other) + disagreeing(best) + 1.0).sqrt()
-}
-
-fn check_params(g: &GlobalParams) -> Result<(), CorrelativeError> {
-    let bad = |name: &'static str, reason: String| Err(CorrelativeError::BadParameter { name, reason });
-    if !(1..=12).contains(&g.depth) {
-        return bad("depth", format!("{} is not in 1…12", g.depth));
-    }
-    if !(g.min_score.is_finite() && (0.0..=1.0).contains(&g.min_score)) {
-        return bad("min_score", format!("{} is not in 0…1", g.min_score));
-    }
-    for (name, v) in [("candidate_within", g.candidate_within), ("min_agreement", g.min_agreement), ("min_fix_agreement", g.min_fix_agreement)] {
-        if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
-            return bad(name, format!("{v} is not in 0…1"));
-        }
-    }
-    if g.candidates == 0 {
-        return bad("candidates", "must be ≥ 1".into());
-    }
-    for (name, v) in [
-        ("ambiguity_sigmas", g.ambiguity_sigmas),
-        ("search_spacing_m", g.search_spacing_m),
-        ("refine_spread_m", g.refine_spread_m),
-        ("refine_consistency_m", g.refine_consistency_m),
-        ("beam_tolerance_m", g.beam_tolerance_m), ("distinct_radius_m", g.distinct_radius_m), ("distinct_angle_rad", g.distinct_angle_rad), ("agreement_m", g.agreement_m), ("agreement_rad", g.agreement_rad)] {
-        if !(v.is_finite() && v >= 0.0) {
-            return bad(name, format!("{v} is not a finite, non-negative number"));
-        }
-    }
-    Ok(())
 }
 
 /// One point per search cell (in `base`): near walls the URG gives several beams per cell, far

@@ -6,7 +6,7 @@
 use shared_types::geometry::wrap_angle;
 use shared_types::Pose2;
 
-use super::{basin, separation, Candidate, GlobalFix, GlobalLocalizer, NotLocalized};
+use super::{basin, separation, Candidate, GlobalFix, GlobalLocalizer, NotLocalized, Rule};
 use crate::correlative::{Match, SubCell};
 use crate::localize::{refine, LocalizeParams, MatchOutcome, ScanGeometry};
 
@@ -43,21 +43,22 @@ impl GlobalLocalizer {
     /// map cell off each way. On a 5 cm grid the ICP has a local minimum per cell step of a wall
     /// (thesis §6.6; on the depot those settled 4–12 cm off with 15–23 mm RMS, which the gate
     /// rightly rejects), so a start within a cell of the truth is needed: one of these is.
-    fn polish(&self, points_in_base: &[[f64; 2]], search: Pose2, angle_step_rad: f64) -> Polished {
+    fn polish(&self, points_in_base: &[[f64; 2]], search: Pose2, angle_step_rad: f64, rule: &Rule) -> Polished {
         let p = self.refiner.params();
+        let gate = crate::localize::Gate { min_inliers: rule.min_inliers, ..p.gate };
         let sub_cell = self.field.refine(points_in_base, search, FIELD_INLIER_M, 30);
         let cell = self.map.resolution;
         let offsets = [(0.0, 0.0), (cell, 0.0), (-cell, 0.0), (0.0, cell), (0.0, -cell)];
         // The basins of the lattice around the search's pose on the exact field (`basin.rs`):
         // the search's pose can lie a cell and more than half an angle step off the truth.
-        let basins = basin::starts(&self.field, points_in_base, search, self.matcher.grid().resolution(), angle_step_rad, FIELD_INLIER_M, 30);
+        let basins = basin::starts(&self.field, points_in_base, search, self.matcher.grid().resolution(), angle_step_rad, rule.span_cells, FIELD_INLIER_M, 30);
         let starts = offsets.map(|(dx, dy)| Pose2::new(search.x + dx, search.y + dy, search.theta)).into_iter().chain(basins.iter().map(|b| b.pose));
-        let first = refine(self.refiner.map(), points_in_base, sub_cell.pose, &p.icp, p.metric, &p.gate);
+        let first = refine(self.refiner.map(), points_in_base, sub_cell.pose, &p.icp, p.metric, &gate);
         tracing::trace!(x = first.pose.x, y = first.pose.y, theta = first.pose.theta, cost = first.cost, rms_m = first.icp.rms_m, rejection = ?first.rejection, "global refinement sub-cell");
         let mut fittest = first;
         let mut accepted: Vec<MatchOutcome> = Some(first).into_iter().filter(MatchOutcome::accepted).collect();
         for start in starts {
-            let outcome = refine(self.refiner.map(), points_in_base, start, &p.icp, p.metric, &p.gate);
+            let outcome = refine(self.refiner.map(), points_in_base, start, &p.icp, p.metric, &gate);
             tracing::trace!(x = outcome.pose.x, y = outcome.pose.y, theta = outcome.pose.theta, cost = outcome.cost, rms_m = outcome.icp.rms_m, rejection = ?outcome.rejection, "global refinement start");
             if outcome.cost < fittest.cost {
                 fittest = outcome;
@@ -81,7 +82,7 @@ impl GlobalLocalizer {
     /// on its start is a local minimum, not the place) and which must land where the search said.
     /// An accepted refinement elsewhere with a cost of at least the gate's ambiguity ratio times
     /// the chosen one's is a worse local minimum (a wall one cell off), not a rival.
-    fn claim(&self, best: Match, polished: Polished, ranges: &[f64], geometry: &ScanGeometry, candidates: usize) -> Result<GlobalFix, NotLocalized> {
+    fn claim(&self, best: Match, polished: Polished, ranges: &[f64], geometry: &ScanGeometry, candidates: usize, rule: &Rule) -> Result<GlobalFix, NotLocalized> {
         let Some(chosen) = polished.accepted.first() else {
             let fittest = polished.fittest;
             let why = fittest.rejection.map(|r| r.to_string()).unwrap_or_default();
@@ -94,7 +95,7 @@ impl GlobalLocalizer {
         let refined = chosen.icp;
         let moved_m = refined.pose.distance_to(&best.pose);
         let turned_rad = wrap_angle(refined.pose.theta - best.pose.theta).abs();
-        if moved_m > self.global.agreement_m || turned_rad > self.global.agreement_rad {
+        if moved_m > rule.agreement_m || turned_rad > rule.agreement_rad {
             return Err(NotLocalized::RefinementDisagrees { best, moved_m, turned_rad });
         }
         let beams = self.beams(refined.pose, ranges, geometry);
@@ -107,8 +108,8 @@ impl GlobalLocalizer {
         Ok(GlobalFix { pose: refined.pose, search: best, sub_cell: polished.sub_cell, beams, refined, candidates })
     }
 
-    fn settle_one(&self, points_in_base: &[[f64; 2]], c: &Candidate, ranges: &[f64], geometry: &ScanGeometry, angle_step_rad: f64) -> Settled {
-        let polished = self.polish(points_in_base, c.search.pose, angle_step_rad);
+    fn settle_one(&self, points_in_base: &[[f64; 2]], c: &Candidate, ranges: &[f64], geometry: &ScanGeometry, angle_step_rad: f64, rule: &Rule) -> Settled {
+        let polished = self.polish(points_in_base, c.search.pose, angle_step_rad, rule);
         let candidate = match polished.accepted.first() {
             Some(outcome) => Candidate { search: Match { pose: outcome.pose, score: c.search.score }, beams: self.beams(outcome.pose, ranges, geometry) },
             None => *c,
@@ -129,20 +130,25 @@ impl GlobalLocalizer {
     /// is judged by them alone: a true place the ICP could not settle still makes a look-alike
     /// ambiguous (depot scan 52 of seed 11: the search missed the truth, and two wrong places,
     /// one gated, agreed 1.000 and 0.987).
-    pub(super) fn settle(&self, points_in_base: &[[f64; 2]], candidates: &[Candidate], ranges: &[f64], geometry: &ScanGeometry, angle_step_rad: f64) -> Result<GlobalFix, NotLocalized> {
+    ///
+    /// A few-point scan ([`Rule::few`]) is claimed only if, besides, no listed distinct
+    /// candidate left unrefined comes within the margin of the winner's beams: its list is
+    /// complete, so this covers every distinct place that scores near the best.
+    pub(super) fn settle(&self, points_in_base: &[[f64; 2]], candidates: &[Candidate], ranges: &[f64], geometry: &ScanGeometry, angle_step_rad: f64, rule: &Rule) -> Result<GlobalFix, NotLocalized> {
         let g = self.global;
         let best = candidates[0];
-        let contenders = candidates.iter().filter(|c| separation(&best.beams, &c.beams) < g.ambiguity_sigmas).take(MAX_CONTENDERS).count().max(1);
-        let mut settled: Vec<Settled> = candidates[..contenders].iter().map(|c| self.settle_one(points_in_base, c, ranges, geometry, angle_step_rad)).collect();
+        let contenders = candidates.iter().filter(|c| separation(&best.beams, &c.beams) < rule.sigmas).take(MAX_CONTENDERS).count().max(1);
+        let mut settled: Vec<Settled> = candidates[..contenders].iter().map(|c| self.settle_one(points_in_base, c, ranges, geometry, angle_step_rad, rule)).collect();
         for c in candidates[contenders..].iter().take(MAX_REFINED.saturating_sub(contenders)) {
             if settled.iter().any(|s| !s.polished.accepted.is_empty()) || c.agreement() < g.min_agreement {
                 break;
             }
-            settled.push(self.settle_one(points_in_base, c, ranges, geometry, angle_step_rad));
+            settled.push(self.settle_one(points_in_base, c, ranges, geometry, angle_step_rad, rule));
         }
         if settled.len() == 1 {
             let only = settled.remove(0);
-            return self.claim(only.origin, only.polished, ranges, geometry, candidates.len());
+            self.no_unrefined_rival(&only.candidate, candidates, rule)?;
+            return self.claim(only.origin, only.polished, ranges, geometry, candidates.len(), rule);
         }
         settled.sort_by(|a, b| b.candidate.agreement().total_cmp(&a.candidate.agreement()));
         let Some(at) = settled.iter().position(|s| !s.polished.accepted.is_empty()) else {
@@ -158,11 +164,27 @@ impl GlobalLocalizer {
         // The winner's claimed cost, not its best attempt's: the stricter comparison.
         let (w, cost) = (winner.candidate, winner.polished.accepted.first().map_or(f64::INFINITY, |o| o.cost));
         let distinct = |c: &Candidate| c.search.pose.distance_to(&w.search.pose) > g.distinct_radius_m || wrap_angle(c.search.pose.theta - w.search.pose.theta).abs() > g.distinct_angle_rad;
-        let rival = |s: &&Settled| distinct(&s.candidate) && separation(&w.beams, &s.candidate.beams) < g.ambiguity_sigmas && (s.polished.accepted.is_empty() || s.polished.fittest.cost < self.cost_ratio() * cost);
+        let rival = |s: &&Settled| distinct(&s.candidate) && separation(&w.beams, &s.candidate.beams) < rule.sigmas && (s.polished.accepted.is_empty() || s.polished.fittest.cost < self.cost_ratio() * cost);
         if let Some(alternative) = settled.iter().find(rival) {
             return Err(NotLocalized::Ambiguous { best: w, alternative: alternative.candidate });
         }
-        self.claim(winner.origin, winner.polished, ranges, geometry, candidates.len())
+        self.no_unrefined_rival(&w, candidates, rule)?;
+        self.claim(winner.origin, winner.polished, ranges, geometry, candidates.len(), rule)
+    }
+
+    /// For a few-point scan: every listed candidate distinct from `winner` (refined or not, by
+    /// its search-pose beams) must stand `rule.sigmas` behind the winner's beams.
+    fn no_unrefined_rival(&self, winner: &Candidate, candidates: &[Candidate], rule: &Rule) -> Result<(), NotLocalized> {
+        if !rule.few {
+            return Ok(());
+        }
+        let g = self.global;
+        let w = winner.search.pose;
+        let distinct = |c: &Candidate| c.search.pose.distance_to(&w) > g.distinct_radius_m || wrap_angle(c.search.pose.theta - w.theta).abs() > g.distinct_angle_rad;
+        match candidates.iter().find(|c| distinct(c) && separation(&winner.beams, &c.beams) < rule.sigmas) {
+            Some(alternative) => Err(NotLocalized::Ambiguous { best: *winner, alternative: *alternative }),
+            None => Ok(()),
+        }
     }
 }
 

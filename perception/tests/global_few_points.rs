@@ -1,0 +1,106 @@
+//! Few-point scans (issue 13): a scan under `GlobalParams::few_points` filtered points is
+//! claimed only with a proof that no distinct place fits it as well: the search's list of
+//! distinct places is complete and every one of them stands the widened beam margin behind the
+//! claim. In an open hall whose only objects within the lidar's 5.6 m are an L-shaped shelf and a post, the
+//! scan sees a few dozen points: with one such shelf the place is unique (where else the points
+//! land on walls, the hall's corners, the "no return" beams would have hit a wall) and is
+//! claimed; with a second, identical pair far away it is not, and the scan is refused.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod global_common;
+
+use global_common::{perception_config, raycast, robot_config};
+use perception::global::{GlobalLocalizer, GlobalParams, NotLocalized};
+use perception::localize::{filtered_points, LocalizeParams, ScanGeometry};
+use shared_types::geometry::wrap_angle;
+use shared_types::map::{OccupancyGrid, FREE, OCCUPIED};
+use shared_types::Pose2;
+
+/// Hall side (m): its walls stay beyond the lidar's reach from the test's poses.
+const HALL_M: f64 = 28.0;
+
+/// A walled `HALL_M` square hall (5 cm), free inside, with an L-shaped shelf (arms 0.6 m along x
+/// and 0.3 m along y, 10 cm thick) with its corner at each of `shelves`, and a 20 cm post 3.2 m
+/// beside it (the L alone pins its own pose, not the heading about it: the gate found the pose
+/// "uncertain, 0.56°").
+fn hall(shelves: &[(f64, f64)]) -> OccupancyGrid {
+    let res = 0.05;
+    let cells = ((HALL_M + 1.0) / res).round() as usize;
+    let mut grid = OccupancyGrid::filled(cells, cells, res, Pose2::new(-0.5, -0.5, 0.0), -1);
+    for iy in 0..cells as i64 {
+        for ix in 0..cells as i64 {
+            let (x, y) = grid.cell_center(ix, iy);
+            let inside = (0.0..=HALL_M).contains(&x) && (0.0..=HALL_M).contains(&y);
+            let wall = (-0.1..=HALL_M + 0.1).contains(&x) && (-0.1..=HALL_M + 0.1).contains(&y);
+            let shelf = shelves.iter().any(|&(sx, sy)| {
+                let (dx, dy) = (x - sx, y - sy);
+                let l = ((0.0..=0.6).contains(&dx) && (0.0..=0.1).contains(&dy)) || ((0.0..=0.1).contains(&dx) && (0.0..=0.3).contains(&dy));
+                l || ((-0.5..=-0.3).contains(&dx) && (3.1..=3.3).contains(&dy))
+            });
+            if inside && !shelf {
+                grid.set(ix, iy, FREE);
+            } else if wall {
+                grid.set(ix, iy, OCCUPIED);
+            }
+        }
+    }
+    grid
+}
+
+/// The URG's 240°, 682-beam geometry at 5.6 m.
+fn urg() -> ScanGeometry {
+    ScanGeometry { start_angle: -120f64.to_radians(), angle_increment: 240f64.to_radians() / 681.0, max_range: 5.6 }
+}
+
+/// A noiseless scan of `grid` from `truth` (`map_from_base`): 0 ("no return") beyond 5.6 m.
+fn scan(grid: &OccupancyGrid, truth: Pose2) -> Vec<f64> {
+    let laser = truth.compose(&robot_config().laser.base_from_laser());
+    let g = urg();
+    (0..682).map(|i| raycast(grid, laser.x, laser.y, laser.theta + g.angle(i), 5.6).unwrap_or(0.0)).collect()
+}
+
+fn localizer(grid: &OccupancyGrid) -> GlobalLocalizer {
+    GlobalLocalizer::new(grid, LocalizeParams::from(&perception_config()), robot_config().laser.base_from_laser(), GlobalParams::default()).unwrap()
+}
+
+/// The scan's filtered points, checked to be a few-point scan (a test of the rule needs one).
+fn few_points(ranges: &[f64]) -> usize {
+    let params = LocalizeParams::from(&perception_config());
+    let n = filtered_points(ranges, &urg(), &robot_config().laser.base_from_laser(), &params.filters).unwrap().len();
+    let g = GlobalParams::default();
+    assert!((g.min_points..g.few_points).contains(&n), "the scan has {n} points, not a few-point scan ({}…{})", g.min_points, g.few_points);
+    n
+}
+
+/// The robot 4 m from the shelf's corner, looking at it, the post 3 m to its right.
+const TRUTH: Pose2 = Pose2 { x: 8.6, y: 13.2, theta: -2.4 };
+
+#[test]
+fn a_few_point_scan_of_a_unique_place_is_claimed() {
+    let grid = hall(&[(6.0, 10.0)]);
+    let ranges = scan(&grid, TRUTH);
+    let n = few_points(&ranges);
+    let fix = localizer(&grid).localize(&ranges, &urg()).unwrap().result.unwrap_or_else(|why| panic!("{n} points: {why}"));
+    let (d, a) = (fix.pose.distance_to(&TRUTH), wrap_angle(fix.pose.theta - TRUTH.theta).abs());
+    assert!(d <= 0.05 && a <= 2f64.to_radians(), "{n} points: claimed {:?}, truth {TRUTH:?} ({d:.3} m, {a:.4} rad)", fix.pose);
+}
+
+#[test]
+fn a_few_point_scan_with_a_look_alike_is_refused() {
+    // The same shelf and post 12 m away along x: the scan from TRUTH + 12 m is the same scan.
+    let grid = hall(&[(6.0, 10.0), (18.0, 10.0)]);
+    let ranges = scan(&grid, TRUTH);
+    let n = few_points(&ranges);
+    let twin = Pose2::new(TRUTH.x + 12.0, TRUTH.y, TRUTH.theta);
+    let twin_ranges = scan(&grid, twin);
+    assert!(ranges.iter().zip(&twin_ranges).all(|(a, b)| (a - b).abs() < 0.01), "the twin's scan differs: the test's hall is not what it says");
+    match localizer(&grid).localize(&ranges, &urg()).unwrap().result {
+        Err(NotLocalized::Ambiguous { best, alternative }) => {
+            let near = |p: &Pose2, q: &Pose2| p.distance_to(q) < 0.3 && wrap_angle(p.theta - q.theta).abs() < 0.1;
+            let (b, a) = (best.search.pose, alternative.search.pose);
+            assert!((near(&b, &TRUTH) && near(&a, &twin)) || (near(&b, &twin) && near(&a, &TRUTH)), "{n} points: ambiguous between {b:?} and {a:?}, not the twins");
+        }
+        Err(why @ NotLocalized::TooManyPlaces { .. }) => panic!("{n} points: refused, but not for the twin: {why}"),
+        other => panic!("{n} points: expected ambiguous, got {other:?}"),
+    }
+}
