@@ -119,6 +119,8 @@ pub(crate) struct Rule {
     agreement_rad: f64,
     /// The refinement's starts come from the exact field's lattice this many cells each way.
     span_cells: f64,
+    /// All beams (short ones too) must agree at least this much at the refined pose.
+    min_beams: f64,
 }
 
 impl Rule {
@@ -137,9 +139,18 @@ impl Rule {
             agreement_m: g.agreement_m.max(0.5 * g.distinct_radius_m),
             agreement_rad: g.agreement_rad.max(0.25 * g.distinct_angle_rad),
             span_cells: FEW_SPAN_CELLS,
+            min_beams: g.min_agreement.max(FEW_MIN_BEAMS),
         }
     }
 }
+
+/// A few-point claim's beams must all but all agree (short beams too: no occluder is allowed
+/// for). The proof covers distinct places only; inside the claim's own neighbourhood a
+/// refinement can end in a wrong local minimum the gate accepts, and with few points only the
+/// beams show it (depot seed 15 scan 71, 41 points: claimed 0.35 m and 4° off the truth with
+/// beams 0.960, the truth's 1.000; the few-point claims that were right agreed 0.996–1.000, as
+/// the true place refined does on the lab and depot datasets, ≥ 0.99).
+const FEW_MIN_BEAMS: f64 = 0.99;
 
 /// The lattice of a few-point scan's refinement starts spans ±4 search cells (±0.2 m at 5 cm).
 const FEW_SPAN_CELLS: f64 = 4.0;
@@ -258,7 +269,7 @@ impl GlobalLocalizer {
         // Under `few_points` the claim needs a proof (`GlobalParams::few_points`): a longer list
         // of distinct places, complete (not full), and a wider beam margin over all of them.
         let few = n < g.few_points;
-        let rule = if few { Rule::few(&g, n, self.params.gate.min_inliers) } else { Rule { sigmas: g.ambiguity_sigmas, min_inliers: self.params.gate.min_inliers, few, agreement_m: g.agreement_m, agreement_rad: g.agreement_rad, span_cells: 1.0 } };
+        let rule = if few { Rule::few(&g, n, self.params.gate.min_inliers) } else { Rule { sigmas: g.ambiguity_sigmas, min_inliers: self.params.gate.min_inliers, few, agreement_m: g.agreement_m, agreement_rad: g.agreement_rad, span_cells: 1.0, min_beams: g.min_agreement } };
         let sparse = one_per_cell(&points_in_base, g.search_spacing_m.max(self.matcher.grid().resolution()));
         let (count, within) = if few { (g.few_candidates, g.few_candidate_within) } else { (g.candidates, g.candidate_within) };
         let distinct = Distinct { count, within, radius_m: g.distinct_radius_m, angle_rad: g.distinct_angle_rad };

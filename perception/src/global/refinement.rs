@@ -101,9 +101,9 @@ impl GlobalLocalizer {
         let beams = self.beams(refined.pose, ranges, geometry);
         // Short beams are neutral at the refined pose (occluders), but the beams on walls must
         // still reach the search's `min_agreement`: a claim rests on what the map explains.
-        if beams.agreement_occluded() < self.global.min_fix_agreement || beams.agreement() < self.global.min_agreement {
+        if beams.agreement_occluded() < self.global.min_fix_agreement || beams.agreement() < rule.min_beams {
             let best = Candidate { search: Match { pose: refined.pose, score: best.score }, beams };
-            return Err(NotLocalized::BeamsDisagree { best, min_agreement: self.global.min_fix_agreement });
+            return Err(NotLocalized::BeamsDisagree { best, min_agreement: self.global.min_fix_agreement.max(rule.min_beams) });
         }
         Ok(GlobalFix { pose: refined.pose, search: best, sub_cell: polished.sub_cell, beams, refined, candidates })
     }
