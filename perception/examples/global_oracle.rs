@@ -10,7 +10,7 @@
 //! A scan where a far pose scores as well as the truth cannot be claimed by any honest method:
 //! the count of the others is the honest ceiling of the data set.
 //!
-//! `cargo run -p perception --example global_oracle -- MAP.yaml LOG.clf [all|failed] [from]`
+//! `cargo run -p perception --example global_oracle -- MAP.yaml LOG.clf [all|failed]` (from the repository root)
 //! Prints one tab-separated line per scan on stdout and a summary on stderr.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a diagnostic: a failure is a message
 
