@@ -79,7 +79,7 @@ impl Default for GlobalParams {
             distinct_angle_rad: 20f64.to_radians(),
             min_points: 20,
             few_points: 50,
-            few_candidates: 160,
+            few_candidates: 320,
             few_candidate_within: 0.8,
             agreement_m: 0.15,
             agreement_rad: 3f64.to_radians(),
