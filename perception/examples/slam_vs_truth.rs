@@ -79,6 +79,12 @@ fn main() {
     c.submap_scans = env("SUBMAP_SCANS", c.submap_scans as f64) as usize;
     c.loop_min_score = env("LOOP_MIN_SCORE", c.loop_min_score);
     c.loop_sigma = (env("LOOP_SIGMA_T", c.loop_sigma.0), env("LOOP_SIGMA_R", c.loop_sigma.1));
+    c.fine.rounds = env("FINE_ROUNDS", c.fine.rounds as f64) as usize;
+    c.fine.candidates = env("FINE_CANDIDATES", c.fine.candidates as f64) as usize;
+    c.fine.radius = env("FINE_RADIUS", c.fine.radius);
+    c.fine.target_half_width = env("FINE_HALF_WIDTH", c.fine.target_half_width as f64) as usize;
+    c.fine.voxel = env("FINE_VOXEL", c.fine.voxel);
+    c.fine.min_sigma = (env("FINE_SIGMA_T", c.fine.min_sigma.0), env("FINE_SIGMA_R", c.fine.min_sigma.1));
     let truth = sim_truth::read(mcap);
     let (mut scans, _) = perception::slam::mcap_input::scans_from_recording(mcap, Pose2::new(env("LASER_X", 0.0), 0.0, 0.0)).unwrap();
     for scan in &mut scans {
@@ -107,6 +113,7 @@ fn main() {
     let mut scores: Vec<f64> = result.loop_closures.iter().map(|l| l.score).collect();
     scores.sort_by(f64::total_cmp);
     println!("{} scans, {} loop closures (scores {:.3?}), {}", poses.len(), scores.len(), scores, serde_json::to_string(&figures).unwrap());
+    println!("fine refinement: {}", serde_json::to_string(&result.fine).unwrap());
     if truth.len() < 2 {
         println!("no sim/truth in {}: no pose error", mcap.display());
         return;
@@ -125,4 +132,141 @@ fn main() {
     }
     let n = poses.len() as f64;
     println!("mean pose error {:.1} mm, {:.2}°", 1e3 * sum_m / n, sum_deg / n);
+    let pairs: Vec<(Pose2, Pose2)> = stamps.iter().zip(poses).map(|(t, p)| (true_from_built.compose(p), at(&truth, (t * 1e9) as u64))).collect();
+    error_structure(&pairs, &grid, &truth_grid, true_from_built);
+    if std::env::var("FINE_EDGES").is_ok() {
+        fine_edges(&scans, &result.poses, &pairs, &c);
+    }
+    if std::env::var("NOISE_SWEEP").is_ok() {
+        noise_sweep(&scans, &pairs, &truth_grid, true_from_built, &c);
+    }
+}
+
+/// `FINE_EDGES`: the refinement stage's matches from the built poses, each against the true
+/// relative pose of its two nodes, beside the built poses' own relative error: are the new
+/// edges more accurate than the graph they correct?
+fn fine_edges(scans: &[perception::slam::ScanInput], poses: &[Pose2], pairs: &[(Pose2, Pose2)], c: &SlamConfig) {
+    use perception::slam::fine;
+    let node_scans: Vec<usize> = (0..poses.len()).filter(|i| i % c.node_every == 0 || i + 1 == poses.len()).collect();
+    let nodes: Vec<Pose2> = node_scans.iter().map(|&i| poses[i]).collect();
+    let deskewed = perception::slam::deskew::with_poses(scans, poses);
+    let input = fine::Input { scans: &deskewed, node_scans: &node_scans, range: c.match_range, gap: 3 * c.submap_scans, huber: c.loop_huber };
+    let mut stats = fine::FineStats::default();
+    let edges = fine::matches(&input, poses, &nodes, &c.fine, &mut stats);
+    let (mut e_fine, mut e_graph, mut n) = (0.0, 0.0, 0.0);
+    let mut worst = Vec::new();
+    for e in &edges {
+        let (sm, sk) = (node_scans[e.from], node_scans[e.to]);
+        let truth = pairs[sm].1.inverse().compose(&pairs[sk].1);
+        let graph = poses[sm].inverse().compose(&poses[sk]);
+        let (df, dg) = (e.measurement.distance_to(&truth), graph.distance_to(&truth));
+        e_fine += df * df;
+        e_graph += dg * dg;
+        n += 1.0;
+        worst.push((df, sm, sk, 1e3 * (e.measurement.x - truth.x), 1e3 * (e.measurement.y - truth.y), 1.0 / e.information[0].sqrt()));
+    }
+    worst.sort_by(|a, b| b.0.total_cmp(&a.0));
+    println!("fine edges {}: relative error RMS {:.2} mm; the built poses' on the same pairs {:.2} mm; {}", edges.len(), 1e3 * (e_fine / n).sqrt(), 1e3 * (e_graph / n).sqrt(), serde_json::to_string(&stats).unwrap());
+    for w in worst.iter().take(8) {
+        println!("  worst: {:.1} mm scans {} → {} (dx {:+.1} dy {:+.1} mm, σ {:.1} mm)", 1e3 * w.0, w.1, w.2, w.3, w.4, 1e3 * w.5);
+    }
+}
+
+/// `NOISE_SWEEP`: the figure of grids drawn by the builder's own grid code from the TRUE poses
+/// plus Gaussian noise of growing σ (position per axis, heading), several seeds each: how
+/// precise the poses must be for the 2 % figure.
+fn noise_sweep(scans: &[perception::slam::ScanInput], pairs: &[(Pose2, Pose2)], truth_grid: &shared_types::map::OccupancyGrid, true_from_built: Pose2, c: &SlamConfig) {
+    let built_from_true = true_from_built.inverse();
+    let mut state = 0x9E37_79B9_7F4A_7C15u64;
+    let mut gauss = || {
+        // Box–Muller on a xorshift: deterministic, no dependency.
+        let mut u = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            ((state >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+        };
+        let (a, b) = (u(), u());
+        (-2.0 * a.ln()).sqrt() * (std::f64::consts::TAU * b).cos()
+    };
+    // The built positions with the true headings and the other way round: which part matters.
+    let mean_dth = pairs.iter().map(|(b, t)| wrap_angle(b.theta - t.theta)).sum::<f64>() / pairs.len() as f64;
+    println!("mean signed heading error {:+.3}°", mean_dth.to_degrees());
+    let mixes: [(&str, &dyn Fn(&Pose2, &Pose2) -> Pose2); 4] = [
+        ("built positions, true headings", &|b, t| Pose2::new(b.x, b.y, t.theta)),
+        ("true positions, built headings", &|b, t| Pose2::new(t.x, t.y, b.theta)),
+        ("true poses, headings + mean error", &|_, t| Pose2::new(t.x, t.y, t.theta + mean_dth)),
+        ("built poses, headings - mean error", &|b, _| Pose2::new(b.x, b.y, b.theta - mean_dth)),
+    ];
+    for (name, mix) in mixes {
+        let poses: Vec<Pose2> = pairs.iter().map(|(b, t)| built_from_true.compose(&mix(b, t))).collect();
+        let grid = perception::slam::occupancy::grid(&perception::slam::deskew::with_poses(scans, &poses), &poses, c.resolution, c.match_range).unwrap();
+        println!("{name}: occupied in free {:.2} %", 100.0 * compare::compare(&grid, truth_grid, true_from_built, 2.0).occupied_in_free);
+    }
+    for (sd_m, sd_deg) in [(0.0, 0.0), (0.001, 0.0), (0.002, 0.0), (0.004, 0.0), (0.0, 0.05), (0.0, 0.1), (0.002, 0.05), (0.004, 0.1)] {
+        let mut figures = Vec::new();
+        for _ in 0..if sd_m + sd_deg > 0.0 { 3 } else { 1 } {
+            let poses: Vec<Pose2> = pairs
+                .iter()
+                .map(|(_, t)| {
+                    let p = Pose2::new(t.x + sd_m * gauss(), t.y + sd_m * gauss(), t.theta + sd_deg.to_radians() * gauss());
+                    built_from_true.compose(&p)
+                })
+                .collect();
+            let grid = perception::slam::occupancy::grid(&perception::slam::deskew::with_poses(scans, &poses), &poses, c.resolution, c.match_range).unwrap();
+            figures.push(100.0 * compare::compare(&grid, truth_grid, true_from_built, 2.0).occupied_in_free);
+        }
+        println!("true poses + noise σ {:.1} mm, {:.2}°: occupied in free {:.2?} %", 1e3 * sd_m, sd_deg, figures);
+    }
+}
+
+/// RMS and max of the position error, then the rigid transform that best maps the built poses
+/// onto the true ones (least squares on positions, mean heading difference): how much of the
+/// error is one global offset / rotation of the whole map, how much is local, and the figure
+/// the map would score with the global part removed.
+fn error_structure(pairs: &[(Pose2, Pose2)], grid: &shared_types::map::OccupancyGrid, truth_grid: &shared_types::map::OccupancyGrid, true_from_built: Pose2) {
+    let n = pairs.len() as f64;
+    let stats = |f: &dyn Fn(&Pose2) -> Pose2| {
+        let d: Vec<f64> = pairs.iter().map(|(b, t)| f(b).distance_to(t)).collect();
+        let r: Vec<f64> = pairs.iter().map(|(b, t)| wrap_angle(f(b).theta - t.theta).abs().to_degrees()).collect();
+        ((d.iter().map(|v| v * v).sum::<f64>() / n).sqrt(), d.iter().copied().fold(0.0, f64::max), r.iter().copied().fold(0.0, f64::max))
+    };
+    let (rms, max, max_deg) = stats(&|p| *p);
+    println!("position error RMS {:.1} mm, max {:.1} mm, heading max {max_deg:.2}°", 1e3 * rms, 1e3 * max);
+    // Least-squares rotation + translation taking built positions onto true ones (2-D Procrustes).
+    let (mb, mt) = pairs.iter().fold(([0.0; 2], [0.0; 2]), |(a, b), (p, t)| ([a[0] + p.x / n, a[1] + p.y / n], [b[0] + t.x / n, b[1] + t.y / n]));
+    let (mut sxx, mut sxy) = (0.0, 0.0);
+    for (p, t) in pairs {
+        let (bx, by, tx, ty) = (p.x - mb[0], p.y - mb[1], t.x - mt[0], t.y - mt[1]);
+        sxx += bx * tx + by * ty;
+        sxy += bx * ty - by * tx;
+    }
+    let angle = sxy.atan2(sxx);
+    let (s, c) = angle.sin_cos();
+    let fix = Pose2::new(mt[0] - (c * mb[0] - s * mb[1]), mt[1] - (s * mb[0] + c * mb[1]), angle);
+    let (rms2, max2, max_deg2) = stats(&|p| fix.compose(p));
+    println!(
+        "best rigid fit: dx {:+.1} mm, dy {:+.1} mm, dθ {:+.3}°; residual RMS {:.1} mm, max {:.1} mm, heading max {max_deg2:.2}°",
+        1e3 * fix.x, 1e3 * fix.y, angle.to_degrees(), 1e3 * rms2, 1e3 * max2
+    );
+    let fixed = compare::compare(grid, truth_grid, fix.compose(&true_from_built), 2.0);
+    println!("figure aligned by the best rigid fit: {}", serde_json::to_string(&fixed).unwrap());
+    if std::env::var("ALIGN_SEARCH").is_ok() {
+        // The best figure over small shifts of the built map's alignment (about the start): is
+        // the map right but anchored a few mm off, or wrong in itself?
+        let mut best = (f64::INFINITY, Pose2::default());
+        for ix in -5..=5 {
+            for iy in -5..=5 {
+                for it in -4..=4 {
+                    let d = Pose2::new(0.002 * f64::from(ix), 0.002 * f64::from(iy), (0.05 * f64::from(it)).to_radians());
+                    let about_start = pairs[0].1.compose(&d).compose(&pairs[0].1.inverse());
+                    let f = compare::compare(grid, truth_grid, about_start.compose(&true_from_built), 2.0).occupied_in_free;
+                    if f < best.0 {
+                        best = (f, d);
+                    }
+                }
+            }
+        }
+        println!("best alignment shift (in the start's frame) dx {:+.0} mm, dy {:+.0} mm, dθ {:+.2}°: occupied in free {:.2} %", 1e3 * best.1.x, 1e3 * best.1.y, best.1.theta.to_degrees(), 100.0 * best.0);
+    }
 }

@@ -7,6 +7,7 @@ use shared_types::Pose2;
 use super::bnb::{self, Window};
 use super::deskew;
 use super::field::{Field, Pyramid};
+use super::fine;
 use super::graph::{self, Edge};
 use super::scan_match;
 use super::{LoopClosure, ScanInput, SlamConfig, SlamError, SlamResult, SlamStats};
@@ -210,7 +211,10 @@ pub fn build(scans: &[ScanInput], config: &SlamConfig, source: &str, progress: &
         stats.optimisations += 1;
     }
     stats.loop_closures = closures.len();
-    Ok(SlamResult { poses: interpolate(&frontend, &node_scans, &nodes), loop_closures: closures, stats })
+    // Millimetre refinement against the other passes' scans (see [`fine`]).
+    let input = fine::Input { scans, node_scans: &node_scans, range: config.match_range, gap: 3 * config.submap_scans, huber: config.loop_huber };
+    let fine = fine::run(&input, &mut nodes, &edges, &config.fine, &|n| interpolate(&frontend, &node_scans, n), &|p| deskew::with_poses(scans, p));
+    Ok(SlamResult { poses: interpolate(&frontend, &node_scans, &nodes), loop_closures: closures, stats, fine })
 }
 
 /// Loop search for one node: nearest finished submaps first, each by branch and bound in a

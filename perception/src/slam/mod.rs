@@ -14,6 +14,7 @@ pub mod compare;
 mod builder;
 pub mod deskew;
 pub mod field;
+pub mod fine;
 pub mod graph;
 pub mod input;
 pub mod mcap_input;
@@ -85,6 +86,8 @@ pub struct SlamConfig {
     pub optimise_every: usize,
     /// Output grid resolution (m).
     pub resolution: f64,
+    /// The final millimetre refinement ([`fine`]).
+    pub fine: fine::FineConfig,
 }
 
 impl Default for SlamConfig {
@@ -114,6 +117,7 @@ impl Default for SlamConfig {
             loop_huber: 2.0,
             optimise_every: 20,
             resolution: 0.05,
+            fine: fine::FineConfig::default(),
         }
     }
 }
@@ -187,6 +191,8 @@ pub struct SlamResult {
     pub loop_closures: Vec<LoopClosure>,
     /// Counters.
     pub stats: SlamStats,
+    /// What the final refinement did.
+    pub fine: fine::FineStats,
 }
 
 /// Why a map cannot be built.

@@ -89,6 +89,7 @@ impl Session {
             "realtime_factor": self.realtime_factor(),
             "log_duration_s": self.log_duration_s,
             "stats": self.result.stats,
+            "fine_refinement": self.result.fine,
             "input": self.input,
             "bad_lines": self.bad_lines,
             "loop_closure_list": self.result.loop_closures,

@@ -1,0 +1,225 @@
+//! The builder's last stage: millimetre refinement of the pose graph (issue 12). The front end
+//! and the loop closures match on submap likelihood fields of 2.5–5 cm cells, which leaves the
+//! graph consistent to a few millimetres per match, but those errors are correlated along a pass:
+//! on simulated lab drives a whole return pass sat 8–10 mm off the first one, which drew its walls
+//! a 2 cm cell into free space (per-scan noise of the same size does not: the counting grid
+//! averages it out, example `slam_vs_truth`, `NOISE_SWEEP`).
+//!
+//! So, after the pose graph, every node's scan is matched with the localiser's refinement and
+//! quality gate (issue 18: point-to-line ICP, [`crate::localize::refine`]) against the points of
+//! a few scans of an EARLIER OR LATER PASS near it (other nodes more than `gap` scans away, each
+//! with its neighbours in time, in that node's frame), and every gated match becomes a stiff
+//! relative edge between the two nodes — the multi-view registration of Lu and Milios ("Globally
+//! consistent range scan alignment", Autonomous Robots 1997) on top of Cartographer's graph. The
+//! graph keeps all its sequential and loop-closure edges; node 0 stays fixed (the map frame).
+//! Matches the gate refuses add nothing and are counted by reason. Rounds repeat with the
+//! refined poses (new targets, new matches) while they still move the nodes.
+
+use std::collections::{BTreeMap, HashMap};
+
+use shared_types::config::perception::Icp;
+use shared_types::Pose2;
+
+use super::graph::{self, Edge};
+use super::ScanInput;
+use crate::localize::{refine, Cloud, Gate, Metric, Rejection};
+
+/// Settings of the refinement stage (part of [`super::SlamConfig`]).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct FineConfig {
+    /// Rounds of match + optimise (0: the stage is off).
+    pub rounds: usize,
+    /// Other-pass nodes matched per node, nearest first, at most one per pass.
+    pub candidates: usize,
+    /// Only nodes closer than this are matched (m).
+    pub radius: f64,
+    /// A target node's scans: itself and this many before and after it.
+    pub target_half_width: usize,
+    /// Voxel of the target and source points (m): the mean of the points in each.
+    pub voxel: f64,
+    /// Floor of an edge's σ: translation (m), rotation (rad).
+    pub min_sigma: (f64, f64),
+    /// A round that moves no node more than this (m) is the last.
+    pub converged_m: f64,
+}
+
+impl Default for FineConfig {
+    fn default() -> FineConfig {
+        FineConfig { rounds: 2, candidates: 3, radius: 2.0, target_half_width: 5, voxel: 0.01, min_sigma: (0.002, 0.002), converged_m: 0.0005 }
+    }
+}
+
+/// What the stage did.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct FineStats {
+    /// Rounds run.
+    pub rounds: usize,
+    /// Matches tried (all rounds).
+    pub tried: usize,
+    /// Matches the gate accepted and the graph used.
+    pub accepted: usize,
+    /// Matches the gate refused, by reason (all rounds).
+    pub rejected: BTreeMap<String, usize>,
+    /// Nodes of the last round with no accepted match (left to the rest of the graph).
+    pub nodes_unmatched: usize,
+    /// Largest node move per round (m).
+    pub max_move_m: Vec<f64>,
+}
+
+/// Target clouds kept at once (about 2,000 points each).
+const MAX_CACHED_TARGETS: usize = 256;
+
+/// ICP for mm refinement from a guess already within a few centimetres.
+fn icp_params() -> Icp {
+    Icp {
+        max_iterations: 30,
+        reject_rms_m: 0.035,
+        max_correspondence_start_m: 0.1,
+        max_correspondence_end_m: 0.03,
+        converge_translation_m: 0.0001,
+        converge_rotation_rad: 0.0001,
+        min_inlier_ratio: 0.6,
+    }
+}
+
+fn reason(r: &Rejection) -> &'static str {
+    match r {
+        Rejection::NotConverged => "not_converged",
+        Rejection::Residuals { .. } => "residuals",
+        Rejection::FewInliers { .. } => "few_inliers",
+        Rejection::TooFewPoints { .. } => "too_few_points",
+        Rejection::Degenerate { .. } => "degenerate",
+        Rejection::Uncertain { .. } => "uncertain",
+        Rejection::WorseThanGuess { .. } => "worse_than_guess",
+        Rejection::Ambiguous { .. } => "ambiguous",
+    }
+}
+
+/// The mean of the points in each `voxel` cell, in cell order (deterministic).
+pub fn voxel_means(points: impl Iterator<Item = [f64; 2]>, voxel: f64) -> Vec<[f64; 2]> {
+    let mut cells: BTreeMap<(i64, i64), (f64, f64, f64)> = BTreeMap::new();
+    for p in points {
+        let c = cells.entry(((p[0] / voxel).floor() as i64, (p[1] / voxel).floor() as i64)).or_insert((0.0, 0.0, 0.0));
+        *c = (c.0 + p[0], c.1 + p[1], c.2 + 1.0);
+    }
+    cells.values().map(|&(x, y, n)| [x / n, y / n]).collect()
+}
+
+/// The input of the stage: de-skewed scans (points in `base`), every scan's pose, which scan
+/// each graph node is.
+pub struct Input<'a> {
+    /// Scans, de-skewed by the poses (see [`super::deskew::with_poses`]).
+    pub scans: &'a [ScanInput],
+    /// Scan index of each node.
+    pub node_scans: &'a [usize],
+    /// Points farther than this from the laser are not used (m).
+    pub range: f64,
+    /// Other-pass nodes are more than this many scans away.
+    pub gap: usize,
+    /// Huber threshold of the new edges.
+    pub huber: f64,
+}
+
+/// One round's matches: an edge per gated match of node `to` against other-pass node `from`.
+/// `poses`: every scan's pose; `nodes`: the graph's node poses.
+pub fn matches(input: &Input<'_>, poses: &[Pose2], nodes: &[Pose2], config: &FineConfig, stats: &mut FineStats) -> Vec<Edge> {
+    let (params, gate) = (icp_params(), Gate::default());
+    let in_range = |p: &&[f64; 2]| p[0].hypot(p[1]) <= input.range;
+    let source = |k: usize| voxel_means(input.scans[input.node_scans[k]].points.iter().filter(in_range).copied(), config.voxel);
+    let mut targets: HashMap<usize, Option<Cloud>> = HashMap::new();
+    let target = |m: usize| -> Option<Cloud> {
+        let s = input.node_scans[m];
+        let node_from_map = poses[s].inverse();
+        let (a, b) = (s.saturating_sub(config.target_half_width), (s + config.target_half_width).min(input.scans.len() - 1));
+        let points = (a..=b).flat_map(|j| {
+            let rel = node_from_map.compose(&poses[j]);
+            input.scans[j].points.iter().filter(in_range).map(move |p| {
+                let (x, y) = rel.transform_point(p[0], p[1]);
+                [x, y]
+            })
+        });
+        Cloud::new(voxel_means(points, config.voxel), "fine-refinement target").ok()
+    };
+    let mut edges = Vec::new();
+    stats.nodes_unmatched = 0;
+    for k in 0..nodes.len() {
+        let sk = input.node_scans[k];
+        let mut near: Vec<(f64, usize)> = (0..nodes.len())
+            .filter(|&m| input.node_scans[m].abs_diff(sk) > input.gap)
+            .map(|m| (nodes[m].distance_to(&nodes[k]), m))
+            .filter(|(d, _)| *d <= config.radius)
+            .collect();
+        near.sort_by(|a, b| a.0.total_cmp(&b.0));
+        // At most one node per pass: nodes within `gap` scans of a chosen one are the same pass.
+        let mut chosen: Vec<usize> = Vec::new();
+        for (_, m) in near {
+            if chosen.len() >= config.candidates {
+                break;
+            }
+            if chosen.iter().all(|&c| input.node_scans[c].abs_diff(input.node_scans[m]) > input.gap) {
+                chosen.push(m);
+            }
+        }
+        let points = source(k);
+        let mut matched = false;
+        for m in chosen {
+            let Some(cloud) = targets.entry(m).or_insert_with(|| target(m)).as_ref() else { continue };
+            // Node poses are the graph's; the target is in scan m's frame, which is node m's.
+            let guess = poses[input.node_scans[m]].inverse().compose(&poses[sk]);
+            stats.tried += 1;
+            let outcome = refine(cloud, &points, guess, &params, Metric::PointToLine, &gate);
+            if let Some(r) = &outcome.rejection {
+                *stats.rejected.entry(reason(r).to_string()).or_default() += 1;
+                continue;
+            }
+            stats.accepted += 1;
+            matched = true;
+            let st = outcome.sd_m.max(config.min_sigma.0);
+            let sr = outcome.sd_rad.max(config.min_sigma.1);
+            edges.push(Edge { from: m, to: k, measurement: outcome.pose, information: [1.0 / (st * st), 1.0 / (st * st), 1.0 / (sr * sr)], huber: Some(input.huber) });
+        }
+        if !matched {
+            stats.nodes_unmatched += 1;
+        }
+        // A bounded cache: a long log's thousands of target clouds would not fit in memory
+        // (fr079: ~2,600 nodes); a node is a target of its few nearest other-pass nodes.
+        if targets.len() > MAX_CACHED_TARGETS {
+            targets.clear();
+        }
+    }
+    edges
+}
+
+/// Runs the rounds: matches from the current poses, then the graph with the old edges and the
+/// new ones; `poses_of(nodes)` gives every scan's pose from the node poses (the builder's
+/// interpolation), `deskew(poses)` the scans de-skewed by them.
+pub fn run(
+    input_base: &Input<'_>,
+    nodes: &mut [Pose2],
+    edges: &[Edge],
+    config: &FineConfig,
+    poses_of: &dyn Fn(&[Pose2]) -> Vec<Pose2>,
+    deskew: &dyn Fn(&[Pose2]) -> Vec<ScanInput>,
+) -> FineStats {
+    let mut stats = FineStats::default();
+    for _ in 0..config.rounds {
+        let poses = poses_of(nodes);
+        let scans = deskew(&poses);
+        let input = Input { scans: &scans, ..*input_base };
+        let fine = matches(&input, &poses, nodes, config, &mut stats);
+        stats.rounds += 1;
+        if fine.is_empty() {
+            stats.max_move_m.push(0.0);
+            break;
+        }
+        let before = nodes.to_vec();
+        let all: Vec<Edge> = edges.iter().copied().chain(fine).collect();
+        graph::optimise(nodes, &all, 20);
+        let moved = before.iter().zip(nodes.iter()).map(|(a, b)| a.distance_to(b)).fold(0.0, f64::max);
+        stats.max_move_m.push(moved);
+        if moved < config.converged_m {
+            break;
+        }
+    }
+    stats
+}
