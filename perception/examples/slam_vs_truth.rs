@@ -84,6 +84,7 @@ fn main() {
     c.fine.radius = env("FINE_RADIUS", c.fine.radius);
     c.fine.target_half_width = env("FINE_HALF_WIDTH", c.fine.target_half_width as f64) as usize;
     c.fine.voxel = env("FINE_VOXEL", c.fine.voxel);
+    c.fine.source_half_width = env("FINE_SOURCE_HALF_WIDTH", c.fine.source_half_width as f64) as usize;
     c.fine.min_sigma = (env("FINE_SIGMA_T", c.fine.min_sigma.0), env("FINE_SIGMA_R", c.fine.min_sigma.1));
     let truth = sim_truth::read(mcap);
     let (mut scans, _) = perception::slam::mcap_input::scans_from_recording(mcap, Pose2::new(env("LASER_X", 0.0), 0.0, 0.0)).unwrap();
@@ -147,6 +148,9 @@ fn main() {
 /// edges more accurate than the graph they correct?
 fn fine_edges(scans: &[perception::slam::ScanInput], poses: &[Pose2], pairs: &[(Pose2, Pose2)], c: &SlamConfig) {
     use perception::slam::fine;
+    // `FINE_EDGES=truth`: matched from the true poses (the matcher's own error, no graph's).
+    let truths: Vec<Pose2> = pairs.iter().map(|p| p.1).collect();
+    let poses = if std::env::var("FINE_EDGES").is_ok_and(|v| v == "truth") { &truths[..] } else { poses };
     let node_scans: Vec<usize> = (0..poses.len()).filter(|i| i % c.node_every == 0 || i + 1 == poses.len()).collect();
     let nodes: Vec<Pose2> = node_scans.iter().map(|&i| poses[i]).collect();
     let deskewed = perception::slam::deskew::with_poses(scans, poses);

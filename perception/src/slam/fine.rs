@@ -35,6 +35,8 @@ pub struct FineConfig {
     pub radius: f64,
     /// A target node's scans: itself and this many before and after it.
     pub target_half_width: usize,
+    /// A matched node's scans: itself and this many before and after it.
+    pub source_half_width: usize,
     /// Voxel of the target and source points (m): the mean of the points in each.
     pub voxel: f64,
     /// Floor of an edge's σ: translation (m), rotation (rad).
@@ -45,7 +47,7 @@ pub struct FineConfig {
 
 impl Default for FineConfig {
     fn default() -> FineConfig {
-        FineConfig { rounds: 2, candidates: 3, radius: 2.0, target_half_width: 5, voxel: 0.01, min_sigma: (0.002, 0.002), converged_m: 0.0005 }
+        FineConfig { rounds: 2, candidates: 6, radius: 5.0, target_half_width: 10, source_half_width: 0, voxel: 0.01, min_sigma: (0.002, 0.002), converged_m: 0.0005 }
     }
 }
 
@@ -64,6 +66,13 @@ pub struct FineStats {
     pub nodes_unmatched: usize,
     /// Largest node move per round (m).
     pub max_move_m: Vec<f64>,
+    /// How far the first scan's fit in the finished map lay from its pose (m, rad): the map was
+    /// moved by that much to put it back.
+    pub anchor_shift_m: Option<f64>,
+    /// … the heading part (rad).
+    pub anchor_shift_rad: Option<f64>,
+    /// Why the first scan's fit was refused (the map was then left where the graph put it).
+    pub anchor_rejected: Option<String>,
 }
 
 /// Target clouds kept at once (about 2,000 points each).
@@ -125,12 +134,10 @@ pub struct Input<'a> {
 pub fn matches(input: &Input<'_>, poses: &[Pose2], nodes: &[Pose2], config: &FineConfig, stats: &mut FineStats) -> Vec<Edge> {
     let (params, gate) = (icp_params(), Gate::default());
     let in_range = |p: &&[f64; 2]| p[0].hypot(p[1]) <= input.range;
-    let source = |k: usize| voxel_means(input.scans[input.node_scans[k]].points.iter().filter(in_range).copied(), config.voxel);
-    let mut targets: HashMap<usize, Option<Cloud>> = HashMap::new();
-    let target = |m: usize| -> Option<Cloud> {
-        let s = input.node_scans[m];
+    // The points of scans s − half … s + half in scan s's frame, one mean per voxel.
+    let window = |s: usize, half: usize| {
         let node_from_map = poses[s].inverse();
-        let (a, b) = (s.saturating_sub(config.target_half_width), (s + config.target_half_width).min(input.scans.len() - 1));
+        let (a, b) = (s.saturating_sub(half), (s + half).min(input.scans.len() - 1));
         let points = (a..=b).flat_map(|j| {
             let rel = node_from_map.compose(&poses[j]);
             input.scans[j].points.iter().filter(in_range).map(move |p| {
@@ -138,8 +145,11 @@ pub fn matches(input: &Input<'_>, poses: &[Pose2], nodes: &[Pose2], config: &Fin
                 [x, y]
             })
         });
-        Cloud::new(voxel_means(points, config.voxel), "fine-refinement target").ok()
+        voxel_means(points, config.voxel)
     };
+    let source = |k: usize| window(input.node_scans[k], config.source_half_width);
+    let mut targets: HashMap<usize, Option<Cloud>> = HashMap::new();
+    let target = |m: usize| Cloud::new(window(input.node_scans[m], config.target_half_width), "fine-refinement target").ok();
     let mut edges = Vec::new();
     stats.nodes_unmatched = 0;
     for k in 0..nodes.len() {
@@ -221,5 +231,64 @@ pub fn run(
             break;
         }
     }
+    if config.rounds > 0 && nodes.len() > 1 {
+        let poses = poses_of(nodes);
+        let scans = deskew(&poses);
+        let input = Input { scans: &scans, ..*input_base };
+        match anchor(&input, &poses, config) {
+            Ok(first) => {
+                // Move the map so that the first scan fits it at its own (odometry) pose.
+                let correction = nodes[0].compose(&first.inverse());
+                for node in nodes.iter_mut().skip(1) {
+                    *node = correction.compose(node);
+                }
+                stats.anchor_shift_m = Some(first.distance_to(&nodes[0]));
+                stats.anchor_shift_rad = Some(shared_types::geometry::wrap_angle(first.theta - nodes[0].theta));
+            }
+            Err(why) => stats.anchor_rejected = Some(why),
+        }
+    }
     stats
+}
+
+/// Where the first scan fits the finished map: the first scans while the odometry stands still
+/// at the start (all at the first scan's pose), matched with the gate against the points of every
+/// scan more than `gap` scans later within `radius` of the start. The map frame is the first
+/// scan's pose; the graph holds that pose fixed and places the rest by a chain of early
+/// front-end matches, whose few millimetres then offset the whole map from it (lab drives: the
+/// refined poses sat (+3.5, −1.5) mm off the truth nearly everywhere, example `slam_vs_truth`).
+fn anchor(input: &Input<'_>, poses: &[Pose2], config: &FineConfig) -> Result<Pose2, String> {
+    let odom0 = input.scans[0].odom;
+    let still = input.scans.iter().take(input.gap).take_while(|s| s.odom.distance_to(&odom0) < 1e-3 && shared_types::geometry::wrap_angle(s.odom.theta - odom0.theta).abs() < 1e-3).count();
+    let in_range = |p: &&[f64; 2]| p[0].hypot(p[1]) <= input.range;
+    let first_from_map = poses[0].inverse();
+    let source = voxel_means(
+        (0..still.max(1)).flat_map(|j| {
+            let rel = first_from_map.compose(&poses[j]);
+            input.scans[j].points.iter().filter(in_range).map(move |p| {
+                let (x, y) = rel.transform_point(p[0], p[1]);
+                [x, y]
+            })
+        }),
+        config.voxel,
+    );
+    let target = voxel_means(
+        (input.gap + 1..input.scans.len()).filter(|&j| poses[j].distance_to(&poses[0]) <= config.radius).flat_map(|j| {
+            let pose = poses[j];
+            input.scans[j].points.iter().filter(in_range).map(move |p| {
+                let (x, y) = pose.transform_point(p[0], p[1]);
+                [x, y]
+            })
+        }),
+        config.voxel,
+    );
+    if target.is_empty() {
+        return Err("no later scans near the start".into());
+    }
+    let cloud = Cloud::new(target, "fine-refinement map").map_err(|e| e.to_string())?;
+    let outcome = refine(&cloud, &source, poses[0], &icp_params(), Metric::PointToLine, &Gate::default());
+    match outcome.rejection {
+        None => Ok(outcome.pose),
+        Some(r) => Err(r.to_string()),
+    }
 }
