@@ -184,6 +184,8 @@ pub fn matches(input: &Input<'_>, poses: &[Pose2], nodes: &[Pose2], config: &Fin
             }
             stats.accepted += 1;
             matched = true;
+            // An edge to node m alone, not shared out over the nodes of its window: on the lab
+            // drives sharing gave 2.2–2.6 % occupied cells in free space, m alone 1.3 %.
             let st = outcome.sd_m.max(config.min_sigma.0);
             let sr = outcome.sd_rad.max(config.min_sigma.1);
             edges.push(Edge { from: m, to: k, measurement: outcome.pose, information: [1.0 / (st * st), 1.0 / (st * st), 1.0 / (sr * sr)], huber: Some(input.huber) });
@@ -292,3 +294,7 @@ fn anchor(input: &Input<'_>, poses: &[Pose2], config: &FineConfig) -> Result<Pos
         Some(r) => Err(r.to_string()),
     }
 }
+
+#[cfg(test)]
+#[path = "fine_tests.rs"]
+mod tests;

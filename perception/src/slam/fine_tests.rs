@@ -1,0 +1,113 @@
+//! Tests of the refinement stage on synthetic rooms (ray-cast scans, exact poses).
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use shared_types::Pose2;
+
+use super::*;
+
+/// A wall from `a` to `b`.
+type Segment = ([f64; 2], [f64; 2]);
+
+fn rectangle(x0: f64, y0: f64, x1: f64, y1: f64) -> Vec<Segment> {
+    vec![([x0, y0], [x1, y0]), ([x1, y0], [x1, y1]), ([x1, y1], [x0, y1]), ([x0, y1], [x0, y0])]
+}
+
+/// A 360° scan (0.5° steps) of `walls` from `pose`, points in `base`, ranges ≤ 8 m.
+fn scan(walls: &[Segment], pose: Pose2, stamp: f64) -> ScanInput {
+    let mut points = Vec::new();
+    for k in 0..720 {
+        let a = pose.theta + (k as f64 * 0.5).to_radians();
+        let (dx, dy) = (a.cos(), a.sin());
+        let mut best = 8.0f64;
+        for (p, q) in walls {
+            // Ray (pose + t·d) against segment p + u·(q − p).
+            let (ex, ey) = (q[0] - p[0], q[1] - p[1]);
+            let den = dx * ey - dy * ex;
+            if den.abs() < 1e-12 {
+                continue;
+            }
+            let (wx, wy) = (p[0] - pose.x, p[1] - pose.y);
+            let t = (wx * ey - wy * ex) / den;
+            let u = (wx * dy - wy * dx) / den;
+            if t > 0.05 && (0.0..=1.0).contains(&u) {
+                best = best.min(t);
+            }
+        }
+        if best < 8.0 {
+            let (x, y) = pose.inverse().transform_point(pose.x + best * dx, pose.y + best * dy);
+            points.push([x, y]);
+        }
+    }
+    ScanInput { stamp, odom: pose, points, beam_times: Vec::new(), base_from_laser: Pose2::default() }
+}
+
+/// Out along y = 1 and back along y = 2.5: two passes through the same room.
+fn two_passes() -> Vec<Pose2> {
+    let out = (0..30).map(|i| Pose2::new(1.0 + 0.12 * i as f64, 1.0, 0.0));
+    let back = (0..30).map(|i| Pose2::new(4.5 - 0.12 * i as f64, 2.5, std::f64::consts::PI));
+    out.chain(back).collect()
+}
+
+/// A room with a box in it (every direction of SE(2) pinned).
+fn room() -> Vec<Segment> {
+    let mut walls = rectangle(0.0, 0.0, 6.0, 4.0);
+    walls.extend(rectangle(2.5, 1.6, 3.3, 2.0));
+    walls
+}
+
+fn run_on(walls: &[Segment], truth: &[Pose2], nodes: &mut [Pose2], edges: &[Edge]) -> FineStats {
+    let scans: Vec<ScanInput> = truth.iter().enumerate().map(|(i, p)| scan(walls, *p, 0.1 * i as f64)).collect();
+    let node_scans: Vec<usize> = (0..truth.len()).collect();
+    let input = Input { scans: &scans, node_scans: &node_scans, range: 8.0, gap: 10, huber: 2.0 };
+    let scans_again = scans.clone();
+    run(&input, nodes, edges, &FineConfig::default(), &|n| n.to_vec(), &|_| scans_again.clone())
+}
+
+#[test]
+fn a_drifted_pass_is_pulled_back_onto_the_first() {
+    // The failure seen on simulated lab drives: the whole return pass 8–10 mm off the first one,
+    // and the graph's own chain agreeing with the drift (its edges measured from the drifted
+    // poses, loosely: 5 cm).
+    let walls = room();
+    let truth = two_passes();
+    let drift = Pose2::new(0.008, -0.006, 0.004);
+    let mut nodes: Vec<Pose2> = truth.iter().enumerate().map(|(i, p)| if i >= 30 { drift.compose(p) } else { *p }).collect();
+    let edges: Vec<Edge> = (1..nodes.len())
+        .map(|i| Edge { from: i - 1, to: i, measurement: nodes[i - 1].inverse().compose(&nodes[i]), information: [400.0, 400.0, 400.0], huber: None })
+        .collect();
+    let off = |nodes: &[Pose2]| nodes.iter().zip(&truth).map(|(n, t)| n.distance_to(t)).fold(0.0, f64::max);
+    assert!(off(&nodes) > 0.009);
+    let stats = run_on(&walls, &truth, &mut nodes, &edges);
+    assert!(stats.accepted > 0, "{stats:?}");
+    for (i, (n, t)) in nodes.iter().zip(&truth).enumerate() {
+        assert!(n.distance_to(t) < 0.002, "node {i} still {:.1} mm off the truth: {stats:?}", n.distance_to(t) * 1e3);
+        assert!(shared_types::geometry::wrap_angle(n.theta - t.theta).abs() < 0.001, "node {i} heading {:.4} vs {:.4}", n.theta, t.theta);
+    }
+    assert!(stats.anchor_shift_m.is_some_and(|d| d < 0.002), "{stats:?}");
+}
+
+#[test]
+fn a_match_the_gate_refuses_leaves_the_pose_alone_and_is_counted() {
+    // A long corridor seen 8 m either way: nothing pins the position along it, so the gate
+    // refuses every match (degenerate or uncertain) and no node may move.
+    let walls = vec![([-100.0, 0.0], [100.0, 0.0]), ([-100.0, 2.0], [100.0, 2.0])];
+    let truth = two_passes().iter().map(|p| Pose2::new(p.x, if p.y < 2.0 { 0.7 } else { 1.3 }, p.theta)).collect::<Vec<_>>();
+    let mut nodes = truth.clone();
+    nodes[45].x += 0.01;
+    let before = nodes.clone();
+    let stats = run_on(&walls, &truth, &mut nodes, &[]);
+    assert!(stats.tried > 0, "{stats:?}");
+    assert_eq!(stats.accepted, 0, "{stats:?}");
+    assert_eq!(stats.rejected.values().sum::<usize>(), stats.tried, "{stats:?}");
+    assert_eq!(stats.nodes_unmatched, truth.len(), "{stats:?}");
+    assert_eq!(nodes, before, "a refused match moved a node");
+    assert!(stats.anchor_rejected.is_some(), "the first scan's fit along a corridor must be refused: {stats:?}");
+}
+
+#[test]
+fn voxel_means_average_each_cell() {
+    let means = voxel_means([[0.001, 0.002], [0.003, 0.004], [0.015, 0.0]].into_iter(), 0.01);
+    assert_eq!(means.len(), 2);
+    assert!((means[0][0] - 0.002).abs() < 1e-12 && (means[0][1] - 0.003).abs() < 1e-12, "{means:?}");
+    assert_eq!(means[1], [0.015, 0.0]);
+}
