@@ -211,7 +211,9 @@ pub fn build(scans: &[ScanInput], config: &SlamConfig, source: &str, progress: &
         stats.optimisations += 1;
     }
     stats.loop_closures = closures.len();
-    // Millimetre refinement against the other passes' scans (see [`fine`]).
+    // Millimetre refinement against the other passes' scans (see [`fine`]); after the progress
+    // bar's last scan (fr079: about twice the front end's time in a release build).
+    tracing::info!("{source}: refining {} graph nodes against other passes", nodes.len());
     let input = fine::Input { scans, node_scans: &node_scans, range: config.match_range, gap: 3 * config.submap_scans, huber: config.loop_huber };
     let fine = fine::run(&input, &mut nodes, &edges, &config.fine, &|n| interpolate(&frontend, &node_scans, n), &|p| deskew::with_poses(scans, p));
     Ok(SlamResult { poses: interpolate(&frontend, &node_scans, &nodes), loop_closures: closures, stats, fine })

@@ -58,8 +58,21 @@ pub fn scans_from_recording(path: &Path, default_mount: Pose2) -> Result<(Vec<Sc
             usable
         })
         .collect();
-    let mut scans = Vec::with_capacity(kept.len());
-    for s in &kept {
+    // … and rt-loop applies it a little after its stamp: a scan stamped in between still carries
+    // the model pose from before it (issue 12, an e2e drive whose first scan sat at the origin,
+    // 1.1 m from the start, and drew the map that far off). Leading scans away from the initial
+    // pose are dropped too (the robot stands still there while the recorder sets it).
+    let initial = rec.commands.iter().filter(|c| c.kind == CommandKind::SetInitialPose as u32).max_by_key(|c| c.stamp).map(|c| c.pose_in_map);
+    let at_initial = |s: &&replay::RecordedScan| {
+        initial.is_none_or(|p| s.guess_in_map.distance_to(&p) < 0.05 && shared_types::geometry::wrap_angle(s.guess_in_map.theta - p.theta).abs() < 0.05)
+    };
+    let first = kept.iter().position(at_initial).unwrap_or(0);
+    if first > 0 {
+        tracing::warn!("{}: {first} scan(s) after the initial pose's stamp still without it: dropped", path.display());
+        stats.without_odometry += first;
+    }
+    let mut scans = Vec::with_capacity(kept.len() - first);
+    for s in &kept[first..] {
         let (mut points, mut beam_times) = (Vec::with_capacity(s.ranges_mm.len()), Vec::with_capacity(s.ranges_mm.len()));
         for (k, &mm) in s.ranges_mm.iter().enumerate() {
             if mm < MIN_RANGE_MM {

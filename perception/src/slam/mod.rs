@@ -144,7 +144,13 @@ impl SlamConfig {
     pub fn for_resolution(resolution: f64) -> SlamConfig {
         let submap = resolution.clamp(0.025, 0.05);
         let hit_sigma = if submap < SlamConfig::default().submap_resolution { 0.6 * submap } else { submap };
-        SlamConfig { resolution, submap_resolution: submap, hit_sigma, ..SlamConfig::default() }
+        // Maps finer than the 5 cm submaps get 4 refinement rounds instead of 2: on six simulated
+        // 2 cm lab drives 2 rounds left one map at 3.0 % occupied cells in true free space (the
+        // others 1.2–1.3 %), 3 rounds one at 2.2 %, 4 rounds all at 1.2–1.6 %; the 5 cm
+        // benchmarks keep 2 (each round costs about as much as the front end on fr079).
+        let rounds = if submap < SlamConfig::default().submap_resolution { 4 } else { fine::FineConfig::default().rounds };
+        let fine = fine::FineConfig { rounds, ..fine::FineConfig::default() };
+        SlamConfig { resolution, submap_resolution: submap, hit_sigma, fine, ..SlamConfig::default() }
     }
 }
 
