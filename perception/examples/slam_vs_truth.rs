@@ -196,7 +196,8 @@ fn noise_sweep(scans: &[perception::slam::ScanInput], pairs: &[(Pose2, Pose2)], 
     // The built positions with the true headings and the other way round: which part matters.
     let mean_dth = pairs.iter().map(|(b, t)| wrap_angle(b.theta - t.theta)).sum::<f64>() / pairs.len() as f64;
     println!("mean signed heading error {:+.3}°", mean_dth.to_degrees());
-    let mixes: [(&str, &dyn Fn(&Pose2, &Pose2) -> Pose2); 4] = [
+    type Mix<'a> = (&'a str, &'a dyn Fn(&Pose2, &Pose2) -> Pose2);
+    let mixes: [Mix<'_>; 4] = [
         ("built positions, true headings", &|b, t| Pose2::new(b.x, b.y, t.theta)),
         ("true positions, built headings", &|b, t| Pose2::new(t.x, t.y, b.theta)),
         ("true poses, headings + mean error", &|_, t| Pose2::new(t.x, t.y, t.theta + mean_dth)),
