@@ -1,6 +1,7 @@
 //! perception: the soft real-time side (thesis §4–§7). Algorithms are plain functions over plain
 //! data (`localize`, `plan`); I/O lives at the edges (`lidar`).
 
+pub mod affinity;
 pub mod correlative;
 pub mod global;
 pub mod lidar;

@@ -73,12 +73,15 @@ impl RtLoop {
     pub fn configure(opts: &Options) -> Result<RtLoop, ConfigureError> {
         let cfg = &opts.config;
         let backend = opts.motor.unwrap_or(cfg.motor.backend);
-        // The relay runs below the cycle's priority on the cycle's core, so it never delays a
-        // cycle and its poll window takes no core from anyone else.
+        // The relay runs below the cycle's priority, so on the cycle's core it never delays a
+        // cycle; shipped it has a core of its own (`relay_core`, relay.rs `RelaySetup::core`).
+        let rt = &cfg.realtime;
         let relay = RelaySetup {
-            priority: opts.realtime.then_some((cfg.realtime.priority - 10).max(1)),
-            core: opts.realtime.then_some(cfg.realtime.core),
-            poll_window_ns: cfg.realtime.relay_poll_window_us * 1000,
+            priority: opts.realtime.then_some((rt.priority - 10).max(1)),
+            core: opts.realtime.then_some(rt.relay_core.unwrap_or(rt.core)),
+            poll_window_ns: rt.relay_poll_window_us * 1000,
+            scan_poll_cap_ns: rt.scan_poll_cap_us * 1000,
+            scan_poll_gap_ns: rt.scan_poll_gap_us * 1000,
         };
         let mut io = Io::open(&opts.prefix, backend == MotorBackend::Sim, relay)?;
         let motor = match (backend, io.take_motor()) {

@@ -117,12 +117,17 @@ pub fn next_tick(cycle_deadline: Stamp, now: Stamp, period_ns: u64, lead_ns: u64
 pub struct RelaySetup {
     /// SCHED_FIFO priority (best effort); `None`: normal.
     pub priority: Option<i32>,
-    /// Pinned to this core (best effort): the cycle's, so the poll window spins where only the
-    /// cycle runs (`isolcpus` on the robot) and never takes a core from a publisher, which it
-    /// would starve under SCHED_FIFO until the window ends (issue #17).
+    /// Pinned to this core (best effort): `[realtime] relay_core`, else the cycle's. Off the
+    /// cycle's core a fix published just before a deadline is pushed while the cycle's core
+    /// handles its timer; the scan poll then spins where perception is not pinned (issue #17).
+    /// The poll window only belongs on the cycle's core when it is isolated (`relay_poll.rs`).
     pub core: Option<usize>,
     /// The poll window (ns, 0: off); see [`spawn`].
     pub poll_window_ns: u64,
+    /// The longest scan poll (ns), `[realtime] scan_poll_cap_us`.
+    pub scan_poll_cap_ns: u64,
+    /// The least time between two scan polls' starts (ns), `[realtime] scan_poll_gap_us`.
+    pub scan_poll_gap_ns: u64,
 }
 
 /// The running relay; [`RelayThread::finish`] (or drop) sends what is queued and joins.
@@ -141,7 +146,7 @@ pub struct RelayThread {
 /// core per period. 0: no polling (inputs between the tick and the read wait a cycle unless
 /// the event wake is quick enough).
 pub fn spawn(prefix: &str, with_motor: bool, setup: RelaySetup) -> Result<(CycleSide, RelayThread), IoError> {
-    let RelaySetup { priority, core, poll_window_ns } = setup;
+    let RelaySetup { priority, core, poll_window_ns, scan_poll_cap_ns, scan_poll_gap_ns } = setup;
     let (command_tx, command) = ring(64, Command::default());
     let (path_tx, path) = ring(2, TimedPath::EMPTY);
     let (pose_fix_tx, pose_fix) = ring(64, PoseFix::default());
@@ -183,7 +188,9 @@ pub fn spawn(prefix: &str, with_motor: bool, setup: RelaySetup) -> Result<(Cycle
             }
             if let Some(core) = core {
                 // Best effort, like the priority: unpinned it still works, only less well.
-                let _ = crate::rt_setup::pin(core);
+                if let Err(e) = crate::rt_setup::pin(core) {
+                    tracing::warn!("relay thread (`[realtime] relay_core` or `core` {core}): {e}; it runs unpinned");
+                }
             }
             let ports = match open_ports(&prefix, with_motor) {
                 Ok(p) => p,
@@ -199,7 +206,7 @@ pub fn spawn(prefix: &str, with_motor: bool, setup: RelaySetup) -> Result<(Cycle
             // Wakes since the last tick: more than a handful per period means the listener stays
             // readable (a broken peer); then sleep to the tick rather than spin under SCHED_FIFO.
             let mut wakes = 0u32;
-            let mut polls = ScanPolls::default();
+            let mut polls = ScanPolls::new(scan_poll_cap_ns, scan_poll_gap_ns);
             while !thread_stop.load(Ordering::Acquire) {
                 let now = Stamp::now();
                 if now >= tick {
@@ -235,6 +242,7 @@ pub fn spawn(prefix: &str, with_motor: bool, setup: RelaySetup) -> Result<(Cycle
             relay.trace.write_dump();
             let ScanPolls { events, polls: n, capped, skipped: [same_core, unknown, too_soon], spin_ns, .. } = polls;
             tracing::info!(
+                relay_on_cpu = crate::relay_poll::own_cpu(),
                 scan_events = events,
                 scan_polls = n,
                 capped,

@@ -6,13 +6,18 @@
 //! cycle reads its rings waits one cycle: 3–7 % of fixes, which put p99 publish → applied just
 //! above 1 ms. Perception notifies [`rt_wake::scan_started`] when it begins a scan, a few ms
 //! before that scan's fix and verdict; the relay then polls the subscribers (`receive()` is a
-//! lock-free check) until the scan's last output, its safety verdict, came (or
-//! [`SCAN_POLL_CAP_NS`]), so δ is the send and one poll (a few µs). It keeps its ticks meanwhile.
-//! It runs at the cycle's priority − 10 on the cycle's core: the cycle preempts it, and it takes
-//! that core from nobody but CFS threads there, which it would starve until the poll ends: so
-//! it does not poll when perception's thread is on its core (the id says where) and polls at
-//! most once per [`SCAN_POLL_MIN_GAP_NS`], so a peer that notifies without end costs at most
-//! cap / gap of the core.
+//! lock-free check) until the scan's last output, its safety verdict, came (or the cap,
+//! `[realtime] scan_poll_cap_us`), so δ is the send and one poll (a few µs). It keeps its ticks
+//! meanwhile. It runs at the cycle's priority − 10 on `[realtime] relay_core` (shipped: the core
+//! that is not the cycle's, with perception pinned to the cycle's by perception.toml
+//! `[threads] cores`) and takes that core from every CFS thread there until the poll ends, so
+//! it does not poll when perception's thread is on its core (the id says where; an unpinned
+//! perception can be) and polls at most once per gap (`scan_poll_gap_us`, ≥ 4 × cap), so a
+//! peer that notifies without end costs at most cap / gap of the core.
+//!
+//! Why off the cycle's core: with the relay next to the cycle, 3–9 % of even polled fixes
+//! (in the ring 9–11 µs after publishing) missed their cycle, all published in the ~50 µs before
+//! its wake: around each deadline that vCPU ran the cycle's timer, not the spinning relay.
 //!
 //! Why the old always-on poll window (`relay_poll_window_us`) made p99 worse here: it spun
 //! 200 µs of every 1 ms under SCHED_FIFO on core 1 of two, so a perception thread the scheduler
@@ -27,13 +32,6 @@ use crate::relay::{next_tick, PERIOD_NS};
 use crate::relay_ports::{Ports, RelaySide};
 use crate::relay_trace::Via;
 
-/// The longest scan poll (ns): perception's localisation and planning of one scan take ~1–3 ms
-/// (release build, README "Speed"); a slower scan's outputs come through the event wake.
-pub const SCAN_POLL_CAP_NS: u64 = 5_000_000;
-/// The least time between the starts of two scan polls (ns): the lidar sends a scan every
-/// 100 ms, so this only binds a broken or hostile notifier (then at most cap / gap = 25 % of
-/// the cycle's core under SCHED_FIFO, never all of it).
-pub const SCAN_POLL_MIN_GAP_NS: u64 = 20_000_000;
 
 /// Why a scan-started event did not start a poll.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -42,28 +40,32 @@ pub enum Skip {
     SameCore,
     /// Perception or the relay did not know its CPU.
     UnknownCpu,
-    /// Less than [`SCAN_POLL_MIN_GAP_NS`] since the last poll began.
+    /// Less than the gap since the last poll began.
     TooSoon,
 }
 
 /// Whether a scan started on `perception_cpu` may be polled for by the relay on `own_cpu`,
-/// `since_last_ns` after the last poll began (`None`: none yet).
-pub fn may_poll(perception_cpu: Option<usize>, own_cpu: Option<usize>, since_last_ns: Option<u64>) -> Result<(), Skip> {
+/// `since_last_ns` after the last poll began (`None`: none yet), polls `gap_ns` apart at least.
+pub fn may_poll(perception_cpu: Option<usize>, own_cpu: Option<usize>, since_last_ns: Option<u64>, gap_ns: u64) -> Result<(), Skip> {
     let (Some(p), Some(own)) = (perception_cpu, own_cpu) else {
         return Err(Skip::UnknownCpu);
     };
     if p == own {
         return Err(Skip::SameCore);
     }
-    if since_last_ns.is_some_and(|d| d < SCAN_POLL_MIN_GAP_NS) {
+    if since_last_ns.is_some_and(|d| d < gap_ns) {
         return Err(Skip::TooSoon);
     }
     Ok(())
 }
 
-/// What the scan polls did, logged when the relay stops.
+/// How the scan polls run and what they did, logged when the relay stops.
 #[derive(Debug, Default, Clone, Copy)]
 pub struct ScanPolls {
+    /// The longest poll (ns), `[realtime] scan_poll_cap_us`.
+    pub cap_ns: u64,
+    /// The least time between two polls' starts (ns), `[realtime] scan_poll_gap_us`.
+    pub gap_ns: u64,
     /// Scan-started events heard.
     pub events: u64,
     /// Polls run.
@@ -78,7 +80,14 @@ pub struct ScanPolls {
     last_start: Option<Stamp>,
 }
 
-fn own_cpu() -> Option<usize> {
+impl ScanPolls {
+    /// No polls yet; at most `cap_ns` each, `gap_ns` apart.
+    pub fn new(cap_ns: u64, gap_ns: u64) -> ScanPolls {
+        ScanPolls { cap_ns, gap_ns, ..ScanPolls::default() }
+    }
+}
+
+pub(crate) fn own_cpu() -> Option<usize> {
     // SAFETY: no arguments; -1 on failure.
     usize::try_from(unsafe { libc::sched_getcpu() }).ok()
 }
@@ -118,13 +127,13 @@ impl Ports {
     pub(crate) fn poll_scan(&self, r: &mut RelaySide, polls: &mut ScanPolls, cpu: Option<usize>, mut tick: Stamp, lead_ns: u64) -> Stamp {
         polls.events += 1;
         let start = Stamp::now();
-        if let Err(skip) = may_poll(cpu, own_cpu(), polls.last_start.map(|s| start.nanos_since(s))) {
+        if let Err(skip) = may_poll(cpu, own_cpu(), polls.last_start.map(|s| start.nanos_since(s)), polls.gap_ns) {
             polls.skipped[skip as usize] += 1;
             return tick;
         }
         polls.polls += 1;
         polls.last_start = Some(start);
-        let cap = start.add_nanos(SCAN_POLL_CAP_NS);
+        let cap = start.add_nanos(polls.cap_ns);
         let verdict_seq = r.safety_seq;
         r.trace.pass = (Via::Scan, start);
         let mut now = start;
@@ -186,11 +195,13 @@ mod tests {
 
     #[test]
     fn polls_only_off_its_own_core_and_not_more_often_than_the_gap() {
-        assert_eq!(may_poll(Some(0), Some(1), None), Ok(()));
-        assert_eq!(may_poll(Some(1), Some(1), None), Err(Skip::SameCore));
-        assert_eq!(may_poll(None, Some(1), None), Err(Skip::UnknownCpu));
-        assert_eq!(may_poll(Some(0), None, None), Err(Skip::UnknownCpu));
-        assert_eq!(may_poll(Some(0), Some(1), Some(SCAN_POLL_MIN_GAP_NS - 1)), Err(Skip::TooSoon));
-        assert_eq!(may_poll(Some(0), Some(1), Some(SCAN_POLL_MIN_GAP_NS)), Ok(()));
+        let gap = 20_000_000;
+        assert_eq!(may_poll(Some(0), Some(1), None, gap), Ok(()));
+        assert_eq!(may_poll(Some(1), Some(1), None, gap), Err(Skip::SameCore));
+        assert_eq!(may_poll(None, Some(1), None, gap), Err(Skip::UnknownCpu));
+        assert_eq!(may_poll(Some(0), None, None, gap), Err(Skip::UnknownCpu));
+        assert_eq!(may_poll(Some(0), Some(1), Some(gap - 1), gap), Err(Skip::TooSoon));
+        assert_eq!(may_poll(Some(0), Some(1), Some(gap), gap), Ok(()));
+        assert_eq!(may_poll(Some(0), Some(1), Some(5_000_000), 5_000_000), Ok(()));
     }
 }

@@ -102,11 +102,30 @@ fn out_of_range_value_is_named_with_its_line() {
     assert_eq!(e.key.as_deref(), Some("realtime.relay_poll_window_us"), "{e}");
     assert!(e.reason.contains("0 (off) or in 50…500"), "{e}");
 
+    let bad = replace(&text, "scan_poll_cap_us = 5000 ", "scan_poll_cap_us = 50 ");
+    let e = parse_as::<RtLoopConfig>("rt-loop.toml", &bad);
+    assert_eq!(e.key.as_deref(), Some("realtime.scan_poll_cap_us"), "{e}");
+    assert!(e.reason.contains("100…20000"), "{e}");
+
+    let bad = replace(&text, "scan_poll_gap_us = 20000 ", "scan_poll_gap_us = 10000 ");
+    let e = parse_as::<RtLoopConfig>("rt-loop.toml", &bad);
+    assert_eq!(e.key.as_deref(), Some("realtime.scan_poll_gap_us"), "{e}");
+    assert!(e.reason.contains("4 × scan_poll_cap_us (20000 µs)"), "{e}");
+
+    let bad = replace(&text, "relay_core = 0 ", "relay_core = -1 ");
+    let e = parse_as::<RtLoopConfig>("rt-loop.toml", &bad);
+    assert!(e.to_string().contains("relay_core"), "{e}");
+
     let (_, text) = shipped("perception.toml");
     let bad = replace(&text, "median_window = 5", "median_window = 4");
     let e = parse_as::<PerceptionConfig>("perception.toml", &bad);
     assert_eq!(e.key.as_deref(), Some("filters.median_window"));
     assert!(e.reason.contains("odd"), "{e}");
+
+    let bad = replace(&text, "cores = [1]", "cores = [1, 1]");
+    let e = parse_as::<PerceptionConfig>("perception.toml", &bad);
+    assert_eq!(e.key.as_deref(), Some("threads.cores"), "{e}");
+    assert!(e.reason.contains("listed twice"), "{e}");
 }
 
 #[test]

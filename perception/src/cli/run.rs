@@ -190,9 +190,11 @@ pub fn run(args: Args) -> Result<()> {
     if args.mapping {
         // A new room has no map yet: `[map] yaml` need not exist (issue 12).
         let config: PerceptionConfig = config::load_ignoring(&config_path, &["map.yaml"])?;
+        pin_threads(&config);
         return mapping::run(&args, &config, &robot);
     }
     let config: PerceptionConfig = config::load(&config_path)?;
+    pin_threads(&config);
     let base_dir = config_path.parent().unwrap_or(std::path::Path::new("."));
     let map_yaml = args.map.clone().unwrap_or_else(|| config.map_yaml(base_dir));
     let (_, grid) = load_map(&map_yaml)?;
@@ -366,6 +368,16 @@ pub fn run(args: Args) -> Result<()> {
     }
     stop.store(true, Ordering::SeqCst);
     Ok(())
+}
+
+/// `[threads] cores`, before any thread starts so all inherit it (perception::affinity). Best
+/// effort, like rt-loop's real-time setup: elsewhere (fewer CPUs) perception runs unpinned.
+fn pin_threads(config: &PerceptionConfig) {
+    match perception::affinity::pin_to(&config.threads.cores) {
+        Ok(()) if config.threads.cores.is_empty() => {}
+        Ok(()) => tracing::info!("threads pinned to CPUs {:?}", config.threads.cores),
+        Err(e) => tracing::warn!("{e}; perception runs unpinned"),
+    }
 }
 
 fn input<'a>(scan: &'a LidarScan, guess: Pose2, path_index: usize) -> ScanInput<'a> {

@@ -24,6 +24,21 @@ pub struct PerceptionConfig {
     pub too_close: TooClose,
     /// Path planning and replanning, thesis §7.
     pub planner: Planner,
+    /// Where perception's threads run (issue #17); absent: anywhere.
+    #[serde(default)]
+    pub threads: Threads,
+}
+
+/// `[threads]`: CPU affinity of every perception thread (driver, pipeline and planner, global
+/// search), set before any of them starts so all inherit it.
+#[derive(Debug, Clone, PartialEq, Eq, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Threads {
+    /// The CPUs they may run on; empty: all. On a 2-core robot the cycle's core (rt-loop.toml
+    /// `[realtime] core`), where the SCHED_FIFO cycle preempts them, with the relay on the other
+    /// (`relay_core`): the relay's scan poll then never spins on perception's core.
+    #[serde(default)]
+    pub cores: Vec<usize>,
 }
 
 /// `[map]`.
@@ -253,5 +268,12 @@ impl Validate for PerceptionConfig {
         p.in_range("planner.slow_speed_factor", pl.slow_speed_factor, 0.01, 1.0);
         p.non_negative("planner.smoothing_margin_m", pl.smoothing_margin_m);
         p.positive("planner.smoothing_spacing_m", pl.smoothing_spacing_m);
+        let cores = &self.threads.cores;
+        if let Some(c) = cores.iter().find(|&&c| c >= 1024) {
+            p.push("threads.cores", format!("must be CPU numbers below 1024, got {c}"));
+        }
+        if let Some((i, c)) = cores.iter().enumerate().find(|(i, c)| cores[..*i].contains(c)) {
+            p.push("threads.cores", format!("CPU {c} is listed twice (entry {})", i + 1));
+        }
     }
 }

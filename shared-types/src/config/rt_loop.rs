@@ -171,6 +171,28 @@ pub struct Realtime {
     /// plus the cycle's wake latency of one core per period.
     #[serde(default)]
     pub relay_poll_window_us: u64,
+    /// Core to pin the relay thread to; absent: the cycle's `core`. On a 2-core robot the other
+    /// core, with perception pinned to the cycle's (`[threads] cores` of perception.toml): then
+    /// a fix published just before a deadline is pushed by a core that is not busy with the
+    /// cycle's timer, and the scan poll spins where perception is not (issue #17).
+    #[serde(default)]
+    pub relay_core: Option<usize>,
+    /// The longest scan poll (µs): the relay spins for a scan's fix and verdict at most this
+    /// long after perception's scan-started event (rt-loop/src/relay_poll.rs).
+    #[serde(default = "default_scan_poll_cap_us")]
+    pub scan_poll_cap_us: u64,
+    /// The least time between the starts of two scan polls (µs): a notifier that never stops
+    /// costs the relay's core at most cap / gap under SCHED_FIFO.
+    #[serde(default = "default_scan_poll_gap_us")]
+    pub scan_poll_gap_us: u64,
+}
+
+fn default_scan_poll_cap_us() -> u64 {
+    5_000
+}
+
+fn default_scan_poll_gap_us() -> u64 {
+    20_000
 }
 
 /// Motor backend names.
@@ -268,6 +290,25 @@ impl Validate for RtLoopConfig {
         let w = self.realtime.relay_poll_window_us;
         if w != 0 && !(50..=500).contains(&w) {
             p.push("realtime.relay_poll_window_us", format!("must be 0 (off) or in 50…500, got {w}"));
+        }
+        let rt = &self.realtime;
+        // Under 100 µs the poll ends before a scan's outputs could come; over 20 ms (a fifth of
+        // a lidar period) it is no longer a poll for one scan.
+        if !(100..=20_000).contains(&rt.scan_poll_cap_us) {
+            p.push("realtime.scan_poll_cap_us", format!("must be in 100…20000 µs, got {}", rt.scan_poll_cap_us));
+        }
+        // At most a quarter of the relay's core spent spinning, whatever the notifier does.
+        if rt.scan_poll_gap_us < 4 * rt.scan_poll_cap_us || rt.scan_poll_gap_us > 1_000_000 {
+            p.push(
+                "realtime.scan_poll_gap_us",
+                format!("must be ≥ 4 × scan_poll_cap_us ({} µs) and ≤ 1000000 µs, got {}", 4 * rt.scan_poll_cap_us, rt.scan_poll_gap_us),
+            );
+        }
+        if rt.relay_core.is_some_and(|c| c >= 1024) {
+            p.push("realtime.relay_core", format!("must be a CPU number below 1024, got {:?}", rt.relay_core));
+        }
+        if rt.core >= 1024 {
+            p.push("realtime.core", format!("must be a CPU number below 1024, got {}", rt.core));
         }
         if !(1..=99).contains(&self.realtime.priority) {
             p.push("realtime.priority", format!("must be in 1…99 (SCHED_FIFO), got {}", self.realtime.priority));
