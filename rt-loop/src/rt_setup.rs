@@ -60,14 +60,14 @@ fn set_fifo(priority: i32) -> Result<(), RtError> {
     Ok(())
 }
 
-/// Pins the calling thread to `core` (also the relay thread's, `relay.rs`).
+/// Pins the calling thread to `core` (also the relay thread's, `relay.rs`). Asked of the kernel
+/// directly, not checked against the caller's current mask: the relay's core may lie outside
+/// the mask the thread started with (`CPUAffinity=` of a unit), and only the kernel knows
+/// whether the core exists and the cpuset allows it.
 pub(crate) fn pin(core: usize) -> Result<(), RtError> {
-    let ids = core_affinity::get_core_ids().unwrap_or_default();
-    let Some(id) = ids.into_iter().find(|c| c.id == core) else {
-        return Err(RtError { step: "pin core", reason: format!("core {core} is not available to this process") });
-    };
-    if !core_affinity::set_for_current(id) {
-        return Err(RtError { step: "pin core", reason: format!("sched_setaffinity to core {core} failed") });
+    if !core_affinity::set_for_current(core_affinity::CoreId { id: core }) {
+        let available: Vec<usize> = core_affinity::get_core_ids().unwrap_or_default().into_iter().map(|c| c.id).collect();
+        return Err(RtError { step: "pin core", reason: format!("sched_setaffinity to core {core} failed (the caller may use {available:?}; offline or outside the cpuset?)") });
     }
     Ok(())
 }
