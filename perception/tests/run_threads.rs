@@ -1,6 +1,6 @@
-//! `[threads] cores` of perception.toml (issue #17) against the real binary: every thread of a
-//! running `perception run` (main, lidar driver, global search, and any iceoryx2 starts) may
-//! run only on the configured CPU, read back from `/proc/PID/task/*/status`.
+//! `[threads]` of perception.toml (issue #17) against the real binary: the global search thread
+//! of a running `perception run` may run only on `search_cores`, every other thread (main, lidar
+//! driver, any iceoryx2 starts) only on `cores`, read back from `/proc/PID/task/*/status`.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed step is a failed test
 
 use std::path::Path;
@@ -15,13 +15,15 @@ fn cpus_allowed(status: &str) -> String {
 fn every_perception_thread_runs_on_the_configured_cores() {
     let configs = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs");
     let mine = cpus_allowed(&std::fs::read_to_string("/proc/self/status").unwrap());
-    // The last CPU this test may use (a list like "0-1" or "0,2-3"): one the binary may use too.
+    // The first and last CPU this test may use (a list like "0-1" or "0,2-3"): ones the binary
+    // may use too (the same on a 1-CPU machine).
     let cpu: usize = mine.rsplit([',', '-']).next().unwrap().parse().unwrap();
+    let search: usize = mine.split([',', '-']).next().unwrap().parse().unwrap();
     let dir = tempfile::tempdir().unwrap();
     let text = std::fs::read_to_string(configs.join("perception.toml")).unwrap();
-    assert!(text.contains("cores = [1]"), "shipped perception.toml pins to the cycle's core 1");
+    assert!(text.contains("\ncores = [1]") && text.contains("\nsearch_cores = [0]"), "shipped: the cycle's core 1, the search on 0");
     let map = configs.join("../maps/lab.yaml").canonicalize().unwrap();
-    let text = text.replace("cores = [1]", &format!("cores = [{cpu}]")).replace("yaml = \"../maps/lab.yaml\"", &format!("yaml = {:?}", map.display().to_string()));
+    let text = text.replace("\ncores = [1]", &format!("\ncores = [{cpu}]")).replace("\nsearch_cores = [0]", &format!("\nsearch_cores = [{search}]")).replace("yaml = \"../maps/lab.yaml\"", &format!("yaml = {:?}", map.display().to_string()));
     std::fs::write(dir.path().join("perception.toml"), text).unwrap();
     std::fs::copy(configs.join("robot.toml"), dir.path().join("robot.toml")).unwrap();
     let mut child = Command::new(env!("CARGO_BIN_EXE_perception"))
@@ -68,6 +70,7 @@ fn every_perception_thread_runs_on_the_configured_cores() {
     let out = child.wait_with_output().unwrap();
     assert!(threads.len() >= 3, "{threads:?}");
     for (name, allowed) in &threads {
-        assert_eq!(allowed, &cpu.to_string(), "thread {name} of {threads:?}\n{}", String::from_utf8_lossy(&out.stderr));
+        let want = if name == "relocalise" { search } else { cpu };
+        assert_eq!(allowed, &want.to_string(), "thread {name} of {threads:?}\n{}", String::from_utf8_lossy(&out.stderr));
     }
 }

@@ -122,10 +122,15 @@ fn out_of_range_value_is_named_with_its_line() {
     assert_eq!(e.key.as_deref(), Some("filters.median_window"));
     assert!(e.reason.contains("odd"), "{e}");
 
-    let bad = replace(&text, "cores = [1]", "cores = [1, 1]");
+    let bad = replace(&text, "\ncores = [1]", "\ncores = [1, 1]");
     let e = parse_as::<PerceptionConfig>("perception.toml", &bad);
     assert_eq!(e.key.as_deref(), Some("threads.cores"), "{e}");
     assert!(e.reason.contains("listed twice"), "{e}");
+
+    let bad = replace(&text, "search_cores = [0]", "search_cores = [4096]");
+    let e = parse_as::<PerceptionConfig>("perception.toml", &bad);
+    assert_eq!(e.key.as_deref(), Some("threads.search_cores"), "{e}");
+    assert!(e.reason.contains("below 1024"), "{e}");
 }
 
 #[test]

@@ -190,11 +190,10 @@ pub fn run(args: Args) -> Result<()> {
     if args.mapping {
         // A new room has no map yet: `[map] yaml` need not exist (issue 12).
         let config: PerceptionConfig = config::load_ignoring(&config_path, &["map.yaml"])?;
-        pin_threads(&config);
+        pin_threads(&config.threads.cores, "threads.cores");
         return mapping::run(&args, &config, &robot);
     }
     let config: PerceptionConfig = config::load(&config_path)?;
-    pin_threads(&config);
     let base_dir = config_path.parent().unwrap_or(std::path::Path::new("."));
     let map_yaml = args.map.clone().unwrap_or_else(|| config.map_yaml(base_dir));
     let (_, grid) = load_map(&map_yaml)?;
@@ -202,6 +201,10 @@ pub fn run(args: Args) -> Result<()> {
     let mut pipeline = Pipeline::new(&grid, &config, &robot).context("cannot set up the scan pipeline")?;
     // Global localisation (issue 13) on a thread of its own; a map it cannot search on (no
     // walls) leaves only the operator's pose, and says why once.
+    // The search thread starts on `search_cores`, then this thread (and the lidar driver it
+    // starts) moves to `cores` (issue 17): each inherits the mask in force when it starts.
+    let start_mask = perception::affinity::current().ok();
+    pin_threads(&config.threads.search_cores, "threads.search_cores");
     let relocaliser = match GlobalLocalizer::new(&grid, LocalizeParams::from(&config), robot.laser.base_from_laser(), GlobalParams::default()) {
         Ok(global) => Some(Relocaliser::spawn(global).context("cannot start the global localisation thread")?),
         Err(e) => {
@@ -209,6 +212,12 @@ pub fn run(args: Args) -> Result<()> {
             None
         }
     };
+    match (config.threads.cores.is_empty(), &start_mask) {
+        (false, _) => pin_threads(&config.threads.cores, "threads.cores"),
+        // Only the search was pinned: the rest goes back to where it started.
+        (true, Some(mask)) if !config.threads.search_cores.is_empty() => pin_threads(mask, "the starting CPU mask"),
+        _ => {}
+    }
     let mut global = Global::new(relocaliser, Recovery::new(RecoveryParams::default()));
     let mut lidar = config.lidar.clone();
     if let Some(device) = &args.device {
@@ -370,13 +379,14 @@ pub fn run(args: Args) -> Result<()> {
     Ok(())
 }
 
-/// `[threads] cores`, before any thread starts so all inherit it (perception::affinity). Best
-/// effort, like rt-loop's real-time setup: elsewhere (fewer CPUs) perception runs unpinned.
-fn pin_threads(config: &PerceptionConfig) {
-    match perception::affinity::pin_to(&config.threads.cores) {
-        Ok(()) if config.threads.cores.is_empty() => {}
-        Ok(()) => tracing::info!("threads pinned to CPUs {:?}", config.threads.cores),
-        Err(e) => tracing::warn!("{e}; perception runs unpinned"),
+/// Pins this thread and the threads it starts from here to `cores` (`[threads]`,
+/// perception::affinity). Best effort, like rt-loop's real-time setup: elsewhere (fewer CPUs)
+/// they run where they were.
+fn pin_threads(cores: &[usize], what: &str) {
+    match perception::affinity::pin_to(cores) {
+        Ok(()) if cores.is_empty() => {}
+        Ok(()) => tracing::info!("{what}: threads pinned to CPUs {cores:?}"),
+        Err(e) => tracing::warn!("{what}: {e}; left where they were"),
     }
 }
 

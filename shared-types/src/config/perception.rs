@@ -29,16 +29,22 @@ pub struct PerceptionConfig {
     pub threads: Threads,
 }
 
-/// `[threads]`: CPU affinity of every perception thread (driver, pipeline and planner, global
-/// search), set before any of them starts so all inherit it.
+/// `[threads]`: CPU affinity of perception's threads, set as they start (threads inherit it).
 #[derive(Debug, Clone, PartialEq, Eq, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Threads {
-    /// The CPUs they may run on; empty: all. On a 2-core robot the cycle's core (rt-loop.toml
+    /// The CPUs of the per-scan path: the main thread (filters, matching, planning, publishing)
+    /// and the lidar driver; empty: all. On a 2-core robot the cycle's core (rt-loop.toml
     /// `[realtime] core`), where the SCHED_FIFO cycle preempts them, with the relay on the other
     /// (`relay_core`): the relay's scan poll then never spins on perception's core.
     #[serde(default)]
     pub cores: Vec<usize>,
+    /// The CPUs of the global search thread (50–120 ms a scan, whenever it is idle, issue 13);
+    /// empty: all. Not the per-scan path's: next to it the search halves the pipeline's share of
+    /// that core (measured: heartbeat lost 60 times in one run, issue 17); on the relay's core the
+    /// relay's bounded scan poll only delays it.
+    #[serde(default)]
+    pub search_cores: Vec<usize>,
 }
 
 /// `[map]`.
@@ -268,12 +274,13 @@ impl Validate for PerceptionConfig {
         p.in_range("planner.slow_speed_factor", pl.slow_speed_factor, 0.01, 1.0);
         p.non_negative("planner.smoothing_margin_m", pl.smoothing_margin_m);
         p.positive("planner.smoothing_spacing_m", pl.smoothing_spacing_m);
-        let cores = &self.threads.cores;
-        if let Some(c) = cores.iter().find(|&&c| c >= 1024) {
-            p.push("threads.cores", format!("must be CPU numbers below 1024, got {c}"));
-        }
-        if let Some((i, c)) = cores.iter().enumerate().find(|(i, c)| cores[..*i].contains(c)) {
-            p.push("threads.cores", format!("CPU {c} is listed twice (entry {})", i + 1));
+        for (key, cores) in [("threads.cores", &self.threads.cores), ("threads.search_cores", &self.threads.search_cores)] {
+            if let Some(c) = cores.iter().find(|&&c| c >= 1024) {
+                p.push(key, format!("must be CPU numbers below 1024, got {c}"));
+            }
+            if let Some((i, c)) = cores.iter().enumerate().find(|(i, c)| cores[..*i].contains(c)) {
+                p.push(key, format!("CPU {c} is listed twice (entry {})", i + 1));
+            }
         }
     }
 }
