@@ -104,9 +104,10 @@ fn duration_ends_the_run_and_writes_the_timing_summary() {
 
 #[test]
 fn require_rt_refuses_what_best_effort_warns_about() {
-    // A core that does not exist: pinning fails whatever the privileges.
+    // A core that does not exist (1023 is the largest the config accepts): pinning fails whatever
+    // the privileges.
     let dir = tempfile::tempdir().unwrap();
-    let text = std::fs::read_to_string(repo_configs_dir().join("rt-loop.toml")).unwrap().replace("core = 1", "core = 4095");
+    let text = std::fs::read_to_string(repo_configs_dir().join("rt-loop.toml")).unwrap().replace("core = 1", "core = 1023");
     let config = dir.path().join("rt-loop.toml");
     std::fs::write(&config, text).unwrap();
     let run = |extra: &[&str]| {
@@ -120,7 +121,7 @@ fn require_rt_refuses_what_best_effort_warns_about() {
     let strict = run(&["--require-rt"]);
     let stderr = String::from_utf8_lossy(&strict.stderr);
     assert_eq!(strict.status.code(), Some(1), "{stderr}");
-    assert!(stderr.contains("real-time setup: pin core") && stderr.contains("4095"), "{stderr}");
+    assert!(stderr.contains("real-time setup: pin core") && stderr.contains("1023"), "{stderr}");
     let lenient = run(&[]);
     let stderr = String::from_utf8_lossy(&lenient.stderr);
     assert_eq!(lenient.status.code(), Some(0), "{stderr}");
