@@ -14,7 +14,7 @@
 //! Prints one tab-separated line per scan on stdout and a summary on stderr.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a diagnostic: a failure is a message
 
-use shared_types::carmen::{read_log, Entry};
+use shared_types::carmen::{read_log, scans_with_truth};
 use shared_types::config::{self, PerceptionConfig, RobotConfig};
 use shared_types::geometry::wrap_angle;
 use shared_types::map::load_map;
@@ -38,15 +38,10 @@ fn main() {
     let params = LocalizeParams::from(&perception);
     let g = GlobalParams::default();
     let mut global = GlobalLocalizer::new(&grid, params.clone(), base_from_laser, g).unwrap();
-    let mut truth = None;
-    let mut scans = Vec::new();
-    for entry in read_log(std::path::Path::new(log)).unwrap() {
-        match entry {
-            Entry::TruePos { truth: t, .. } => truth = Some(t),
-            Entry::Laser(scan) => scans.push((scan, truth.expect("TRUEPOS before the scan"))),
-            Entry::Odom { .. } => {}
-        }
-    }
+    let scans: Vec<_> = scans_with_truth(read_log(std::path::Path::new(log)).unwrap())
+        .into_iter()
+        .map(|(scan, truth)| (scan, truth.expect("TRUEPOS before the scan")))
+        .collect();
     println!("scan\tpoints\tsearched\toutcome\ttruth_score\tfar_score\tfar_dx\tfar_dy\tfar_dtheta_deg\tfar_dist_m\ttruth_beams\tfar_beams_best\tsigmas\tlisted\tverdict");
     let (mut unique, mut alike, mut near) = (0, 0, 0);
     for (i, (scan, truth)) in scans.iter().enumerate() {

@@ -13,22 +13,14 @@ use localize_common as fx;
 use perception::localize::occlusion::split_occluders;
 use perception::localize::wall_match::{match_on_walls, WallMiss};
 use perception::localize::{filtered_points, map_cloud, LocalizeParams, Localizer, ScanGeometry};
-use shared_types::carmen::{read_log, Entry, LaserScan};
+use shared_types::carmen::{read_log, scans_with_truth, LaserScan};
 use shared_types::map::load_map;
 use shared_types::Pose2;
 
 /// The fixture's scans with their true poses.
 fn fixture() -> Vec<(Pose2, LaserScan)> {
     let path = fx::repo().join("perception/tests/data/occluded_depot.clf");
-    let mut truth = None;
-    let mut out = Vec::new();
-    for entry in read_log(&path).unwrap() {
-        match entry {
-            Entry::TruePos { truth: t, .. } => truth = Some(t),
-            Entry::Laser(scan) => out.push((truth.unwrap(), scan)),
-            Entry::Odom { .. } => {}
-        }
-    }
+    let out: Vec<(Pose2, LaserScan)> = scans_with_truth(read_log(&path).unwrap()).into_iter().map(|(scan, truth)| (truth.unwrap(), scan)).collect();
     assert_eq!(out.len(), 7, "the fixture's scans");
     out
 }

@@ -91,6 +91,21 @@ pub fn read_log(path: &Path) -> Result<Vec<Entry>, CarmenError> {
     parse_log(&text).map_err(|(line, reason)| CarmenError { file: path.to_path_buf(), line, reason })
 }
 
+/// Each laser scan of `entries` with the newest `TRUEPOS` before it (`None` before the first):
+/// how simulated datasets (`sim dataset`) pair a scan with its true pose.
+pub fn scans_with_truth(entries: Vec<Entry>) -> Vec<(LaserScan, Option<Pose2>)> {
+    let mut truth = None;
+    let mut out = Vec::new();
+    for entry in entries {
+        match entry {
+            Entry::TruePos { truth: t, .. } => truth = Some(t),
+            Entry::Laser(scan) => out.push((scan, truth)),
+            Entry::Odom { .. } => {}
+        }
+    }
+    out
+}
+
 /// Parses log text; errors carry the 1-based line.
 pub fn parse_log(text: &str) -> Result<Vec<Entry>, (usize, String)> {
     let mut entries = Vec::new();
@@ -257,6 +272,14 @@ impl LogWriter {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn each_scan_takes_the_newest_truth_before_it() {
+        let laser = "RAWLASER1 0 -2.0 4.0 0.1 5.6 0.03 0 3 1.0 0.007 2.5 0 12 h 12\n";
+        let text = format!("{laser}TRUEPOS 1 2 3 4 5 6 11 h 11\nODOM 9 9 0 0 0 0 11.5 h 11.5\n{laser}TRUEPOS 7 8 0.5 4 5 6 13 h 13\n{laser}");
+        let truths: Vec<Option<Pose2>> = scans_with_truth(parse_log(&text).unwrap()).into_iter().map(|(_, t)| t).collect();
+        assert_eq!(truths, vec![None, Some(Pose2::new(1.0, 2.0, 3.0)), Some(Pose2::new(7.0, 8.0, 0.5))]);
+    }
 
     #[test]
     fn reads_each_kind() {

@@ -8,7 +8,7 @@ use std::time::Instant;
 
 use anyhow::{bail, Context};
 use serde_json::json;
-use shared_types::carmen::{read_log, Entry};
+use shared_types::carmen::{read_log, scans_with_truth};
 use shared_types::config::{self, PerceptionConfig, RobotConfig};
 use shared_types::geometry::wrap_angle;
 use shared_types::map::load_map;
@@ -57,15 +57,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let mut global = GlobalLocalizer::new(&grid, LocalizeParams::from(&perception), base_from_laser, GlobalParams::default())
         .with_context(|| format!("map {}", args.map.display()))?;
     let build_ms = build.elapsed().as_secs_f64() * 1e3;
-    let mut truth = None;
-    let mut scans = Vec::new();
-    for entry in read_log(&args.log)? {
-        match entry {
-            Entry::TruePos { truth: t, .. } => truth = Some(t),
-            Entry::Laser(scan) => scans.push((scan, truth)),
-            Entry::Odom { .. } => {}
-        }
-    }
+    let mut scans = scans_with_truth(read_log(&args.log)?);
     scans.truncate(args.limit.unwrap_or(usize::MAX));
     if scans.is_empty() {
         bail!("{}: no laser scans", args.log.display());

@@ -4,7 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
-use shared_types::carmen::{read_log, Entry, LaserScan};
+use shared_types::carmen::{read_log, scans_with_truth, LaserScan};
 use shared_types::config::{self, PerceptionConfig, RobotConfig};
 use shared_types::map::{OccupancyGrid, FREE, OCCUPIED};
 use shared_types::Pose2;
@@ -109,16 +109,7 @@ pub fn dataset(map: &str, n: usize, seed: u64) -> Vec<(Pose2, LaserScan)> {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("dataset.clf");
     std::fs::write(&path, text).unwrap();
-    let mut truth = None;
-    let mut out = Vec::new();
-    for entry in read_log(&path).unwrap() {
-        match entry {
-            Entry::TruePos { truth: t, .. } => truth = Some(t),
-            Entry::Laser(scan) => out.push((truth.unwrap(), scan)),
-            Entry::Odom { .. } => {}
-        }
-    }
-    out
+    scans_with_truth(read_log(&path).unwrap()).into_iter().map(|(scan, truth)| (truth.unwrap(), scan)).collect()
 }
 
 pub fn geometry(scan: &LaserScan) -> ScanGeometry {
