@@ -1,5 +1,5 @@
 //! The recorder: subscribes to every channel of ARCHITECTURE.md's table and writes one MCAP file
-//! (`schemas.rs`, `encode.rs`; the topics are Foxglove SDK channels on a `bus.rs`, the file is the
+//! (`schemas.rs`, `encode/`, one file per publisher; the topics are Foxglove SDK channels on a `bus.rs`, the file is the
 //! SDK's MCAP writer in `sink.rs`; the live server in `crate::foxglove` reads the same kind of
 //! bus). It runs on its own thread in the operator tool, never in a real-time process; the
 //! channels overwrite their oldest sample when a subscriber falls behind, so a slow recorder
