@@ -9,8 +9,8 @@
 //! Then, per input, why the late ones were late: the relay's trace (`relay_trace.rs`) joined
 //! with the cycles' timing records (`rt_loop::relay_report`, which a real run's
 //! `RT_LOOP_RELAY_TRACE=FILE` dump also prints).
-//! `cargo run --release -p rt-loop --example input_latency [-- SECONDS [POLL_WINDOW_US]]`
-//! (`POLL_WINDOW_US`: `[realtime] relay_poll_window_us` for this run; default the shipped one).
+//! `cargo run --release -p rt-loop --example input_latency [-- SECONDS [WAKE_SPIN_US]]`
+//! (`WAKE_SPIN_US`: `[realtime] wake_spin_us` for this run; default the shipped one).
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -97,13 +97,13 @@ fn timing_records(prefix: String, stop: Arc<AtomicBool>) -> anyhow::Result<Vec<C
 
 fn main() -> anyhow::Result<()> {
     let seconds: f64 = std::env::args().nth(1).map(|s| s.parse()).transpose()?.unwrap_or(30.0);
-    let poll_us: Option<u64> = std::env::args().nth(2).map(|s| s.parse()).transpose()?;
+    let spin_us: Option<u64> = std::env::args().nth(2).map(|s| s.parse()).transpose()?;
     let prefix = format!("rt_input_latency_{}", std::process::id());
     let mut config: shared_types::config::RtLoopConfig = config::load(&repo_configs_dir().join("rt-loop.toml"))?;
-    if let Some(us) = poll_us {
-        config.realtime.relay_poll_window_us = us;
+    if let Some(us) = spin_us {
+        config.realtime.wake_spin_us = us;
     }
-    println!("relay poll window {} µs", config.realtime.relay_poll_window_us);
+    println!("wake spin {} µs", config.realtime.wake_spin_us);
     let opts = Options {
         config,
         robot: config::load(&repo_configs_dir().join("robot.toml"))?,

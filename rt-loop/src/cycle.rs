@@ -60,6 +60,8 @@ pub struct RtLoop {
     /// Records in the timing batch being filled.
     batch_fill: usize,
     period_ns: u64,
+    /// The wake spin (ns, `[realtime] wake_spin_us`; 0: sleep to the deadline), [`wait_until`].
+    spin_ns: u64,
     /// Wake stamp of the previous cycle (zero before the first).
     last_wake: Stamp,
     status_every: u64,
@@ -79,7 +81,7 @@ impl RtLoop {
         let relay = RelaySetup {
             priority: opts.realtime.then_some((rt.priority - 10).max(1)),
             core: opts.realtime.then_some(rt.relay_core.unwrap_or(rt.core)),
-            poll_window_ns: rt.relay_poll_window_us * 1000,
+            require: opts.require_rt,
             scan_poll_cap_ns: rt.scan_poll_cap_us * 1000,
             scan_poll_gap_ns: rt.scan_poll_gap_us * 1000,
         };
@@ -99,6 +101,7 @@ impl RtLoop {
             timing: TimingStats::new()?,
             batch_fill: 0,
             period_ns,
+            spin_ns: cfg.realtime.wake_spin_us * 1000,
             last_wake: Stamp::ZERO,
             status_every: (cfg.cycle.rate_hz / 100.0).round().max(1.0) as u64,
             cycle: 0,
@@ -116,13 +119,14 @@ impl RtLoop {
             && until.is_none_or(|end| deadline <= end)
             && max_cycles.is_none_or(|n| self.cycle - first < n)
         {
-            if !sleep_until(deadline) {
+            let Some(timer) = wait_until(deadline, self.spin_ns, stop) else {
                 continue; // a signal: re-check the stop flag, else sleep on to the same deadline
-            }
+            };
             let wake = Stamp::now();
             self.cycle(deadline, wake);
             let done = Stamp::now();
             self.timing.record(wake.nanos_since(deadline), done.nanos_since(wake));
+            self.timing.record_timer(timer, deadline, self.spin_ns);
             let missed;
             (deadline, missed) = next_deadline(deadline, done, self.period_ns);
             self.io.set_next_deadline(deadline);
@@ -304,13 +308,40 @@ pub fn next_deadline(deadline: Stamp, done: Stamp, period_ns: u64) -> (Stamp, u6
     (next.add_nanos(missed * period_ns), missed)
 }
 
-/// Sleeps until the absolute `deadline`; false when a signal interrupted the sleep.
-fn sleep_until(deadline: Stamp) -> bool {
-    let ts = deadline.to_timespec();
+/// The longest a wake spin may run past its `spin_ns` (ns): only a clock that jumped could get
+/// there, and the cycle then starts rather than keep its core.
+const SPIN_CAP_NS: u64 = 50_000;
+
+/// Waits for the absolute `deadline`: sleeps until `spin_ns` before it, then busy-waits on
+/// CLOCK_MONOTONIC (the vDSO: no syscall) for the rest. Returns when the sleep ended (the timer's
+/// wake), or `None` when a signal interrupted the sleep or set `stop` during the spin.
+///
+/// Why spin (issue #17): on this VM `clock_nanosleep` returns p50 ~25 µs and p99 60–110 µs after
+/// its deadline (the host's timer path), and publish → applied is measured to the cycle's wake, so
+/// a fix published just after a cycle read its rings waited a period plus that latency: p99 just
+/// over 1 ms. Waking `spin_ns` early and spinning starts the cycle within ~1 µs of its deadline
+/// whenever the timer's latency is below `spin_ns`; above it the cycle starts at the timer's wake,
+/// as without the spin. The spin is the cycle's own SCHED_FIFO time on its core (`spin_ns` per
+/// period), allocates nothing and takes no lock; it never runs longer than `spin_ns` +
+/// [`SPIN_CAP_NS`]. `spin_ns` = 0: sleep to the deadline, no spin (thesis §8's plain timer).
+fn wait_until(deadline: Stamp, spin_ns: u64, stop: &AtomicBool) -> Option<Stamp> {
+    let ts = Stamp::from_nanos(deadline.nanos.saturating_sub(spin_ns)).to_timespec();
     // SAFETY: `ts` is a valid timespec; no remainder is needed with TIMER_ABSTIME.
     let rc = unsafe { libc::clock_nanosleep(libc::CLOCK_MONOTONIC, libc::TIMER_ABSTIME, &ts, core::ptr::null_mut()) };
-    // EINVAL cannot happen for a normalised timespec; any other result means "go on", never spin.
-    rc != libc::EINTR
+    // EINVAL cannot happen for a normalised timespec; any other result means "go on".
+    if rc == libc::EINTR {
+        return None;
+    }
+    let timer = Stamp::now();
+    let mut now = timer;
+    while now < deadline && now.nanos_since(timer) <= spin_ns + SPIN_CAP_NS {
+        if stop.load(Ordering::Relaxed) {
+            return None;
+        }
+        core::hint::spin_loop();
+        now = Stamp::now();
+    }
+    Some(timer)
 }
 
 #[cfg(test)]

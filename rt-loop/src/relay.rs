@@ -9,9 +9,7 @@
 //! a scan started it polls for that scan's fix and verdict until they came (the scan poll,
 //! `relay_poll.rs`); and it ticks once per period [`LEAD_NS`] before the cycle's next deadline
 //! (the cycle publishes it), taking everything else (commands, plans, encoders) and sending the
-//! cycle's outputs. With a poll window (`[realtime] relay_poll_window_us`) the tick comes that
-//! early and the relay then polls pose fixes, verdicts and commands until the cycle has run.
-//! After a stall the tick skips to the next slot on that grid instead of running a catch-up
+//! cycle's outputs. After a stall the tick skips to the next slot on that grid instead of running a catch-up
 //! burst. `relay_trace.rs` records which pass took each input.
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -35,6 +33,9 @@ pub enum IoError {
     /// A service.
     #[error(transparent)]
     Channel(#[from] shared_types::channel::ChannelError),
+    /// The relay's SCHED_FIFO priority or core pin failed under `--require-rt`.
+    #[error("relay thread: {0}")]
+    Realtime(#[from] crate::rt_setup::RtError),
     /// A port on a service.
     #[error("channel `{name}`: cannot create the {port}: {reason}")]
     Port {
@@ -98,7 +99,7 @@ const MAX_WAKES_PER_TICK: u32 = 16;
 /// The relay's period when the cycle has not said its deadline yet (ns).
 pub(crate) const PERIOD_NS: u64 = 1_000_000;
 
-/// The relay's next tick after `now`: `lead_ns` ([`LEAD_NS`], or the poll window) before a deadline on the cycle's grid
+/// The relay's next tick after `now`: `lead_ns` ([`LEAD_NS`]) before a deadline on the cycle's grid
 /// (`cycle_deadline` and whole periods from it), the first still ahead. After a stall, slots
 /// that passed are skipped, never run in a burst; before the cycle's first deadline, one period.
 pub fn next_tick(cycle_deadline: Stamp, now: Stamp, period_ns: u64, lead_ns: u64) -> Stamp {
@@ -120,10 +121,10 @@ pub struct RelaySetup {
     /// Pinned to this core (best effort): `[realtime] relay_core`, else the cycle's. Off the
     /// cycle's core a fix published just before a deadline is pushed while the cycle's core
     /// handles its timer; the scan poll then spins where perception is not pinned (issue #17).
-    /// The poll window only belongs on the cycle's core when it is isolated (`relay_poll.rs`).
     pub core: Option<usize>,
-    /// The poll window (ns, 0: off); see [`spawn`].
-    pub poll_window_ns: u64,
+    /// `--require-rt`: a priority or pin that fails stops [`spawn`] with an error instead of a
+    /// warning (a relay on the wrong core delays every input by up to a period).
+    pub require: bool,
     /// The longest scan poll (ns), `[realtime] scan_poll_cap_us`.
     pub scan_poll_cap_ns: u64,
     /// The least time between two scan polls' starts (ns), `[realtime] scan_poll_gap_us`.
@@ -136,17 +137,10 @@ pub struct RelayThread {
     handle: Option<JoinHandle<()>>,
 }
 
-/// Opens all ports on a new thread (SCHED_FIFO at `priority` when given, best effort) and
-/// returns once they exist or failed. Configure time.
-///
-/// `poll_window_ns` > 0: the tick comes that long before the deadline and, after its work, the
-/// relay polls the pose-fix, safety and command subscribers until the cycle has run (its
-/// deadline advances), so an input published up to the cycle's read reaches it (issue #17).
-/// That busy wait costs about `poll_window_ns` + the cycle's wake latency and compute of one
-/// core per period. 0: no polling (inputs between the tick and the read wait a cycle unless
-/// the event wake is quick enough).
+/// Opens all ports on a new thread (SCHED_FIFO at `priority` and pinned to `core` when given:
+/// best effort, or required with `require`) and returns once they exist or failed. Configure time.
 pub fn spawn(prefix: &str, with_motor: bool, setup: RelaySetup) -> Result<(CycleSide, RelayThread), IoError> {
-    let RelaySetup { priority, core, poll_window_ns, scan_poll_cap_ns, scan_poll_gap_ns } = setup;
+    let RelaySetup { priority, core, require, scan_poll_cap_ns, scan_poll_gap_ns } = setup;
     let (command_tx, command) = ring(64, Command::default());
     let (path_tx, path) = ring(2, TimedPath::EMPTY);
     let (pose_fix_tx, pose_fix) = ring(64, PoseFix::default());
@@ -175,22 +169,15 @@ pub fn spawn(prefix: &str, with_motor: bool, setup: RelaySetup) -> Result<(Cycle
     };
     let stop = Arc::new(AtomicBool::new(false));
     let deadline = next_deadline.clone();
-    let lead_ns = if poll_window_ns > 0 { poll_window_ns } else { LEAD_NS };
+    let lead_ns = LEAD_NS;
     let (ready_tx, ready_rx) = mpsc::channel();
     let (prefix, thread_stop) = (prefix.to_string(), stop.clone());
     let handle = std::thread::Builder::new()
         .name("rt-loop-relay".into())
         .spawn(move || {
-            if let Some(p) = priority {
-                let param = libc::sched_param { sched_priority: p };
-                // SAFETY: valid param, calling thread. Failure leaves it at normal priority.
-                unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
-            }
-            if let Some(core) = core {
-                // Best effort, like the priority: unpinned it still works, only less well.
-                if let Err(e) = crate::rt_setup::pin(core) {
-                    tracing::warn!("relay thread (`[realtime] relay_core` or `core` {core}): {e}; it runs unpinned");
-                }
+            if let Err(e) = relay_realtime(priority, core, require) {
+                let _ = ready_tx.send(Err(e));
+                return;
             }
             let ports = match open_ports(&prefix, with_motor) {
                 Ok(p) => p,
@@ -213,9 +200,6 @@ pub fn spawn(prefix: &str, with_motor: bool, setup: RelaySetup) -> Result<(Cycle
                     relay.trace.pass = (Via::Tick, now);
                     ports.receive(&mut relay);
                     ports.send(&mut relay);
-                    if poll_window_ns > 0 {
-                        ports.poll_until_read(&mut relay);
-                    }
                     tick = next_tick(deadline.get(), Stamp::now(), PERIOD_NS, lead_ns);
                     wakes = 0;
                     continue;
@@ -263,6 +247,32 @@ pub fn spawn(prefix: &str, with_motor: bool, setup: RelaySetup) -> Result<(Cycle
     }
 }
 
+/// The relay thread's SCHED_FIFO `priority` and `core` pin (calling thread): a failure is a
+/// warning (unpinned or at normal priority it still works, only less well), or with `require`
+/// (`--require-rt`) the error.
+fn relay_realtime(priority: Option<i32>, core: Option<usize>, require: bool) -> Result<(), IoError> {
+    if let Some(p) = priority {
+        let param = libc::sched_param { sched_priority: p };
+        // SAFETY: valid param, calling thread. Failure leaves it at normal priority.
+        if unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) } != 0 {
+            let e = crate::rt_setup::RtError { step: "SCHED_FIFO", reason: format!("priority {p}: {}", std::io::Error::last_os_error()) };
+            if require {
+                return Err(e.into());
+            }
+            tracing::warn!("relay thread: {e}; it runs at normal priority");
+        }
+    }
+    if let Some(core) = core {
+        if let Err(e) = crate::rt_setup::pin(core) {
+            if require {
+                return Err(e.into());
+            }
+            tracing::warn!("relay thread (`[realtime] relay_core` or `core` {core}): {e}; it runs unpinned");
+        }
+    }
+    Ok(())
+}
+
 impl RelayThread {
     /// Sends what is queued and stops the thread (not real-time: joins).
     pub fn finish(&mut self) {
@@ -295,8 +305,6 @@ mod tests {
         assert_eq!(next_tick(d, slot, ms, LEAD_NS), slot.add_nanos(ms));
         // 50 ms behind after a stall: the next slot ahead, not fifty in a burst.
         assert_eq!(next_tick(d, d.add_nanos(50 * ms + ms / 2), ms, LEAD_NS), slot.add_nanos(51 * ms));
-        // A poll window of 300 µs leads by that much instead.
-        assert_eq!(next_tick(d, Stamp::from_nanos(d.nanos - 400_000), ms, 300_000), Stamp::from_nanos(d.nanos - 300_000));
         // Before the cycle's first deadline: one period from now.
         assert_eq!(next_tick(Stamp::ZERO, d, ms, LEAD_NS), d.add_nanos(ms));
     }

@@ -1,5 +1,5 @@
-//! How the relay waits and polls (issue #17): the `ppoll` on `robot/rt_wake`, the scan poll and
-//! the old poll window. Split from `relay.rs`, which owns the ports and the loop.
+//! How the relay waits and polls (issue #17): the `ppoll` on `robot/rt_wake` and the scan poll.
+//! Split from `relay.rs`, which owns the ports and the loop.
 //!
 //! The scan poll. An event wake costs δ ≈ 40–85 µs on the VM from a fix's send to the relay
 //! running (iceoryx2's `notify()` alone takes 47–64 µs), so a fix sent in the last δ before the
@@ -19,10 +19,11 @@
 //! (in the ring 9–11 µs after publishing) missed their cycle, all published in the ~50 µs before
 //! its wake: around each deadline that vCPU ran the cycle's timer, not the spinning relay.
 //!
-//! Why the old always-on poll window (`relay_poll_window_us`) made p99 worse here: it spun
-//! 200 µs of every 1 ms under SCHED_FIFO on core 1 of two, so a perception thread the scheduler
-//! had put on core 1 could not run (and publish) until the window ended, i.e. after the cycle
-//! read: the fix it was about to publish missed that cycle, and one fifth of core 1 was gone.
+//! No always-on poll window before each deadline (`relay_poll_window_us` until session 9): on the
+//! cycle's core it starved perception and made p99 worse, and with the relay on its own core the
+//! fixes still late were all sent after the cycle had run (perception, on the cycle's core, was
+//! preempted by the cycle's wake between its publish stamp and its send), so no relay poll could
+//! have taken them sooner (rt-loop/README.md, issue #17).
 
 use iceoryx2::prelude::*;
 use shared_types::channels::rt_wake;
@@ -156,28 +157,6 @@ impl Ports {
         // The fix's and verdict's notifications were for what this poll took.
         let _ = self.take_wakes();
         tick
-    }
-
-    /// The poll window: takes pose fixes, safety verdicts and commands as they come until the
-    /// cycle has run past the deadline the tick was for (at most half a period after it, should
-    /// the cycle stall), so one published before the cycle reads is not left for the next tick.
-    /// Still the only poll that takes stop commands (they come from `robot`, not with a scan),
-    /// for an isolated core only (module doc).
-    pub(crate) fn poll_until_read(&self, r: &mut RelaySide) {
-        let d = r.deadline.get();
-        if d.is_zero() {
-            return;
-        }
-        let cap = d.add_nanos(PERIOD_NS / 2);
-        r.trace.pass = (Via::Poll, Stamp::now());
-        while r.deadline.get() == d && Stamp::now() < cap {
-            self.receive_inputs(r);
-            core::hint::spin_loop();
-        }
-        // What the notifications announced was taken here: drain them (then a last look, for one
-        // that came between), or the next wait returns at once.
-        let _ = self.wake.try_wait(|_| {});
-        self.receive_inputs(r);
     }
 }
 

@@ -64,17 +64,15 @@ pub fn report(records: &[TraceRecord], cycles: &[CycleTimes]) -> String {
         let via = |set: &[&Judged], v: Via| set.iter().filter(|j| j.rec.via == v).count();
         let _ = writeln!(
             out,
-            "{name}: {} traced, {} pushed after their cycle woke ({:.1} %); taken by tick/wake/poll/scan poll: all {}/{}/{}/{}, missed {}/{}/{}/{}",
+            "{name}: {} traced, {} pushed after their cycle woke ({:.1} %); taken by tick/wake/scan poll: all {}/{}/{}, missed {}/{}/{}",
             all.len(),
             missed.len(),
             100.0 * missed.len() as f64 / all.len().max(1) as f64,
             via(&all, Via::Tick),
             via(&all, Via::Wake),
-            via(&all, Via::Poll),
             via(&all, Via::Scan),
             via(&missed, Via::Tick),
             via(&missed, Via::Wake),
-            via(&missed, Via::Poll),
             via(&missed, Via::Scan)
         );
         if all.is_empty() {
@@ -108,6 +106,12 @@ pub fn report(records: &[TraceRecord], cycles: &[CycleTimes]) -> String {
             "  missed: pass began before the cycle woke {began_before} (the relay's work or the cycle's preemption of it); began after the cycle's compute end {behind} (woke behind the cycle); between {}",
             missed.len() - began_before - behind
         );
+        // Pushed only after the cycle had run: the input reached the relay after the cycle (its
+        // publisher, on the cycle's core, was preempted by the cycle's wake between its stamp and
+        // its send); no relay pass could have taken it sooner.
+        let after: Vec<f64> = missed.iter().filter(|j| j.rec.pushed >= j.cycle.compute_end).map(|j| us(j.rec.pushed, j.cycle.compute_end)).collect();
+        let to_deadline: Vec<f64> = missed.iter().map(|j| us(j.rec.publish, j.cycle.deadline)).collect();
+        let _ = writeln!(out, "  missed: pushed after the cycle's compute end {} (by {}); publish − that cycle's deadline {}", after.len(), spread(&after), spread(&to_deadline));
         let mut buckets = [0usize; 6];
         for b in &slack {
             let k = [10.0, 20.0, 30.0, 50.0, 100.0].iter().filter(|edge| b >= edge).count();

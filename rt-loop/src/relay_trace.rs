@@ -43,8 +43,6 @@ pub enum Via {
     Tick,
     /// Woken by `robot/rt_wake`.
     Wake,
-    /// Its poll window just before the cycle reads.
-    Poll,
     /// Its scan poll, between a scan's start and its verdict (`relay_poll.rs`).
     Scan,
 }
@@ -58,8 +56,8 @@ pub struct TraceRecord {
     pub seq: u64,
     /// Its publish stamp (a command's stamp).
     pub publish: Stamp,
-    /// When the relay's pass that took it began (the tick's start, the wait's return, the poll
-    /// window's start).
+    /// When the relay's pass that took it began (the tick's start, the wait's return, the scan
+    /// poll's start).
     pub pass_start: Stamp,
     /// When it was pushed into the cycle's ring.
     pub pushed: Stamp,

@@ -2,11 +2,16 @@
 //! `--timing-summary` JSON.
 
 use hdrhistogram::Histogram;
+use shared_types::Stamp;
 
 /// The histograms, in nanoseconds, 1 ns … 10 s at 3 significant digits.
 #[derive(Debug)]
 pub struct TimingStats {
     wake: Histogram<u64>,
+    /// The timer's own latency: the sleep's return − its target (the deadline − the wake spin).
+    timer: Histogram<u64>,
+    /// Cycles whose sleep returned after the deadline (the wake spin did not cover the timer).
+    timer_past_deadline: u64,
     compute: Histogram<u64>,
     /// Pose fix publish stamp → wake of the cycle that used it.
     fix_to_applied: Histogram<u64>,
@@ -37,6 +42,14 @@ pub struct Summary {
     pub wake_p999_us: f64,
     /// Maximum.
     pub wake_max_us: f64,
+    /// The timer's own latency (its return − the deadline − `wake_spin_us`) p50, µs: with the
+    /// wake spin on, what the spin absorbs (issue #17).
+    pub timer_wake_p50_us: f64,
+    /// p99.
+    pub timer_wake_p99_us: f64,
+    /// Cycles whose sleep returned after their deadline: the spin did not cover the timer's
+    /// latency (all cycles but early wakes when the spin is off).
+    pub timer_past_deadline: u64,
     /// Compute time (read → update → write) p50, µs.
     pub compute_p50_us: f64,
     /// p99.
@@ -98,6 +111,8 @@ impl TimingStats {
         let make = || Histogram::<u64>::new_with_bounds(1, 10_000_000_000, 3).map_err(|e| HistogramError(e.to_string()));
         Ok(TimingStats {
             wake: make()?,
+            timer: make()?,
+            timer_past_deadline: 0,
             compute: make()?,
             fix_to_applied: make()?,
             safety_to_applied: make()?,
@@ -114,6 +129,14 @@ impl TimingStats {
         self.wake.saturating_record(wake_latency_ns.max(1));
         self.compute.saturating_record(compute_ns.max(1));
         self.cycles += 1;
+    }
+
+    /// Records when the sleep before the cycle at `deadline` returned (`timer`), the wake spin
+    /// being `spin_ns`. Real-time safe.
+    pub fn record_timer(&mut self, timer: Stamp, deadline: Stamp, spin_ns: u64) {
+        let target = Stamp::from_nanos(deadline.nanos.saturating_sub(spin_ns));
+        self.timer.saturating_record(timer.nanos_since(target).max(1));
+        self.timer_past_deadline += u64::from(timer > deadline);
     }
 
     /// Records one input's latency, and whether a cycle that started after its publish stamp
@@ -139,6 +162,9 @@ impl TimingStats {
             wake_p99_us: us(self.wake.value_at_quantile(0.99)),
             wake_p999_us: us(self.wake.value_at_quantile(0.999)),
             wake_max_us: us(self.wake.max()),
+            timer_wake_p50_us: q(&self.timer, 0.5),
+            timer_wake_p99_us: q(&self.timer, 0.99),
+            timer_past_deadline: self.timer_past_deadline,
             compute_p50_us: us(self.compute.value_at_quantile(0.5)),
             compute_p99_us: us(self.compute.value_at_quantile(0.99)),
             compute_max_us: us(self.compute.max()),
@@ -177,6 +203,14 @@ mod tests {
         assert!((s.wake_p99_us - 990.0).abs() < 1.0, "{s:?}");
         assert!((s.wake_max_us - 1000.0).abs() < 1.0, "{s:?}");
         assert!((s.compute_p99_us - 5.0).abs() < 0.01, "{s:?}");
+        let d = Stamp::from_nanos(1_000_000_000);
+        // Spin 50 µs: a timer 20 µs after its target is 30 µs before the deadline (covered), one
+        // 70 µs after it is 20 µs past the deadline.
+        t.record_timer(Stamp::from_nanos(d.nanos - 30_000), d, 50_000);
+        t.record_timer(Stamp::from_nanos(d.nanos + 20_000), d, 50_000);
+        let s = t.summary();
+        assert_eq!(s.timer_past_deadline, 1, "{s:?}");
+        assert!((s.timer_wake_p50_us - 20.0).abs() < 0.1 && (s.timer_wake_p99_us - 70.0).abs() < 0.1, "{s:?}");
         assert_eq!((s.pose_fixes, s.stops, s.pose_fix_to_applied_p99_us), (0, 0, 0.0), "nothing recorded: zeros");
         t.input(Input::Stop, 300_000, false);
         t.input(Input::PoseFix, 800_000, true);

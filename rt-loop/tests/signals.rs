@@ -127,3 +127,31 @@ fn require_rt_refuses_what_best_effort_warns_about() {
     assert_eq!(lenient.status.code(), Some(0), "{stderr}");
     assert!(stderr.contains("pin core") && stderr.contains("best-effort"), "{stderr}");
 }
+
+#[test]
+fn require_rt_refuses_a_relay_that_cannot_be_pinned() {
+    // The cycle's core exists; the relay's (1023) does not: best effort warns and runs the relay
+    // unpinned, `--require-rt` must refuse to start (issue #17).
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(repo_configs_dir().join("rt-loop.toml")).unwrap().replace("relay_core = 0 ", "relay_core = 1023 ");
+    assert!(text.contains("relay_core = 1023 "), "fixture: no relay_core line");
+    let config = dir.path().join("rt-loop.toml");
+    std::fs::write(&config, text).unwrap();
+    let run = |extra: &[&str]| {
+        Process::new(env!("CARGO_BIN_EXE_rt-loop"))
+            .args(["--config", config.to_str().unwrap(), "--robot", repo_configs_dir().join("robot.toml").to_str().unwrap()])
+            .args(["--prefix", &format!("rt_require_relay_{}", std::process::id()), "--motor", "null", "--duration", "0.1"])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let strict = run(&["--require-rt"]);
+    let stderr = String::from_utf8_lossy(&strict.stderr);
+    assert_eq!(strict.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("relay thread: real-time setup: pin core") && stderr.contains("1023"), "{stderr}");
+    assert!(!stderr.contains("rt-loop: ready") && !String::from_utf8_lossy(&strict.stdout).contains("rt-loop: ready"), "{stderr}");
+    let lenient = run(&[]);
+    let stderr = String::from_utf8_lossy(&lenient.stderr);
+    assert_eq!(lenient.status.code(), Some(0), "{stderr}");
+    assert!(stderr.contains("relay thread") && stderr.contains("1023") && stderr.contains("runs unpinned"), "{stderr}");
+}

@@ -97,10 +97,18 @@ fn out_of_range_value_is_named_with_its_line() {
     let e = parse_as::<RtLoopConfig>("rt-loop.toml", &bad);
     assert_eq!(e.key.as_deref(), Some("realtime.priority"), "{e}");
 
-    let bad = replace(&text, "relay_poll_window_us = 0 ", "relay_poll_window_us = 900 ");
+    // A fifth of the 1 ms period at most; negative is not a number of µs.
+    let bad = replace(&text, "wake_spin_us = ", "wake_spin_us = 201 #");
     let e = parse_as::<RtLoopConfig>("rt-loop.toml", &bad);
-    assert_eq!(e.key.as_deref(), Some("realtime.relay_poll_window_us"), "{e}");
-    assert!(e.reason.contains("0 (off) or in 50…500"), "{e}");
+    assert_eq!(e.key.as_deref(), Some("realtime.wake_spin_us"), "{e}");
+    assert!(e.reason.contains("at most a fifth of the cycle period (200 µs), got 201"), "{e}");
+    let bad = replace(&text, "wake_spin_us = ", "wake_spin_us = -5 #");
+    let e = parse_as::<RtLoopConfig>("rt-loop.toml", &bad);
+    assert!(e.to_string().contains("wake_spin_us"), "{e}");
+    // The removed poll window is refused by name, not ignored.
+    let bad = replace(&text, "wake_spin_us = ", "relay_poll_window_us = 200\nwake_spin_us = ");
+    let e = parse_as::<RtLoopConfig>("rt-loop.toml", &bad);
+    assert!(e.to_string().contains("relay_poll_window_us"), "{e}");
 
     let bad = replace(&text, "scan_poll_cap_us = 5000 ", "scan_poll_cap_us = 50 ");
     let e = parse_as::<RtLoopConfig>("rt-loop.toml", &bad);

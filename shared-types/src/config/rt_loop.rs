@@ -165,12 +165,12 @@ pub struct Realtime {
     pub lock_memory: bool,
     /// Hold `/dev/cpu_dma_latency` at 0 while running.
     pub cpu_dma_latency: bool,
-    /// The relay's poll window (µs, 0 = off): it ticks this long before each deadline and then
-    /// polls the pose-fix, safety and command subscribers until the cycle has run, so an input
-    /// published up to the cycle's read is used by that cycle (issue #17). Costs about this
-    /// plus the cycle's wake latency of one core per period.
+    /// The cycle's wake spin (µs, 0 = off): it sleeps until this long before each deadline and
+    /// busy-waits on CLOCK_MONOTONIC for the rest, so it starts within a few µs of the deadline
+    /// although the VM's timer wakes it tens of µs late (issue #17). Costs this much of the
+    /// cycle's core per period.
     #[serde(default)]
-    pub relay_poll_window_us: u64,
+    pub wake_spin_us: u64,
     /// Core to pin the relay thread to; absent: the cycle's `core`. On a 2-core robot the other
     /// core, with perception pinned to the cycle's (`[threads] cores` of perception.toml): then
     /// a fix published just before a deadline is pushed by a core that is not busy with the
@@ -285,13 +285,12 @@ impl Validate for RtLoopConfig {
         p.positive("safety.verdict_max_age_s", s.verdict_max_age_s);
         // Longer than a second of driving blind is not a deadman any more.
         p.in_range("manual.deadman_s", self.manual.deadman_s, 0.01, 1.0);
-        // Under 50 µs the tick's own wake latency outlasts the window; over half a period the
-        // relay spins more than it sleeps.
-        let w = self.realtime.relay_poll_window_us;
-        if w != 0 && !(50..=500).contains(&w) {
-            p.push("realtime.relay_poll_window_us", format!("must be 0 (off) or in 50…500, got {w}"));
-        }
         let rt = &self.realtime;
+        // Over a fifth of the period the spin takes more of the core than the cycle's timer
+        // latency could ever need (p99 60–110 µs on the VM, issue #17).
+        if rt.wake_spin_us.saturating_mul(5_000) > (1e9 / self.cycle.rate_hz.max(1.0)) as u64 {
+            p.push("realtime.wake_spin_us", format!("must be 0 (off) or at most a fifth of the cycle period ({:.0} µs), got {}", 2e5 / self.cycle.rate_hz.max(1.0), rt.wake_spin_us));
+        }
         // Under 100 µs the poll ends before a scan's outputs could come; over 20 ms (a fifth of
         // a lidar period) it is no longer a poll for one scan.
         if !(100..=20_000).contains(&rt.scan_poll_cap_us) {
