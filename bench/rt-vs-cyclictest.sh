@@ -66,9 +66,15 @@ measure() {
     rt_p99="$(jq -r '.wake_p99_us' "$WORK/rt-$label.json")"
     ct_p99="$(hist_p99 "$WORK/ct-$label.hist")"
     ratio="$(awk -v a="$rt_p99" -v b="$ct_p99" 'BEGIN { if (b + 0 > 0) printf "%.2f", a / b; else print "n/a" }')"
-    printf '%-6s load %-15s rt-loop wake p99 %8.1f µs (max %8.1f, overruns %s of %s)   cyclictest p99 %6s µs   ratio %s\n' \
+    # With `[realtime] wake_spin_us` on, rt-loop's wake is after its spin; its timer's own latency
+    # (the sleep's return − its target) is what cyclictest measures, so both are printed.
+    local timer_p99 timer_ratio
+    timer_p99="$(jq -r '.timer_wake_p99_us' "$WORK/rt-$label.json")"
+    timer_ratio="$(awk -v a="$timer_p99" -v b="$ct_p99" 'BEGIN { if (b + 0 > 0) printf "%.2f", a / b; else print "n/a" }')"
+    printf '%-6s load %-15s rt-loop wake p99 %8.1f µs (max %8.1f, overruns %s of %s; timer p99 %6.1f µs, past deadline %s)   cyclictest p99 %6s µs   ratio %s (timer %s)\n' \
         "$label" "$load" "$rt_p99" "$(jq -r '.wake_max_us' "$WORK/rt-$label.json")" \
-        "$(jq -r '.overruns' "$WORK/rt-$label.json")" "$(jq -r '.cycles' "$WORK/rt-$label.json")" "$ct_p99" "$ratio"
+        "$(jq -r '.overruns' "$WORK/rt-$label.json")" "$(jq -r '.cycles' "$WORK/rt-$label.json")" \
+        "$timer_p99" "$(jq -r '.timer_past_deadline' "$WORK/rt-$label.json")" "$ct_p99" "$ratio" "$timer_ratio"
 }
 
 measure quiet
