@@ -317,7 +317,7 @@ const SPIN_CAP_NS: u64 = 50_000;
 /// wake), or `None` when a signal interrupted the sleep or set `stop` during the spin.
 ///
 /// Why spin (issue #17): on this VM `clock_nanosleep` returns p50 ~25 µs and p99 60–110 µs after
-/// its deadline (the host's timer path), and publish → applied is measured to the cycle's wake, so
+/// its deadline (the VM's timer path), and publish → applied is measured to the cycle's wake, so
 /// a fix published just after a cycle read its rings waited a period plus that latency: p99 just
 /// over 1 ms. Waking `spin_ns` early and spinning starts the cycle within ~1 µs of its deadline
 /// whenever the timer's latency is below `spin_ns`; above it the cycle starts at the timer's wake,

@@ -9,8 +9,8 @@
 //! a scan started it polls for that scan's fix and verdict until they came (the scan poll,
 //! `relay_poll.rs`); and it ticks once per period [`LEAD_NS`] before the cycle's next deadline
 //! (the cycle publishes it), taking everything else (commands, plans, encoders) and sending the
-//! cycle's outputs. After a stall the tick skips to the next slot on that grid instead of running a catch-up
-//! burst. `relay_trace.rs` records which pass took each input.
+//! cycle's outputs. After a stall the tick skips to the next slot on that grid instead of
+//! running a catch-up burst. `relay_trace.rs` records which pass took each input.
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{mpsc, Arc};
