@@ -16,6 +16,7 @@ mod setup;
 mod soak;
 mod summary;
 mod teleop;
+mod teleop_script;
 mod trace;
 
 use std::process::ExitCode;

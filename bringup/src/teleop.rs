@@ -134,27 +134,12 @@ pub fn teleop_command(prefix: &str, args: &TeleopArgs) -> Result<()> {
     let mut link = Link::open(prefix)?;
     let period = Duration::from_secs_f64(1.0 / args.rate);
     let result = match &script {
-        Some(steps) => drive_script(&mut link, steps, period),
+        Some(steps) => crate::teleop_script::drive_script(&mut link, prefix, steps, period),
         None => drive_keyboard(&mut link, args, period),
     };
     // Whatever happened, leave the robot stopped (Manual → Waiting, neutral at once).
     let stopped = link.send(CommandKind::Stop, Pose2::default());
     result.and(stopped)
-}
-
-fn drive_script(link: &mut Link, steps: &[ScriptStep], period: Duration) -> Result<()> {
-    let start = Instant::now();
-    let mut next = start;
-    let mut sent = 0u64;
-    while let Some((v, w)) = script_speed(steps, start.elapsed().as_secs_f64()) {
-        link.send_teleop(v, w)?;
-        sent += 1;
-        next += period;
-        std::thread::sleep(next.saturating_duration_since(Instant::now()));
-    }
-    let state = latest(&link.status)?.and_then(|s| RunState::from_u8(s.run_state)).map_or("?", RunState::name);
-    println!("teleop script done: {sent} commands in {:.1} s; rt-loop state {state}", start.elapsed().as_secs_f64());
-    Ok(())
 }
 
 /// Puts the terminal back however the keyboard loop ends.
