@@ -10,14 +10,15 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
-use shared_types::channels::CommandKind;
+use shared_types::channels::{safety::flags, CommandKind};
 use shared_types::config::{self, RobotConfig, RtLoopConfig};
-use shared_types::{stop_signal, Pose2};
+use shared_types::geometry::wrap_angle;
+use shared_types::{stop_signal, Pose2, Stamp};
 use sim::scenario::Scenario;
 
 use crate::binaries;
 use crate::children::{describe, ChildProc};
-use crate::link::Link;
+use crate::link::{drain, latest, Link};
 use crate::record;
 use crate::setup::fresh_log_dir;
 
@@ -121,6 +122,7 @@ fn launch_and_wait(prefix: &str, args: &RecordArgs, dir: &Path, scenario: &Optio
     // The map frame is the start pose (the scenario's, or the origin on the robot).
     let mut link = Link::open(prefix)?;
     link.send(CommandKind::SetInitialPose, start)?;
+    wait_mapping_at(&link, start, children)?;
     println!("robot map record: mapping on prefix `{prefix}`, recording to {}; drive with `robot --prefix {prefix} teleop`, Ctrl-C ends", args.output.display());
     let started = Instant::now();
     while !stop_signal::requested() {
@@ -135,4 +137,45 @@ fn launch_and_wait(prefix: &str, args: &RecordArgs, dir: &Path, scenario: &Optio
         std::thread::sleep(Duration::from_millis(50));
     }
     Ok(())
+}
+
+/// Waits until rt-loop carries the initial pose `start` and perception has matched a scan taken
+/// after that, so a drive begun on the "mapping" line never starts from the model pose of before
+/// (issue 12: scans stamped in between went into the recording at the origin, 1.1 m off).
+fn wait_mapping_at(link: &Link, start: Pose2, children: &mut [ChildProc]) -> Result<()> {
+    const WAIT: Duration = Duration::from_secs(20);
+    let began = Instant::now();
+    let mut applied: Option<Stamp> = None;
+    loop {
+        if applied.is_none() {
+            if let Some(s) = latest(&link.status)? {
+                // At rest rt-loop sets the model exactly; 1 mm / 1 mrad is float noise.
+                if s.pose_in_map.distance_to(&start) <= 1e-3 && wrap_angle(s.pose_in_map.theta - start.theta).abs() <= 1e-3 {
+                    applied = Some(s.stamp);
+                }
+            }
+        }
+        if let Some(t) = applied {
+            let mut matched = false;
+            drain(&link.safety, |h| matched |= h.scan_stamp > t && h.flags & flags::LOCALIZED != 0)?;
+            if matched {
+                return Ok(());
+            }
+        }
+        for child in children.iter_mut() {
+            if let Some(status) = child.exited() {
+                bail!("{} died ({}) before mapping began\n{}", child.name, describe(status), child.log_tail());
+            }
+        }
+        if began.elapsed() > WAIT {
+            match applied {
+                None => bail!("rt-loop did not take the initial pose {start:?} within {} s (robot/status)", WAIT.as_secs()),
+                Some(_) => {
+                    tracing::warn!("perception matched no scan within {} s of the initial pose; recording anyway (is the lidar seeing anything?)", WAIT.as_secs());
+                    return Ok(());
+                }
+            }
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
 }

@@ -9,7 +9,8 @@
 //! Only the two active submaps are kept, so memory stays bounded however long the drive.
 
 use shared_types::config::{PerceptionConfig, RobotConfig};
-use shared_types::Pose2;
+use shared_types::geometry::wrap_angle;
+use shared_types::{Pose2, Stamp};
 
 use crate::localize::{filtered_points, ScanGeometry, TooCloseVerdict, TooCloseZone};
 use crate::slam::field::Field;
@@ -155,6 +156,50 @@ impl Mapper {
     }
 }
 
+/// rt-loop's model pose at the operator's initial pose ±this (m, rad) is the pose applied: at
+/// rest rt-loop sets the model exactly (`Model::set_pose`), so anything farther is from before.
+const APPLIED_TOLERANCE: f64 = 1e-3;
+/// rt-loop's odometry stamped this long after an initial pose without it: rt-loop refused the
+/// pose (it only takes one at rest); mapping goes on in rt-loop's frame.
+const APPLIED_WAIT_S: f64 = 1.0;
+
+/// Which of rt-loop's odometry carries the operator's initial pose (issue 12). A
+/// `SetInitialPose` reaches perception and rt-loop at about the same time, and rt-loop applies it
+/// at its next cycle: odometry stamped before that, drained by perception after the command,
+/// still carries the old model pose, and a scan stamped in between would get it as its guess
+/// (an e2e drive's first scans sat at the origin, 1.1 m from the start, and the map and the
+/// local frame were drawn that far off). So after an initial pose the history takes odometry
+/// only from the first sample at that pose; scans stamped before it get no guess.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct InitialPoseGate {
+    pending: Option<(Pose2, Stamp)>,
+}
+
+impl InitialPoseGate {
+    /// The operator sent `pose` at `stamp`: hold odometry back until rt-loop carries it.
+    pub fn set(&mut self, pose: Pose2, stamp: Stamp) {
+        self.pending = Some((pose, stamp));
+    }
+
+    /// Whether rt-loop's odometry sample (`stamp`, `pose`) may enter the history.
+    pub fn admit(&mut self, stamp: Stamp, pose: Pose2) -> bool {
+        let Some((wanted, sent)) = self.pending else { return true };
+        let applied = pose.distance_to(&wanted) <= APPLIED_TOLERANCE && wrap_angle(pose.theta - wanted.theta).abs() <= APPLIED_TOLERANCE;
+        if applied || (stamp > sent && stamp.secs_since(sent) > APPLIED_WAIT_S) {
+            if !applied {
+                tracing::warn!("rt-loop did not take the initial pose {wanted:?} within {APPLIED_WAIT_S} s (it takes one only at rest): mapping in its frame at {pose:?}");
+            }
+            self.pending = None;
+        }
+        self.pending.is_none()
+    }
+
+    /// Whether odometry is being held back.
+    pub fn waiting(&self) -> bool {
+        self.pending.is_some()
+    }
+}
+
 /// One point per voxel of edge `edge`, points beyond `range` dropped.
 fn voxel(points: &[[f64; 2]], edge: f64, range: f64) -> Vec<[f64; 2]> {
     let mut seen = std::collections::HashSet::with_capacity(points.len());
@@ -247,5 +292,31 @@ mod tests {
         let blind = vec![0u16; 682];
         assert!(mapper.process(&blind, &geometry, Pose2::new(2.0, 1.5, 0.0)).pose_fix.is_none());
         assert!(mapper.check_only(&room_scan(Pose2::new(0.2, 1.5, 0.0), &geometry, 682), &geometry).is_some());
+    }
+    #[test]
+    fn odometry_from_before_the_initial_pose_is_held_back() {
+        use crate::odom_history::OdomHistory;
+        let ms = |m: u64| Stamp { nanos: 1_000_000_000 + m * 1_000_000 };
+        let start = Pose2::new(0.5, 1.0, std::f64::consts::FRAC_PI_4);
+        let (mut gate, mut history) = (InitialPoseGate::default(), OdomHistory::new(2.0));
+        // The command at 10 ms; perception clears its history and drains odometry afterwards:
+        // rt-loop's samples up to 12 ms still carry the old pose (it applied the pose at 13 ms).
+        gate.set(start, ms(10));
+        history.clear();
+        for m in 5..=20 {
+            let pose = if m < 13 { Pose2::default() } else { start };
+            if gate.admit(ms(m), pose) {
+                history.push(ms(m), pose);
+            }
+        }
+        assert!(!gate.waiting());
+        // A scan stamped at 11 ms has no model pose (neither the old one nor a made-up one) …
+        assert_eq!(history.at(ms(11), 0.2), None);
+        // … and one stamped after the pose was applied has it exactly.
+        assert_eq!(history.at(ms(15), 0.2), Some(start));
+        // rt-loop refusing the pose (driving): after 1 s of its odometry, its own frame.
+        gate.set(start, ms(30));
+        assert!(!gate.admit(ms(500), Pose2::new(2.0, 0.0, 0.0)));
+        assert!(gate.admit(ms(1031), Pose2::new(2.0, 0.0, 0.0)));
     }
 }

@@ -12,7 +12,7 @@ use std::time::Duration;
 use anyhow::Result;
 use iceoryx2::prelude::*;
 use perception::lidar::{LidarDriver, LidarState};
-use perception::mapping::Mapper;
+use perception::mapping::{InitialPoseGate, Mapper};
 use perception::odom_history::OdomHistory;
 use perception::pipeline::ScanResult;
 use shared_types::channel::open;
@@ -38,6 +38,7 @@ pub(super) fn run(args: &Args, config: &PerceptionConfig, robot: &RobotConfig) -
     let stop = Arc::new(AtomicBool::new(false));
     let events = spawn_lidar(LidarDriver::new(lidar.clone()), stop.clone())?;
     let mut history = OdomHistory::new(HISTORY_S);
+    let mut gate = InitialPoseGate::default();
     let mut lidar_ok = false;
     let mut ready = false;
     let mut last_flags = flags::MAPPING;
@@ -52,13 +53,18 @@ pub(super) fn run(args: &Args, config: &PerceptionConfig, robot: &RobotConfig) -
         };
         while let Some(sample) = odometry.receive()? {
             let o = sample.payload();
-            history.push(o.stamp, o.pose_in_map);
+            if gate.admit(o.stamp, o.pose_in_map) {
+                history.push(o.stamp, o.pose_in_map);
+            }
         }
         while let Some(sample) = commands.receive()? {
-            if CommandKind::from_u32(sample.payload().kind) == Some(CommandKind::SetInitialPose) {
-                // The operator placed the robot: the local frame starts again there.
+            let c = sample.payload();
+            if CommandKind::from_u32(c.kind) == Some(CommandKind::SetInitialPose) && c.pose_in_map.is_finite() {
+                // The operator placed the robot: the local frame starts again there, from
+                // rt-loop's first odometry that carries the pose.
                 mapper.reset();
                 history.clear();
+                gate.set(c.pose_in_map, c.stamp);
             }
         }
         match event {
@@ -74,7 +80,8 @@ pub(super) fn run(args: &Args, config: &PerceptionConfig, robot: &RobotConfig) -
                 let picked = Stamp::now();
                 let scan_input = input(&scan, Default::default(), 0);
                 let mut result = ScanResult::default();
-                match history.at(scan.scan_stamp, MAX_EXTRAPOLATION_S) {
+                let guess = history.at(scan.scan_stamp, MAX_EXTRAPOLATION_S);
+                match guess {
                     Some(guess) => {
                         let mapped = mapper.process(scan_input.ranges_mm, &scan_input.geometry, guess);
                         result.too_close = mapped.too_close;
@@ -118,9 +125,12 @@ pub(super) fn run(args: &Args, config: &PerceptionConfig, robot: &RobotConfig) -
                     ..Safety::default()
                 })?;
                 last_flags = f;
-                let guess = result.pose_in_map;
-                fill_record(&mut record, &scan, guess, &result, picked);
-                out.scan.loan_uninit()?.write_payload(*record).send()?;
+                // A scan without a model pose is not published: its record would carry the
+                // origin as the pose it was taken at, and the recording would map it there.
+                if guess.is_some() {
+                    fill_record(&mut record, &scan, result.pose_in_map, &result, picked);
+                    out.scan.loan_uninit()?.write_payload(*record).send()?;
+                }
             }
             None => {}
         }
