@@ -38,8 +38,10 @@ const CAUGHT_UP: f64 = 0.995;
 const MAX_SAMPLE_GAP_S: f64 = 0.05;
 /// Heartbeats to see after a heartbeat fault before resetting it.
 const BEATS_BEFORE_RESET: u32 = 3;
-/// More heartbeat faults than this in one drive: perception is not keeping up; give up.
-const MAX_RESETS: u32 = 20;
+/// In a heartbeat fault with no heartbeat for this long, perception is gone, not starved: the
+/// drive ends with an error. (However many times it was starved before: on a loaded machine a
+/// drive was starved 21 times and, resumed each time, still drove its route.)
+const SILENT_S: f64 = 10.0;
 
 /// One `robot/odometry` sample as the clock needs it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -131,6 +133,7 @@ pub fn drive_script(link: &mut Link, prefix: &str, steps: &[ScriptStep], period:
     let mut samples = Vec::new();
     let (mut sent, mut resets, mut beats) = (0u64, 0u32, 0u32);
     let mut status = None;
+    let mut silent_since: Option<Instant> = None;
     let mut why: BTreeMap<&'static str, u32> = BTreeMap::new();
     let mut asked = script_speed(steps, 0.0).unwrap_or((0.0, 0.0));
     loop {
@@ -161,11 +164,14 @@ pub fn drive_script(link: &mut Link, prefix: &str, steps: &[ScriptStep], period:
                 }
                 // Perception was starved, not broken: once it beats again, reset and go on.
                 beats += fresh;
+                let silent = *silent_since.get_or_insert(now);
+                if fresh > 0 {
+                    silent_since = Some(now);
+                } else if now.duration_since(silent).as_secs_f64() > SILENT_S {
+                    bail!("rt-loop faulted (heartbeat_lost) at script t = {:.2} s and perception has not beaten for {SILENT_S} s: it is gone, the drive stops", clock.t);
+                }
                 if beats >= BEATS_BEFORE_RESET {
                     resets += 1;
-                    if resets > MAX_RESETS {
-                        bail!("rt-loop lost perception's heartbeat {resets} times: perception is not keeping up, the drive stops");
-                    }
                     tracing::warn!("rt-loop faulted (heartbeat_lost) at script t = {:.2} s; perception beats again: reset", clock.t);
                     link.send(CommandKind::Reset, Pose2::default())?;
                     beats = 0;
@@ -173,6 +179,7 @@ pub fn drive_script(link: &mut Link, prefix: &str, steps: &[ScriptStep], period:
             }
             _ => {
                 beats = 0;
+                silent_since = None;
                 link.send_teleop(speed.0, speed.1)?;
                 sent += 1;
             }

@@ -34,8 +34,9 @@ fn start_recorder(prefix: &str, mcap: &Path, log: &Path) -> Recorder {
         .current_dir(repo())
         .args(["--prefix", prefix, "map", "record", "configs/scenarios/thesis_a_to_b.toml", "--config-dir", "configs/fast", "-o"])
         .arg(mcap)
-        // A bound, in case the test dies before its SIGINT: the drive takes ~67 s.
-        .args(["--duration", "150"])
+        // A bound, in case the test dies before its SIGINT: the drive takes ~67 s, and up to
+        // about twice that on a loaded machine (the script waits out every stop).
+        .args(["--duration", "400"])
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::from(std::fs::File::create(log).unwrap()));
@@ -76,7 +77,7 @@ fn f(v: &serde_json::Value, key: &str) -> f64 {
 }
 
 #[test]
-#[ignore = "issue 12, session 8 (load 3-7): with the builder's millimetre refinement (slam/fine.rs) every fresh drive that drove the whole route met the map figure: occupied cells in true free space 1.24 / 1.42 / 1.23 % (coverage 96.3 / 97.5 / 96.8 %; session 7: 1.83-3.60 %), those 3 runs passed whole; the six kept drives re-built: 1.17-1.58 % (before 1.34-3.80 %). Not 3 passes in a row: of 7 fresh attempts 2 drives recorded their first scan before rt-loop applied the initial pose (map drawn 1.1 m off; the MCAP input now drops such scans, re-built: 3.00 % and 1.28 % with 2 refinement rounds, 1.27 / 1.22 % with the 4 now used for 2 cm maps), 1 drive stopped 1.3 m into the route (coverage 57 %, the thesis run then 0.83 m off: a teleop/recording problem, not the builder), 1 failed to start (cargo lock held by a parallel build)"]
+#[ignore = "issue 12, session 9 (load 12-18 on 2 cores): not reliable under load. Mended: the initial-pose race (perception takes odometry only once it carries the pose, publishes no scan without one; `robot map record` says mapping only after; test map_record_initial_pose), and a drive no longer stops silently: the session-8 drive that stopped 1.3 m in had a heartbeat fault (perception starved 0.43 s, rt-loop Manual -> Fault, teleop then refused) after a blind stop in the first turn; `robot teleop --script` now resets heartbeat faults, waits out every stop and counts them, and this test checks the drive reached the route's end. Left: with 9-21 stops per drive at this load (perception's heartbeat gaps 0.24-0.9 s while its scan work is p50 1.5 ms) the open-loop `t v w` script, even waiting out each stop by rt-loop's commanded motion, ends its first turn 7 degrees short (plant lag per restart) and the route bends (ended at 1.97, 2.29); it needs a driver closed on the pose, or a quieter machine. Final error: on the session-8 maps the built trajectory is 2.4-8.8 mm off the truth near B, on top of rt-loop's 6 mm goal tolerance (6-7 mm final error on the true map): 1.14 cm is that sum, not tracking"]
 fn drive_build_and_navigate_on_the_built_map() {
     for name in ["sim", "perception", "rt-loop"] {
         bin(name);
@@ -93,9 +94,12 @@ fn drive_build_and_navigate_on_the_built_map() {
     // 1. Record a scripted drive (teleop commands on robot/command, rt-loop's Manual state).
     let mut recorder = start_recorder(&prefix, &mcap, &dir.path().join("record.log"));
     let script = repo().join("tests/data/lab-mapping-drive.txt");
-    let teleop = robot(&["--prefix", &prefix, "teleop", "--script", script.to_str().unwrap()], Duration::from_secs(150));
+    let teleop = robot(&["--prefix", &prefix, "teleop", "--script", script.to_str().unwrap()], Duration::from_secs(360));
     let said = String::from_utf8_lossy(&teleop.stdout).into_owned() + &String::from_utf8_lossy(&teleop.stderr);
     assert!(said.contains("teleop script done"), "{said}");
+    // The driver's closing line counts the times rt-loop left Manual (a starved driver's
+    // deadman, a blind stand, a heartbeat fault) and the driver resumed where the script was.
+    eprintln!("teleop: {}", said.trim());
     // SIGINT: the recorder stops rt-loop first and closes the recording.
     unsafe { libc::kill(recorder.0.id() as libc::pid_t, libc::SIGINT) };
     let deadline = Instant::now() + Duration::from_secs(30);
@@ -109,9 +113,14 @@ fn drive_build_and_navigate_on_the_built_map() {
     assert!(status.success(), "robot map record: {status}: {}", std::fs::read_to_string(dir.path().join("record.log")).unwrap_or_default());
 
     // 2. Build at 2 cm.
-    let report = json(&robot(&["map", "build", mcap.to_str().unwrap(), "-o", built.to_str().unwrap(), "--resolution", "0.02", "--json"], Duration::from_secs(120)));
+    let report = json(&robot(&["map", "build", mcap.to_str().unwrap(), "-o", built.to_str().unwrap(), "--resolution", "0.02", "--json"], Duration::from_secs(300)));
     eprintln!("build: {} scans, {} loop closures", report["scans"], report["loop_closures"]);
     assert!(f(&report, "scans") > 400.0, "{report:#}");
+    // The whole route was driven: the drive ends by the shelf in the north-west (the script's
+    // end, on every complete drive 0.81-0.87, 4.31-4.32), not somewhere on the way.
+    let trajectory = std::fs::read_to_string(built.join("trajectory.txt")).unwrap();
+    let end: Vec<f64> = trajectory.lines().last().unwrap().split_whitespace().skip(1).take(2).map(|v| v.parse().unwrap()).collect();
+    assert!((end[0] - 0.85).hypot(end[1] - 4.32) < 0.25, "the drive ended at ({:.2}, {:.2}), not at the route's end (0.85, 4.32)", end[0], end[1]);
     let yaml = built.join("map.yaml");
 
     // 3. The built map against the true one, aligned by the true start pose.
