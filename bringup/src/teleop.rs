@@ -25,6 +25,11 @@ pub struct TeleopArgs {
     /// with a Stop.
     #[arg(long, value_name = "FILE")]
     pub script: Option<PathBuf>,
+    /// With `--script`: reset a `heartbeat_lost` fault once perception beats again, and drive
+    /// on (a scripted drive on a loaded machine). Off by default: a fault stops the script,
+    /// and a person decides whether the robot moves again.
+    #[arg(long, requires = "script")]
+    pub reset_heartbeat_faults: bool,
     /// Teleop commands per second (≥ 10: rt-loop's deadman is 0.3 s).
     #[arg(long, default_value_t = 20.0)]
     pub rate: f64,
@@ -134,7 +139,7 @@ pub fn teleop_command(prefix: &str, args: &TeleopArgs) -> Result<()> {
     let mut link = Link::open(prefix)?;
     let period = Duration::from_secs_f64(1.0 / args.rate);
     let result = match &script {
-        Some(steps) => crate::teleop_script::drive_script(&mut link, prefix, steps, period),
+        Some(steps) => crate::teleop_script::drive_script(&mut link, prefix, steps, period, args.reset_heartbeat_faults),
         None => drive_keyboard(&mut link, args, period),
     };
     // Whatever happened, leave the robot stopped (Manual → Waiting, neutral at once).

@@ -11,8 +11,10 @@
 //! So the script's clock ([`ScriptClock`]) starts when rt-loop enters Manual, and after an
 //! interruption it advances only as fast as rt-loop actually commands the script's motion
 //! (`robot/odometry`'s v, ω: the limiter's output), until rt-loop drives at the script's speed
-//! again. A fault for a lost heartbeat is reset once perception beats again; any other fault
-//! ends the drive with an error naming it. Every interruption is logged and counted in the
+//! again. A fault ends the drive with an error naming it; only with `--reset-heartbeat-faults` is
+//! a fault for a lost heartbeat reset once perception beats again (a scripted drive on a loaded
+//! machine, where perception was starved, not broken; never the default: a fault stops a drive
+//! until a person decides). Every interruption is logged and counted in the
 //! closing line.
 
 use std::collections::BTreeMap;
@@ -124,7 +126,7 @@ impl ScriptClock {
 }
 
 /// Drives `steps` at one teleop command per `period`; see the module docs.
-pub fn drive_script(link: &mut Link, prefix: &str, steps: &[ScriptStep], period: Duration) -> Result<()> {
+pub fn drive_script(link: &mut Link, prefix: &str, steps: &[ScriptStep], period: Duration, reset_heartbeat_faults: bool) -> Result<()> {
     let node = NodeBuilder::new().signal_handling_mode(SignalHandlingMode::Disabled).create::<ipc::Service>().context("cannot create the iceoryx2 node")?;
     let odometry = open::<_, Odometry>(&node, prefix)?.subscriber_builder().create().context("robot/odometry")?;
     let start = Instant::now();
@@ -159,7 +161,7 @@ pub fn drive_script(link: &mut Link, prefix: &str, steps: &[ScriptStep], period:
         asked = speed;
         match status {
             Some(s) if s.run_state == RunState::Fault as u8 => {
-                if s.reason != reason::HEARTBEAT_LOST {
+                if s.reason != reason::HEARTBEAT_LOST || !reset_heartbeat_faults {
                     bail!("rt-loop faulted ({}) at script t = {:.2} s: the drive cannot go on", reason::name(s.reason), clock.t);
                 }
                 // Perception was starved, not broken: once it beats again, reset and go on.
