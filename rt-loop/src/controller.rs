@@ -89,6 +89,12 @@ pub struct Controller {
     teleop: Teleop,
     /// Perception's newest too-close verdict (Manual refuses forward motion under it).
     too_close: bool,
+    /// Perception's newest `TURN_BLOCKED` flag: something inside the circle the corners sweep
+    /// turning in place (issue 17); turns in place and tight arcs are refused under it.
+    turn_blocked: bool,
+    /// Radius of that circle (m, the farthest footprint corner from `base`): an arc whose
+    /// radius is below it counts as a turn (see [`Controller::turning`]).
+    turn_reach_m: f64,
     /// Scan stamp of the newest too-close verdict (moving needs it fresh: reason `blind`).
     verdict_scan: Stamp,
     counters: Counters,
@@ -130,6 +136,12 @@ impl Controller {
             encoder: None,
             teleop: Teleop::new(cfg.manual.deadman_s),
             too_close: false,
+            turn_blocked: false,
+            turn_reach_m: {
+                let g = &robot.geometry;
+                let half = g.length_m / 2.0;
+                (g.footprint_center_x_m - half).abs().max((g.footprint_center_x_m + half).abs()).hypot(g.width_m / 2.0)
+            },
             verdict_scan: Stamp::ZERO,
             counters: Counters::default(),
             output: Output { duty_left: 0.5, duty_right: 0.5, v: 0.0, omega: 0.0 },
@@ -253,7 +265,7 @@ impl Controller {
                 }
                 (0.0, 0.0)
             }
-            RunState::Manual => self.teleop.request(self.too_close),
+            RunState::Manual => self.teleop.request(self.too_close, self.turn_blocked.then_some(self.turn_reach_m)),
             RunState::Waiting | RunState::Blocked | RunState::Done | RunState::Fault => (0.0, 0.0),
         }
     }

@@ -110,12 +110,14 @@ impl Controller {
         }
         self.heartbeat = self.heartbeat.max(msg.publish_stamp);
         self.too_close = msg.too_close;
+        self.turn_blocked = msg.flags & safety_flags::TURN_BLOCKED != 0;
         // Only a plausible scan stamp can make the verdict fresh: one from the future would
         // otherwise keep every later verdict "fresh" (zero: perception has seen no scan yet).
         if valid_stamp(msg.scan_stamp, now) {
             self.verdict_scan = self.verdict_scan.max(msg.scan_stamp);
         }
-        let event = if msg.too_close {
+        // Something inside the turn circle stops a turn, not straight motion (issue 17).
+        let event = if msg.too_close || (self.turn_blocked && self.turning()) {
             Event::TooClose
         } else if self.blind(now) {
             // A heartbeat re-sending an old scan's "clear" does not clear anything.
@@ -136,6 +138,22 @@ impl Controller {
                 // Relocalised: follow the plan from the point nearest the new pose.
                 self.trajectory.restart_at_nearest(self.model.pose());
             }
+        }
+    }
+
+    /// The motion in force, or the one a Blocked run would resume, is a turn whose corners
+    /// leave outline + margin: Aligning and FinalTurn turn in place; Following counts when
+    /// its last arc was tighter than the corners' reach (|v| < |ω|·reach). On an arc of radius
+    /// r ≥ reach the outer front corner of the thesis body (0.45 × 0.43 m, reach 0.31 m) leaves
+    /// the outline by at most (l/2)²/(2(r + w/2)) = 0.043 m, inside the 0.05 m margin (thesis
+    /// §6 step 2). A Blocked Following run is standing (v = ω = 0): it resumes, and its next
+    /// tight arc is refused by the next verdict.
+    fn turning(&self) -> bool {
+        let phase = if self.machine.state() == RunState::Blocked { self.machine.resume() } else { self.machine.state() };
+        match phase {
+            RunState::Aligning | RunState::FinalTurn => true,
+            RunState::Following => self.output.v.abs() < self.output.omega.abs() * self.turn_reach_m,
+            _ => false,
         }
     }
 

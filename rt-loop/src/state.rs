@@ -76,6 +76,11 @@ impl Machine {
         self.reason
     }
 
+    /// The phase a Blocked run resumes (meaningful in Blocked only).
+    pub fn resume(&self) -> RunState {
+        self.resume
+    }
+
     /// Times Blocked was entered.
     pub fn stops(&self) -> u32 {
         self.stops

@@ -109,6 +109,9 @@ pub(super) fn run(args: &Args, config: &PerceptionConfig, robot: &RobotConfig) -
                     f |= flags::LOCALIZED;
                 }
                 let verdict = result.too_close;
+                if verdict.is_some_and(|v| v.turn_blocked) {
+                    f |= flags::TURN_BLOCKED;
+                }
                 out.safety(Safety {
                     scan_stamp: scan.scan_stamp,
                     nearest_m: verdict.map_or(f64::INFINITY, |v| v.nearest_m),

@@ -23,6 +23,11 @@ pub mod flags {
     /// Perception runs without a map (mapping mode, issue 12): scans, verdicts and heartbeat
     /// only, poses from scan-to-scan matching.
     pub const MAPPING: u32 = 1 << 6;
+    /// Something lies inside the circle the footprint's corners sweep turning in place about
+    /// `base`, + the too-close margin (thesis §6 step 2 for a turn): rt-loop refuses turns in
+    /// place and tight arcs under it, straight motion stays allowed (issue 17). A flag bit,
+    /// not a new field: the message layout is unchanged.
+    pub const TURN_BLOCKED: u32 = 1 << 7;
 }
 
 /// Why the planner has no path ([`Safety::no_path_reason`]; 0 when there is one).
