@@ -71,3 +71,38 @@ fn an_object_inside_the_outline_reads_negative() {
     let v = zone.check(&[0.06]);
     assert!((v.nearest_m + 0.005).abs() < 1e-9 && v.beams_inside == 1, "{v:?}");
 }
+
+#[test]
+fn turn_zone_is_the_circle_the_corners_sweep() {
+    let (zone, params) = zone();
+    // Body 0.45 × 0.43 m centred on the axle: the corners turn on a circle of 0.311 m about
+    // `base`; the laser sits 0.15 m ahead of it, so straight ahead the circle is 0.161 m away,
+    // straight to the side sqrt(0.311² − 0.15²).
+    let reach = 0.215f64.hypot(0.225);
+    let ahead = ((0.0 - fx::GEOMETRY.start_angle) / fx::GEOMETRY.angle_increment).round() as usize;
+    let a = fx::GEOMETRY.angle(ahead);
+    let expected = -0.15 * a.cos() + (reach * reach - (0.15 * a.sin()).powi(2)).sqrt();
+    assert!((zone.turn_circle()[ahead] - expected).abs() < 1e-9, "{} vs {expected}", zone.turn_circle()[ahead]);
+    for (i, (&turn, &outline)) in zone.turn_circle().iter().zip(zone.outline()).enumerate() {
+        assert!(turn >= outline - 1e-12, "beam {i}: the circle contains the outline ({turn} < {outline})");
+    }
+    // An object between outline + margin and circle + margin on more than max_beams beams:
+    // not too close for straight motion, but a turn is refused.
+    let n = params.max_beams as usize + 1;
+    let left = ((std::f64::consts::FRAC_PI_2 - fx::GEOMETRY.start_angle) / fx::GEOMETRY.angle_increment).round() as usize;
+    let between: Vec<f64> = (0..fx::BEAMS)
+        .map(|i| if (left..left + n).contains(&i) { (zone.outline()[i] + zone.turn_circle()[i]) / 2.0 + params.margin_m } else { 4.0 })
+        .collect();
+    for i in left..left + n {
+        assert!(zone.turn_circle()[i] - zone.outline()[i] > 0.02, "beam {i} has room between outline and circle");
+    }
+    let v = zone.check(&between);
+    assert!(!v.too_close && v.beams_inside == 0, "{v:?}");
+    assert!(v.turn_blocked && v.turn_beams_inside == n as u32, "{v:?}");
+    // Just outside circle + margin: nothing refused; max_beams inside: not yet.
+    let outside: Vec<f64> = (0..fx::BEAMS).map(|i| zone.turn_circle()[i] + params.margin_m + 1e-6).collect();
+    let v = zone.check(&outside);
+    assert!(!v.turn_blocked && v.turn_beams_inside == 0, "{v:?}");
+    let few: Vec<f64> = (0..fx::BEAMS).map(|i| if (left..left + n - 1).contains(&i) { between[i] } else { 4.0 }).collect();
+    assert!(!zone.check(&few).turn_blocked);
+}
