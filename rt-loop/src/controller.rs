@@ -89,11 +89,12 @@ pub struct Controller {
     teleop: Teleop,
     /// Perception's newest too-close verdict (Manual refuses forward motion under it).
     too_close: bool,
-    /// Perception's newest `TURN_BLOCKED` flag: something inside the circle the corners sweep
-    /// turning in place (issue 17); turns in place and tight arcs are refused under it.
-    turn_blocked: bool,
-    /// Radius of that circle (m, the farthest footprint corner from `base`): an arc whose
-    /// radius is below it counts as a turn (see [`Controller::turning`]).
+    /// Perception's newest `TURN_LEFT_BLOCKED`, `TURN_RIGHT_BLOCKED` flags: something where a
+    /// turn that way would sweep the footprint (issue 17); such turns in place and tight arcs
+    /// are refused.
+    turn_blocked: [bool; 2],
+    /// The farthest footprint corner from `base` (m): an arc whose radius is below it counts
+    /// as a turn (see [`Controller::turn_direction`]).
     turn_reach_m: f64,
     /// Scan stamp of the newest too-close verdict (moving needs it fresh: reason `blind`).
     verdict_scan: Stamp,
@@ -136,7 +137,7 @@ impl Controller {
             encoder: None,
             teleop: Teleop::new(cfg.manual.deadman_s),
             too_close: false,
-            turn_blocked: false,
+            turn_blocked: [false; 2],
             turn_reach_m: {
                 let g = &robot.geometry;
                 let half = g.length_m / 2.0;
@@ -265,7 +266,7 @@ impl Controller {
                 }
                 (0.0, 0.0)
             }
-            RunState::Manual => self.teleop.request(self.too_close, self.turn_blocked.then_some(self.turn_reach_m)),
+            RunState::Manual => self.teleop.request(self.too_close, self.turn_blocked, self.turn_reach_m),
             RunState::Waiting | RunState::Blocked | RunState::Done | RunState::Fault => (0.0, 0.0),
         }
     }

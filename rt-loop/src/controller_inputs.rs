@@ -5,6 +5,7 @@
 
 use shared_types::channels::safety::flags as safety_flags;
 use shared_types::channels::{Command, CommandKind, EncoderCounts, PoseFix, Safety, TimedPath};
+use shared_types::geometry::wrap_angle;
 use shared_types::{Pose2, RunState, Stamp};
 
 use super::Controller;
@@ -110,14 +111,19 @@ impl Controller {
         }
         self.heartbeat = self.heartbeat.max(msg.publish_stamp);
         self.too_close = msg.too_close;
-        self.turn_blocked = msg.flags & safety_flags::TURN_BLOCKED != 0;
+        self.turn_blocked = [msg.flags & safety_flags::TURN_LEFT_BLOCKED != 0, msg.flags & safety_flags::TURN_RIGHT_BLOCKED != 0];
         // Only a plausible scan stamp can make the verdict fresh: one from the future would
         // otherwise keep every later verdict "fresh" (zero: perception has seen no scan yet).
         if valid_stamp(msg.scan_stamp, now) {
             self.verdict_scan = self.verdict_scan.max(msg.scan_stamp);
         }
-        // Something inside the turn circle stops a turn, not straight motion (issue 17).
-        let event = if msg.too_close || (self.turn_blocked && self.turning()) {
+        // Something where the turn in force would sweep stops it, not straight motion, not a
+        // turn the other way (issue 17).
+        let turn_refused = match self.turn_direction() {
+            Some(left) => self.turn_blocked[usize::from(!left)],
+            None => false,
+        };
+        let event = if msg.too_close || turn_refused {
             Event::TooClose
         } else if self.blind(now) {
             // A heartbeat re-sending an old scan's "clear" does not clear anything.
@@ -141,19 +147,26 @@ impl Controller {
         }
     }
 
-    /// The motion in force, or the one a Blocked run would resume, is a turn whose corners
-    /// leave outline + margin: Aligning and FinalTurn turn in place; Following counts when
-    /// its last arc was tighter than the corners' reach (|v| < |ω|·reach). On an arc of radius
-    /// r ≥ reach the outer front corner of the thesis body (0.45 × 0.43 m, reach 0.31 m) leaves
-    /// the outline by at most (l/2)²/(2(r + w/2)) = 0.043 m, inside the 0.05 m margin (thesis
-    /// §6 step 2). A Blocked Following run is standing (v = ω = 0): it resumes, and its next
-    /// tight arc is refused by the next verdict.
-    fn turning(&self) -> bool {
+    /// Whether the motion in force, or the one a Blocked run would resume, is a turn whose
+    /// corners leave outline + margin, and which way (`Some(true)`: left, ω > 0). Aligning and
+    /// FinalTurn turn in place towards their target heading; Following counts when its last
+    /// arc was tighter than the corners' reach (|v| < |ω|·reach): on an arc of radius r ≥ reach
+    /// the outer front corner of the thesis body (0.45 × 0.43 m, reach 0.31 m) leaves the
+    /// outline by at most (l/2)²/(2(r + w/2)) = 0.043 m, inside the 0.05 m margin (thesis §6
+    /// step 2). A Blocked Following run stands (v = ω = 0): it resumes, and a tight arc it
+    /// then drives is refused by the next verdict.
+    fn turn_direction(&self) -> Option<bool> {
         let phase = if self.machine.state() == RunState::Blocked { self.machine.resume() } else { self.machine.state() };
+        let theta = self.model.pose().theta;
+        let (theta_begin, theta_end) = self.trajectory.headings();
         match phase {
-            RunState::Aligning | RunState::FinalTurn => true,
-            RunState::Following => self.output.v.abs() < self.output.omega.abs() * self.turn_reach_m,
-            _ => false,
+            RunState::Aligning => {
+                let target = if self.trajectory.index() == 0 { theta_begin } else { self.trajectory.tangent() };
+                Some(wrap_angle(target - theta) > 0.0)
+            }
+            RunState::FinalTurn => Some(wrap_angle(theta_end - theta) > 0.0),
+            RunState::Following if self.output.v.abs() < self.output.omega.abs() * self.turn_reach_m => Some(self.output.omega > 0.0),
+            _ => None,
         }
     }
 

@@ -60,19 +60,21 @@ impl Teleop {
     /// robot out; a turn on the spot keeps `base` where it is (thesis §2: driven wheels on
     /// one axle).
     ///
-    /// With `turn_reach` (perception's `TURN_BLOCKED`: something inside the circle of radius
-    /// `turn_reach` the corners sweep turning on the spot, issue 17) the turn is cut to an arc
-    /// no tighter than that radius (|ω| ≤ |v|/reach): a turn on the spot is refused, straight
-    /// motion, e.g. backing out, stays allowed.
-    pub fn request(&self, too_close: bool, turn_reach: Option<f64>) -> (f64, f64) {
+    /// With `turn_blocked` set for a direction (perception's `TURN_LEFT_BLOCKED`,
+    /// `TURN_RIGHT_BLOCKED`: something where a turn that way would sweep the footprint, issue
+    /// 17) a turn that way is cut to an arc no tighter than `reach` (|ω| ≤ |v|/reach, the
+    /// farthest corner from `base`): a turn on the spot that way is refused, driving or
+    /// backing straight out and turning the other way stay allowed.
+    pub fn request(&self, too_close: bool, turn_blocked: [bool; 2], reach: f64) -> (f64, f64) {
         let v = if too_close { self.linear_mps.min(0.0) } else { self.linear_mps };
-        let omega = match turn_reach {
-            Some(reach) if reach > 0.0 => {
-                let cap = v.abs() / reach;
-                self.angular_radps.clamp(-cap, cap)
-            }
-            _ => self.angular_radps,
-        };
+        let cap = if reach > 0.0 { v.abs() / reach } else { 0.0 };
+        let mut omega = self.angular_radps;
+        if turn_blocked[0] {
+            omega = omega.min(cap);
+        }
+        if turn_blocked[1] {
+            omega = omega.max(-cap);
+        }
         (v, omega)
     }
 }
@@ -92,29 +94,30 @@ mod tests {
         assert!(!t.expired(Stamp::from_secs_f64(1.45)));
         t.clear();
         assert!(t.expired(Stamp::from_secs_f64(1.45)));
-        assert_eq!(t.request(false, None), (0.0, 0.0));
+        assert_eq!(t.request(false, [false; 2], 0.31), (0.0, 0.0));
     }
 
     #[test]
     fn too_close_refuses_forward_motion_only() {
         let mut t = Teleop::new(0.3);
         t.set(Stamp::from_secs_f64(1.0), 0.1, 0.5);
-        assert_eq!(t.request(false, None), (0.1, 0.5));
-        assert_eq!(t.request(true, None), (0.0, 0.5));
+        assert_eq!(t.request(false, [false; 2], 0.31), (0.1, 0.5));
+        assert_eq!(t.request(true, [false; 2], 0.31), (0.0, 0.5));
         t.set(Stamp::from_secs_f64(1.0), -0.1, 0.0);
-        assert_eq!(t.request(true, None), (-0.1, 0.0));
+        assert_eq!(t.request(true, [false; 2], 0.31), (-0.1, 0.0));
     }
 
     #[test]
-    fn turn_blocked_refuses_turns_on_the_spot_not_straight_motion() {
+    fn turn_blocked_refuses_turns_that_way_on_the_spot_not_straight_motion() {
         let mut t = Teleop::new(0.3);
         t.set(Stamp::from_secs_f64(1.0), 0.0, 0.5);
-        assert_eq!(t.request(false, Some(0.31)), (0.0, 0.0), "a turn on the spot sweeps the corners' circle");
+        assert_eq!(t.request(false, [true, false], 0.31), (0.0, 0.0), "a left turn on the spot is refused");
+        assert_eq!(t.request(false, [false, true], 0.31), (0.0, 0.5), "only the blocked way is refused");
         t.set(Stamp::from_secs_f64(1.0), -0.1, 0.0);
-        assert_eq!(t.request(true, Some(0.31)), (-0.1, 0.0), "backing straight out stays allowed");
-        t.set(Stamp::from_secs_f64(1.0), 0.2, 2.0);
-        let (v, w) = t.request(false, Some(0.25));
-        assert!((v - 0.2).abs() < 1e-12 && (w - 0.8).abs() < 1e-12, "arc cut to radius ≥ reach: {w}");
+        assert_eq!(t.request(true, [true, true], 0.31), (-0.1, 0.0), "backing straight out stays allowed");
+        t.set(Stamp::from_secs_f64(1.0), 0.2, -2.0);
+        let (v, w) = t.request(false, [false, true], 0.25);
+        assert!((v - 0.2).abs() < 1e-12 && (w + 0.8).abs() < 1e-12, "arc cut to radius ≥ reach: {w}");
     }
 
     #[test]

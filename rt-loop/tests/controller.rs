@@ -165,6 +165,39 @@ fn too_close_blocks_with_neutral_and_resumes_when_clear() {
     assert!(!is_neutral(out));
 }
 
+/// Issue 17: `TURN_LEFT_BLOCKED` / `TURN_RIGHT_BLOCKED` stop a turn that way (Aligning turns in
+/// place), not a turn the other way, not straight motion.
+#[test]
+fn a_blocked_turn_direction_stops_that_turn_only() {
+    use shared_types::channels::safety::flags;
+    let verdict = |r: &mut Rig, f: u32| {
+        let now = r.now;
+        r.c.safety(now, &Safety { scan_stamp: now, publish_stamp: now, nearest_m: 0.5, flags: f, ..Default::default() });
+    };
+    // Facing +90°, the path along +x: Aligning turns right (ω < 0).
+    let mut r = Rig::new();
+    r.c.path(r.now, &path(1, 0.0));
+    r.heartbeat(false);
+    r.command(CommandKind::SetInitialPose, Pose2::new(0.0, 0.0, 1.0));
+    r.command(CommandKind::Start, Pose2::default());
+    r.drive(0.2);
+    assert!(r.c.output().omega < 0.0);
+    verdict(&mut r, flags::TURN_LEFT_BLOCKED);
+    assert_eq!(r.c.state(), RunState::Aligning, "a left-turn zone does not stop a right turn");
+    verdict(&mut r, flags::TURN_RIGHT_BLOCKED);
+    assert_eq!((r.c.state(), r.c.reason()), (RunState::Blocked, reason::TOO_CLOSE));
+    assert!(is_neutral(r.step()));
+    verdict(&mut r, flags::TURN_RIGHT_BLOCKED);
+    assert_eq!(r.c.state(), RunState::Blocked, "stays while the turn it would resume is blocked");
+    verdict(&mut r, 0);
+    assert_eq!(r.c.state(), RunState::Aligning);
+    // Following a straight path: both turn zones blocked change nothing.
+    let mut r = Rig::following();
+    verdict(&mut r, flags::TURN_LEFT_BLOCKED | flags::TURN_RIGHT_BLOCKED);
+    assert_eq!(r.c.state(), RunState::Following);
+    assert!(r.step().v > 0.0);
+}
+
 #[test]
 fn stop_goal_initial_pose_and_plan_switch() {
     let mut r = Rig::following();

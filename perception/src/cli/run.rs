@@ -419,9 +419,12 @@ fn publish_safety(out: &mut Outputs, scan: &LidarScan, result: &ScanResult, pose
     if result.obstacle_on_path {
         f |= flags::OBSTACLE_ON_PATH;
     }
-    // The turn zone (too_close.rs): rt-loop refuses turns under it.
-    if verdict.is_some_and(|v| v.turn_blocked) {
-        f |= flags::TURN_BLOCKED;
+    // The turn zones (too_close.rs): rt-loop refuses turns that way under them.
+    if verdict.is_some_and(|v| v.turn_left_blocked) {
+        f |= flags::TURN_LEFT_BLOCKED;
+    }
+    if verdict.is_some_and(|v| v.turn_right_blocked) {
+        f |= flags::TURN_RIGHT_BLOCKED;
     }
     let no_path = result.no_path_reason.as_ref().filter(|_| result.no_path);
     let safety = Safety {

@@ -109,8 +109,11 @@ pub(super) fn run(args: &Args, config: &PerceptionConfig, robot: &RobotConfig) -
                     f |= flags::LOCALIZED;
                 }
                 let verdict = result.too_close;
-                if verdict.is_some_and(|v| v.turn_blocked) {
-                    f |= flags::TURN_BLOCKED;
+                if verdict.is_some_and(|v| v.turn_left_blocked) {
+                    f |= flags::TURN_LEFT_BLOCKED;
+                }
+                if verdict.is_some_and(|v| v.turn_right_blocked) {
+                    f |= flags::TURN_RIGHT_BLOCKED;
                 }
                 out.safety(Safety {
                     scan_stamp: scan.scan_stamp,

@@ -2,14 +2,16 @@
 //! sensor (the "boundary scan"); more than `max_beams` beams closer than outline + margin stop the
 //! robot.
 //!
-//! The outline is the stop zone of straight motion only. A turn in place (or on an arc tighter
-//! than the margin covers, see rt-loop's state machine) sweeps the circle of the footprint's
-//! corners about `base` (the axle's middle, thesis §2): the depot's `box3` was touched by a
-//! turning robot whose centre stood 0.22 m from it, inside the 0.31 m the corners reach but
-//! outside outline + margin. So the zone also measures each beam against that circle + margin
-//! ("turn zone"); its verdict ([`TooCloseVerdict::turn_blocked`]) goes out as
-//! `safety::flags::TURN_BLOCKED` and rt-loop refuses turns, not straight motion, under it.
-
+//! The outline is the stop zone of straight motion only. A turn in place swings the footprint's
+//! corners out to 0.31 m from `base` (the axle's middle, the centre of the turn, thesis §2): the
+//! depot's `box3` was touched by a robot turning in place with its centre 0.22 m from the box,
+//! outside outline + margin. So the zone also holds, per beam and per direction, where the beam
+//! leaves the footprint swept by a turn of up to [`TURN_HORIZON_RAD`] to the left (ω > 0) and
+//! to the right, + the margin ("turn zones"). Something inside means that turn would touch it
+//! within the horizon; the verdicts ([`TooCloseVerdict::turn_left_blocked`], `…_right_…`) go out
+//! as `safety::flags::TURN_LEFT_BLOCKED` / `TURN_RIGHT_BLOCKED` and rt-loop refuses turns that
+//! way, not straight motion, not the other way. A horizon rather than the whole circle of the
+//! corners: a robot standing 0.12 m from a wall (the soak's start margin) may still turn.
 use shared_types::config::perception::TooClose;
 use shared_types::config::robot::Geometry;
 use shared_types::Pose2;
@@ -27,19 +29,30 @@ pub struct TooCloseVerdict {
     pub nearest_m: f64,
     /// `beams_inside > max_beams`: stop.
     pub too_close: bool,
-    /// Beams with a measured range below the turn circle + margin (a superset of
-    /// `beams_inside`: the circle contains the outline).
-    pub turn_beams_inside: u32,
-    /// `turn_beams_inside > max_beams`: a turn in place could touch something; refuse turns.
-    pub turn_blocked: bool,
+    /// Beams with a measured range inside the left and the right turn zone (each a superset
+    /// of `beams_inside`: the swept footprint contains the footprint).
+    pub turn_beams_inside: [u32; 2],
+    /// More than `max_beams` beams inside the left turn zone: refuse turns to the left (ω > 0).
+    pub turn_left_blocked: bool,
+    /// The same for turns to the right (ω < 0).
+    pub turn_right_blocked: bool,
 }
+
+/// How far ahead a turn is checked (rad, 17°): more than the fast configuration's robot turns
+/// between two verdicts and the cycle acting on one (ω ≤ 1.2 rad/s × 0.1 s scan period + 0.1 s
+/// latency = 0.24 rad), so a turn is stopped before its swept footprint reaches what is there.
+pub const TURN_HORIZON_RAD: f64 = 0.3;
+/// Step of the sampled turn angles (rad, 0.5°): the swept footprint is the union of the
+/// footprint turned by each; at 0.31 m the corners move 2.7 mm between samples.
+const TURN_SAMPLE_RAD: f64 = 0.5 * std::f64::consts::PI / 180.0;
 
 /// The per-beam outline ranges for one scan geometry, computed once.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TooCloseZone {
     outline: Vec<f64>,
-    /// Per beam: where it leaves the circle the footprint's corners sweep about `base`.
-    turn: Vec<f64>,
+    /// Per beam: where it leaves the footprint swept by a left and by a right turn of up to
+    /// [`TURN_HORIZON_RAD`] about `base`.
+    turn: Vec<[f64; 2]>,
     margin: f64,
     max_beams: u32,
     min_range: f64,
@@ -66,12 +79,21 @@ impl TooCloseZone {
                 exit_distance((base_from_laser.x, base_from_laser.y), (c, s), x_range, y_range)
             })
             .collect();
-        // The farthest footprint point from `base`, the centre of a turn in place: a corner.
-        let reach = x_range.0.abs().max(x_range.1.abs()).hypot(footprint.width_m / 2.0);
+        // The footprint turned by β about `base` is the box in a frame turned by β: the beam's
+        // origin and direction turned by −β, then the slab exit. Each turned box contains the
+        // laser (it sits inside the footprint, near the axle), so their union is star-shaped
+        // about it and the beam leaves the union at the largest of the exits.
+        let samples = (TURN_HORIZON_RAD / TURN_SAMPLE_RAD).ceil() as usize;
         let turn = (0..beams)
             .map(|i| {
                 let (s, c) = (base_from_laser.theta + scan.angle(i)).sin_cos();
-                circle_exit((base_from_laser.x, base_from_laser.y), (c, s), reach)
+                let exit = |beta: f64| {
+                    let (sb, cb) = (-beta).sin_cos();
+                    let (ox, oy) = (base_from_laser.x, base_from_laser.y);
+                    exit_distance((cb * ox - sb * oy, sb * ox + cb * oy), (cb * c - sb * s, sb * c + cb * s), x_range, y_range)
+                };
+                let swept = |sign: f64| (0..=samples).map(|k| exit(sign * TURN_HORIZON_RAD * k as f64 / samples as f64)).fold(0.0, f64::max);
+                [swept(1.0), swept(-1.0)]
             })
             .collect();
         TooCloseZone { outline, turn, margin: params.margin_m, max_beams: params.max_beams, min_range: self_hit_radius_m.max(DMIN_M) }
@@ -82,15 +104,16 @@ impl TooCloseZone {
         &self.outline
     }
 
-    /// Turn-circle range of each beam (m), without the margin.
-    pub fn turn_circle(&self) -> &[f64] {
+    /// Per beam, where it leaves the footprint swept by a turn of up to [`TURN_HORIZON_RAD`]
+    /// to the left and to the right (m), without the margin.
+    pub fn turn_zones(&self) -> &[[f64; 2]] {
         &self.turn
     }
 
     /// Checks raw ranges (m, beam order as at construction; extra beams are ignored).
     pub fn check(&self, ranges: &[f64]) -> TooCloseVerdict {
         let mut beams_inside = 0u32;
-        let mut turn_beams_inside = 0u32;
+        let mut turn_beams_inside = [0u32; 2];
         let mut nearest_m = f64::INFINITY;
         for ((&r, &outline), &turn) in ranges.iter().zip(&self.outline).zip(&self.turn) {
             if !r.is_finite() || r < self.min_range {
@@ -100,8 +123,10 @@ impl TooCloseZone {
             if r < outline + self.margin {
                 beams_inside += 1;
             }
-            if r < turn + self.margin {
-                turn_beams_inside += 1;
+            for (count, zone) in turn_beams_inside.iter_mut().zip(turn) {
+                if r < zone + self.margin {
+                    *count += 1;
+                }
             }
         }
         TooCloseVerdict {
@@ -109,7 +134,8 @@ impl TooCloseZone {
             nearest_m,
             too_close: beams_inside > self.max_beams,
             turn_beams_inside,
-            turn_blocked: turn_beams_inside > self.max_beams,
+            turn_left_blocked: turn_beams_inside[0] > self.max_beams,
+            turn_right_blocked: turn_beams_inside[1] > self.max_beams,
         }
     }
 }
@@ -137,14 +163,3 @@ fn exit_distance(origin: (f64, f64), dir: (f64, f64), x: (f64, f64), y: (f64, f6
     }
 }
 
-/// Distance along the ray from `origin` in unit direction `dir` to where it leaves the circle of
-/// `radius` about (0, 0); 0 when the ray never meets the circle ahead of the origin.
-fn circle_exit(origin: (f64, f64), dir: (f64, f64), radius: f64) -> f64 {
-    let b = origin.0 * dir.0 + origin.1 * dir.1;
-    let c = origin.0 * origin.0 + origin.1 * origin.1 - radius * radius;
-    let disc = b * b - c;
-    if disc < 0.0 {
-        return 0.0;
-    }
-    (-b + disc.sqrt()).max(0.0)
-}

@@ -23,11 +23,14 @@ pub mod flags {
     /// Perception runs without a map (mapping mode, issue 12): scans, verdicts and heartbeat
     /// only, poses from scan-to-scan matching.
     pub const MAPPING: u32 = 1 << 6;
-    /// Something lies inside the circle the footprint's corners sweep turning in place about
-    /// `base`, + the too-close margin (thesis §6 step 2 for a turn): rt-loop refuses turns in
-    /// place and tight arcs under it, straight motion stays allowed (issue 17). A flag bit,
-    /// not a new field: the message layout is unchanged.
-    pub const TURN_BLOCKED: u32 = 1 << 7;
+    /// Something lies where the footprint would sweep turning in place to the left (ω > 0) by
+    /// up to 0.3 rad, + the too-close margin (thesis §6 step 2 for a turn; perception's
+    /// `too_close.rs`): rt-loop refuses left turns in place and tight left arcs under it;
+    /// straight motion and right turns stay allowed (issue 17). Flag bits, not a new field:
+    /// the message layout is unchanged.
+    pub const TURN_LEFT_BLOCKED: u32 = 1 << 7;
+    /// The same for turns to the right (ω < 0).
+    pub const TURN_RIGHT_BLOCKED: u32 = 1 << 8;
 }
 
 /// Why the planner has no path ([`Safety::no_path_reason`]; 0 when there is one).
