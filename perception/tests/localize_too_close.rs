@@ -72,37 +72,73 @@ fn an_object_inside_the_outline_reads_negative() {
     assert!((v.nearest_m + 0.005).abs() < 1e-9 && v.beams_inside == 1, "{v:?}");
 }
 
+/// Inside the thesis footprint (0.43 × 0.45 m, centred on the axle) turned about `base` by β.
+fn in_turned_footprint(x: f64, y: f64, beta: f64) -> bool {
+    let (s, c) = (-beta).sin_cos();
+    let (u, v) = (c * x - s * y, s * x + c * y);
+    u.abs() <= 0.215 + 1e-9 && v.abs() <= 0.225 + 1e-9
+}
+
 #[test]
-fn turn_zone_is_the_circle_the_corners_sweep() {
+fn turn_zones_are_the_footprint_swept_by_a_turn_each_way() {
     let (zone, params) = zone();
-    // Body 0.45 × 0.43 m centred on the axle: the corners turn on a circle of 0.311 m about
-    // `base`; the laser sits 0.15 m ahead of it, so straight ahead the circle is 0.161 m away,
-    // straight to the side sqrt(0.311² − 0.15²).
-    let reach = 0.215f64.hypot(0.225);
-    let ahead = ((0.0 - fx::GEOMETRY.start_angle) / fx::GEOMETRY.angle_increment).round() as usize;
-    let a = fx::GEOMETRY.angle(ahead);
-    let expected = -0.15 * a.cos() + (reach * reach - (0.15 * a.sin()).powi(2)).sqrt();
-    assert!((zone.turn_circle()[ahead] - expected).abs() < 1e-9, "{} vs {expected}", zone.turn_circle()[ahead]);
-    for (i, (&turn, &outline)) in zone.turn_circle().iter().zip(zone.outline()).enumerate() {
-        assert!(turn >= outline - 1e-12, "beam {i}: the circle contains the outline ({turn} < {outline})");
+    let horizon = perception::localize::too_close::TURN_HORIZON_RAD;
+    let laser_x = 0.15;
+    for (i, (&[left, right], &outline)) in zone.turn_zones().iter().zip(zone.outline()).enumerate() {
+        assert!(left >= outline - 1e-12 && right >= outline - 1e-12, "beam {i}: the swept footprint contains the footprint");
+        let a = fx::GEOMETRY.angle(i);
+        let point = |r: f64| (laser_x + r * a.cos(), r * a.sin());
+        // Just inside each zone the point lies in the footprint turned by some β of that
+        // side; well outside it in none (sampled at 0.1°).
+        for (range, sign) in [(left, 1.0), (right, -1.0)] {
+            let hit = |r: f64| (0..=300).any(|k| {
+                let (x, y) = point(r);
+                in_turned_footprint(x, y, sign * horizon * k as f64 / 300.0)
+            });
+            assert!(hit(range - 1e-4), "beam {i} side {sign}: inside its zone at {range}");
+            assert!(!hit(range + 3e-3), "beam {i} side {sign}: outside its zone beyond {range}");
+        }
     }
-    // An object between outline + margin and circle + margin on more than max_beams beams:
-    // not too close for straight motion, but a turn is refused.
+    // The robot's right side (beam at −90°): a box 0.055 m off the body's side is outside
+    // outline + margin, but inside the right turn zone + margin (a right turn swings the
+    // front-right corner into it) and the left one (the rear-right corner).
+    let right = ((-std::f64::consts::FRAC_PI_2 - fx::GEOMETRY.start_angle) / fx::GEOMETRY.angle_increment).round() as usize;
     let n = params.max_beams as usize + 1;
-    let left = ((std::f64::consts::FRAC_PI_2 - fx::GEOMETRY.start_angle) / fx::GEOMETRY.angle_increment).round() as usize;
-    let between: Vec<f64> = (0..fx::BEAMS)
-        .map(|i| if (left..left + n).contains(&i) { (zone.outline()[i] + zone.turn_circle()[i]) / 2.0 + params.margin_m } else { 4.0 })
+    let lo = right - n / 2;
+    let beside: Vec<f64> = (0..fx::BEAMS)
+        .map(|i| {
+            if (lo..lo + n).contains(&i) {
+                (0.225 + 0.055) / -fx::GEOMETRY.angle(i).sin()
+            } else {
+                4.0
+            }
+        })
         .collect();
-    for i in left..left + n {
-        assert!(zone.turn_circle()[i] - zone.outline()[i] > 0.02, "beam {i} has room between outline and circle");
-    }
-    let v = zone.check(&between);
+    let v = zone.check(&beside);
     assert!(!v.too_close && v.beams_inside == 0, "{v:?}");
-    assert!(v.turn_blocked && v.turn_beams_inside == n as u32, "{v:?}");
-    // Just outside circle + margin: nothing refused; max_beams inside: not yet.
-    let outside: Vec<f64> = (0..fx::BEAMS).map(|i| zone.turn_circle()[i] + params.margin_m + 1e-6).collect();
-    let v = zone.check(&outside);
-    assert!(!v.turn_blocked && v.turn_beams_inside == 0, "{v:?}");
-    let few: Vec<f64> = (0..fx::BEAMS).map(|i| if (left..left + n - 1).contains(&i) { between[i] } else { 4.0 }).collect();
-    assert!(!zone.check(&few).turn_blocked);
+    assert!(v.turn_right_blocked && v.turn_beams_inside[1] == n as u32, "{v:?}");
+    // Straight ahead (0.2 m past the front edge): only inside the margin of neither.
+    let ahead = ((0.0 - fx::GEOMETRY.start_angle) / fx::GEOMETRY.angle_increment).round() as usize;
+    let far: Vec<f64> = (0..fx::BEAMS).map(|i| if (ahead..ahead + n).contains(&i) { 0.065 + 0.2 } else { 4.0 }).collect();
+    let v = zone.check(&far);
+    assert!(!v.too_close && !v.turn_left_blocked && !v.turn_right_blocked, "{v:?}");
+    // max_beams inside is not yet blocked.
+    let few: Vec<f64> = (0..fx::BEAMS).map(|i| if (lo..lo + n - 1).contains(&i) { beside[i] } else { 4.0 }).collect();
+    assert!(!zone.check(&few).turn_right_blocked);
+}
+
+#[test]
+fn a_wall_at_the_soaks_start_margin_does_not_block_turning() {
+    // The soak draws starts whose footprint keeps 0.12 m from walls: a wall 0.12 m off the
+    // robot's left side must leave both turns allowed (the whole circle of the corners, 0.31 m
+    // + margin, would refuse them for ever).
+    let (zone, _) = zone();
+    let wall: Vec<f64> = (0..fx::BEAMS)
+        .map(|i| {
+            let a = fx::GEOMETRY.angle(i);
+            if a.sin() > 0.05 { (0.225 + 0.12) / a.sin() } else { 4.0 }
+        })
+        .collect();
+    let v = zone.check(&wall);
+    assert!(!v.too_close && !v.turn_left_blocked && !v.turn_right_blocked, "{v:?}");
 }
