@@ -11,7 +11,8 @@ use shared_types::config::{PerceptionConfig, RobotConfig};
 use shared_types::map::OccupancyGrid;
 use shared_types::{Pose2, Stamp};
 
-use crate::localize::{map_cloud, IcpResult, LocalizeError, LocalizeParams, Localizer, ScanGeometry, TooCloseVerdict, TooCloseZone};
+use crate::global::{GlobalLocalizer, GlobalParams};
+use crate::localize::{map_cloud, FewPointProof, IcpResult, LocalizeError, LocalizeParams, Localizer, ScanGeometry, TooCloseVerdict, TooCloseZone};
 use crate::plan::{Decision, PlanError, PlanSettings, Replanner};
 
 /// One scan as the pipeline needs it.
@@ -97,7 +98,14 @@ impl Pipeline {
     /// A pipeline on `grid` with the perception and robot configs (may allocate; not per scan).
     pub fn new(grid: &OccupancyGrid, config: &PerceptionConfig, robot: &RobotConfig) -> Result<Pipeline, PipelineError> {
         let cloud = map_cloud(grid)?;
-        let localizer = Localizer::new(cloud, LocalizeParams::from(config), robot.laser.base_from_laser());
+        let params = LocalizeParams::from(config);
+        let mut localizer = Localizer::new(cloud, params.clone(), robot.laser.base_from_laser());
+        // Scans under the gate's 50 points are decided by the global few-point rule on the
+        // tracker's window (issue 13, `localize/few_points.rs`): the claims tracking must follow.
+        match GlobalLocalizer::new(grid, params, robot.laser.base_from_laser(), GlobalParams::default()) {
+            Ok(global) => localizer = localizer.with_few_point_proof(FewPointProof::new(global)),
+            Err(e) => tracing::warn!("scans under 50 points are refused on this map: {e}"),
+        }
         let settings = PlanSettings::new(&config.planner, robot.geometry.track_m)?;
         let replanner = Replanner::new(grid, settings)?;
         Ok(Pipeline {
@@ -224,15 +232,15 @@ impl Pipeline {
         let points = crate::localize::filtered_points(&self.ranges_m, geometry, self.localizer.base_from_laser(), &self.localizer.params().filters);
         out.filter_ns = started.elapsed().as_nanos() as u64;
         let started = Instant::now();
-        let result = self.locate(points?, guess);
+        let result = self.locate(points?, geometry, guess);
         out.icp_ns = started.elapsed().as_nanos() as u64;
         result
     }
 
-    fn locate(&mut self, points: Vec<[f64; 2]>, guess: Pose2) -> Result<crate::localize::ScanOutcome, LocalizeError> {
+    fn locate(&mut self, points: Vec<[f64; 2]>, geometry: &ScanGeometry, guess: Pose2) -> Result<crate::localize::ScanOutcome, LocalizeError> {
         // Only the search before the first match needs the points again: no copy per scan after it.
         let for_search = (!self.localized_once).then(|| points.clone());
-        let first = self.localizer.locate(points, guess)?;
+        let first = self.localizer.locate_scan(points, Some((&self.ranges_m, geometry)), guess)?;
         if first.localized || self.localized_once {
             self.localized_once |= first.localized;
             return Ok(first);

@@ -15,12 +15,14 @@ fn beams(considered: usize, agreeing: usize) -> BeamCheck {
 }
 
 fn fix(pose: Pose2, agreeing: usize) -> GlobalFix {
+    let refined = IcpResult { pose, rms_m: 0.01, inlier_ratio: 0.95, iterations: 5, converged: true, degenerate: false, accepted: true, inliers: 500, information: nalgebra::Matrix3::identity(), information_length_m: 1.0 };
     GlobalFix {
         pose,
         search: Match { pose, score: 0.9 },
         sub_cell: SubCell { pose, rms_m: 0.01, inliers: 500, eigen_ratio: 0.5 },
         beams: beams(600, agreeing),
-        refined: IcpResult { pose, rms_m: 0.01, inlier_ratio: 0.95, iterations: 5, converged: true, degenerate: false, accepted: true, inliers: 500, information: nalgebra::Matrix3::identity(), information_length_m: 1.0 },
+        refined,
+        outcome: crate::localize::MatchOutcome { pose, rejection: None, icp: refined, eigen_ratio: 0.5, sd_m: 0.001, sd_rad: 0.001, cost: 1e-4, guess_cost: 1e-4 },
         candidates: 3,
     }
 }

@@ -15,7 +15,8 @@ use shared_types::geometry::wrap_angle;
 use shared_types::map::load_map;
 use shared_types::Pose2;
 
-use perception::localize::{map_cloud, LocalizeParams, Localizer, Metric, ScanGeometry, ScanOdometer};
+use perception::global::{GlobalLocalizer, GlobalParams};
+use perception::localize::{map_cloud, FewPointProof, LocalizeParams, Localizer, Metric, ScanGeometry, ScanOdometer};
 
 /// Arguments.
 #[derive(Debug, clap::Args)]
@@ -123,7 +124,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let Some(map_yaml) = &args.map else { bail!("--map is required (or use --scan-to-scan)") };
         let (_, grid) = load_map(map_yaml)?;
         let map = map_cloud(&grid).with_context(|| format!("map {}", map_yaml.display()))?;
-        against_map(&samples, Localizer::new(map, params, base_from_laser), perturb, args.repeat, args.seed, args.trace)?
+        // As `perception run` tracks: scans under the gate's 50 points go to the few-point proof.
+        let global = GlobalLocalizer::new(&grid, params.clone(), base_from_laser, GlobalParams::default()).with_context(|| format!("map {}", map_yaml.display()))?;
+        let localizer = Localizer::new(map, params, base_from_laser).with_few_point_proof(FewPointProof::new(global));
+        against_map(&samples, localizer, perturb, args.repeat, args.seed, args.trace)?
     };
     if args.json {
         println!("{report}");

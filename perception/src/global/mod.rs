@@ -24,7 +24,7 @@ use crate::correlative::{CorrelativeError, CorrelativeMatcher, DistanceField, Di
 pub use beams::{check_beams, BeamCheck};
 pub use params::GlobalParams;
 use params::check_params;
-use crate::localize::{filtered_points, map_cloud, IcpResult, LocalizeError, LocalizeParams, Localizer, ScanGeometry};
+use crate::localize::{filtered_points, map_cloud, IcpResult, LocalizeError, LocalizeParams, Localizer, MatchOutcome, ScanGeometry};
 
 /// The distance field is exact up to this (m).
 const FIELD_CAP_M: f64 = 0.5;
@@ -184,6 +184,9 @@ pub struct GlobalFix {
     pub beams: BeamCheck,
     /// The refinement.
     pub refined: IcpResult,
+    /// The gate's verdict on it (accepted; its covariance and costs), for tracking's
+    /// few-point rule (`localize/few_points.rs`).
+    pub outcome: MatchOutcome,
     /// Distinct candidates checked.
     pub candidates: usize,
 }

@@ -105,7 +105,7 @@ impl GlobalLocalizer {
             let best = Candidate { search: Match { pose: refined.pose, score: best.score }, beams };
             return Err(NotLocalized::BeamsDisagree { best, min_agreement: self.global.min_fix_agreement.max(rule.min_beams) });
         }
-        Ok(GlobalFix { pose: refined.pose, search: best, sub_cell: polished.sub_cell, beams, refined, candidates })
+        Ok(GlobalFix { pose: refined.pose, search: best, sub_cell: polished.sub_cell, beams, refined, outcome: *chosen, candidates })
     }
 
     fn settle_one(&self, points_in_base: &[[f64; 2]], c: &Candidate, ranges: &[f64], geometry: &ScanGeometry, angle_step_rad: f64, rule: &Rule) -> Settled {

@@ -5,6 +5,7 @@ use shared_types::config::perception::{Filters, Icp, Obstacles};
 use shared_types::config::PerceptionConfig;
 use shared_types::Pose2;
 
+use super::few_points::FewPointProof;
 use super::occlusion::through_walls;
 use super::points::is_valid_range;
 use super::refine::{refine, Gate, MatchOutcome, Rejection};
@@ -195,13 +196,22 @@ pub struct Localizer {
     params: LocalizeParams,
     base_from_laser: Pose2,
     previous_in_map: Option<Cloud>,
+    /// Decides scans under the gate's `min_inliers` ([`super::few_points`]); `None`: refused.
+    few: Option<Box<FewPointProof>>,
 }
 
 impl Localizer {
     /// A localiser on `map` (see [`super::map_cloud()`]) for a laser mounted at `base_from_laser`.
     pub fn new(map: Cloud, params: LocalizeParams, base_from_laser: Pose2) -> Localizer {
         let field = DistanceGrid::new(&map);
-        Localizer { map, field, params, base_from_laser, previous_in_map: None }
+        Localizer { map, field, params, base_from_laser, previous_in_map: None, few: None }
+    }
+
+    /// Scans with fewer points than the gate needs are decided by `proof` (the global
+    /// few-point rule on the tracker's window, [`super::few_points`]) instead of refused.
+    pub fn with_few_point_proof(mut self, proof: FewPointProof) -> Localizer {
+        self.few = Some(Box::new(proof));
+        self
     }
 
     /// The map cloud.
@@ -300,6 +310,14 @@ impl Localizer {
         }
     }
 
+    /// A scan under the gate's `min_inliers` decided by the few-point proof around `guess`
+    /// ([`super::few_points`]); `None`: refused, or no proof or raw scan to run it on.
+    fn few_point_match(&mut self, points: &[[f64; 2]], scan: Option<(&[f64], &ScanGeometry)>, guess: Pose2) -> Option<Candidate> {
+        let (scan, proof) = (scan?, self.few.as_mut()?);
+        let (refined, obstacles, explained) = proof.decide(points, scan, guess, &self.map, &self.params)?;
+        Some(Candidate { refined, obstacles, explained, source_is_all: true })
+    }
+
     /// The fraction of `points` (in `base`) within [`NEAR_WALL_M`] of a wall at `guess`, read off
     /// the pre-alignment's field (one lookup per point).
     fn near_wall_fraction(&self, points: &[[f64; 2]], guess: Pose2) -> f64 {
@@ -320,12 +338,19 @@ impl Localizer {
             return Err(LocalizeError::BadScan(format!("non-finite initial guess {guess:?}")));
         }
         let points_in_base = filtered_points(ranges, geometry, &self.base_from_laser, &self.params.filters)?;
-        self.locate(points_in_base, guess)
+        self.locate_scan(points_in_base, Some((ranges, geometry)), guess)
     }
 
     /// Steps 5–7 on already filtered points (from [`filtered_points`], in `base`), so a caller can
-    /// time the filters and the match separately.
+    /// time the filters and the match separately. Without the raw scan a few-point scan is
+    /// refused (the proof checks beams, [`Localizer::locate_scan`]).
     pub fn locate(&mut self, points_in_base: Vec<[f64; 2]>, guess: Pose2) -> Result<ScanOutcome, LocalizeError> {
+        self.locate_scan(points_in_base, None, guess)
+    }
+
+    /// As [`Localizer::locate`], with the raw scan the points came from (`ranges`, m, and their
+    /// geometry), which a few-point scan's proof needs.
+    pub fn locate_scan(&mut self, points_in_base: Vec<[f64; 2]>, scan: Option<(&[f64], &ScanGeometry)>, guess: Pose2) -> Result<ScanOutcome, LocalizeError> {
         if !guess.is_finite() {
             return Err(LocalizeError::BadScan(format!("non-finite initial guess {guess:?}")));
         }
@@ -354,6 +379,15 @@ impl Localizer {
                     localized = true;
                 }
                 Err(why) => tracing::trace!(?why, "no match on the wall points"),
+            }
+        }
+        if !localized {
+            if let Some(c) = self.few_point_match(&points_in_base, scan, guess) {
+                matched_in_base.clone_from(&points_in_base);
+                localized = c.explained >= self.params.icp.min_inlier_ratio;
+                if localized {
+                    best = c;
+                }
             }
         }
         let inliers = best.refined.icp.inliers;

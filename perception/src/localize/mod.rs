@@ -16,6 +16,7 @@ pub mod align;
 pub mod align_line;
 pub mod cloud;
 pub mod degeneracy;
+pub mod few_points;
 pub mod icp;
 pub mod localizer;
 pub mod map_cloud;
@@ -33,6 +34,7 @@ pub mod too_close;
 pub mod wall_match;
 
 pub use cloud::{Closest, Cloud};
+pub use few_points::FewPointProof;
 pub use icp::{icp, IcpResult, Metric};
 pub use localizer::{filtered_points, LocalizeParams, Localizer, Miss, ScanOutcome};
 pub use map_cloud::{map_cloud, map_edge_points};
