@@ -21,6 +21,7 @@ pub mod icp;
 pub mod localizer;
 pub mod map_cloud;
 pub mod median;
+pub mod miss;
 pub mod min_pyramid;
 pub mod obstacles;
 pub mod occlusion;
