@@ -24,7 +24,7 @@ use crate::correlative::{CorrelativeError, CorrelativeMatcher, DistanceField, Di
 pub use beams::{check_beams, BeamCheck};
 pub use params::GlobalParams;
 use params::check_params;
-use crate::localize::{filtered_points, map_cloud, IcpResult, LocalizeError, LocalizeParams, Localizer, MatchOutcome, ScanGeometry};
+use crate::localize::{filtered_points, map_cloud, Gate, IcpResult, LocalizeError, LocalizeParams, Localizer, MatchOutcome, ScanGeometry};
 
 /// The distance field is exact up to this (m).
 const FIELD_CAP_M: f64 = 0.5;
@@ -111,6 +111,8 @@ pub(crate) struct Rule {
     sigmas: f64,
     /// The refinement gate's minimum of matched points.
     min_inliers: usize,
+    /// The refinement gate's largest RMS as a multiple of the sensor noise.
+    max_rms_to_sensor: f64,
     /// A few-point scan: every listed distinct candidate is a potential rival.
     few: bool,
     /// The refined pose must lie within this of the search's pose (m) …
@@ -131,10 +133,12 @@ impl Rule {
     /// angle: the proof covers the whole neighbourhood of the search's pose (every distinct
     /// place was checked), so a refined pose inside it is no other place. Inliers: the gate's
     /// minimum becomes the scan's floor; the gate's inlier ratio, residuals and covariance stay.
-    fn few(g: &GlobalParams, n: usize, gate_min_inliers: usize) -> Rule {
+    fn few(g: &GlobalParams, n: usize, gate: &Gate) -> Rule {
+        let gate_min_inliers = gate.min_inliers;
         Rule {
             sigmas: g.margin_sigmas(n),
             min_inliers: gate_min_inliers.min(g.min_points),
+            max_rms_to_sensor: gate.max_rms_to_sensor.min(FEW_MAX_RMS_TO_SENSOR),
             few: true,
             agreement_m: g.agreement_m.max(0.5 * g.distinct_radius_m),
             agreement_rad: g.agreement_rad.max(0.25 * g.distinct_angle_rad),
@@ -151,6 +155,14 @@ impl Rule {
 /// beams 0.960, the truth's 1.000; the few-point claims that were right agreed 0.996–1.000, as
 /// the true place refined does on the lab and depot datasets, ≥ 0.99).
 const FEW_MIN_BEAMS: f64 = 0.99;
+
+/// A few-point claim's residuals must stay within this multiple of the sensor noise (the gate's
+/// 1.5 elsewhere). Within the claim's own neighbourhood the proof rests on the refinement, and
+/// with few points a wrong local minimum fits nearly as well as the place: tracking's window
+/// proof of depot seed 12 scan 143 (42 points, `localize/few_points.rs`) settled 0.15 m and 1.9°
+/// off the truth at 14.8 mm RMS with beams 0.9985, just inside the gate's 15 mm, while the
+/// right few-point fixes of the depot and lab benchmarks fitted 6–11 mm.
+const FEW_MAX_RMS_TO_SENSOR: f64 = 1.25;
 
 /// The lattice of a few-point scan's refinement starts spans ±4 search cells (±0.2 m at 5 cm).
 const FEW_SPAN_CELLS: f64 = 4.0;
@@ -272,7 +284,7 @@ impl GlobalLocalizer {
         // Under `few_points` the claim needs a proof (`GlobalParams::few_points`): a longer list
         // of distinct places, complete (not full), and a wider beam margin over all of them.
         let few = n < g.few_points;
-        let rule = if few { Rule::few(&g, n, self.params.gate.min_inliers) } else { Rule { sigmas: g.ambiguity_sigmas, min_inliers: self.params.gate.min_inliers, few, agreement_m: g.agreement_m, agreement_rad: g.agreement_rad, span_cells: 1.0, min_beams: g.min_agreement } };
+        let rule = if few { Rule::few(&g, n, &self.params.gate) } else { Rule { sigmas: g.ambiguity_sigmas, min_inliers: self.params.gate.min_inliers, max_rms_to_sensor: self.params.gate.max_rms_to_sensor, few, agreement_m: g.agreement_m, agreement_rad: g.agreement_rad, span_cells: 1.0, min_beams: g.min_agreement } };
         let sparse = one_per_cell(&points_in_base, g.search_spacing_m.max(self.matcher.grid().resolution()));
         let (count, within) = if few { (g.few_candidates, g.few_candidate_within) } else { (g.candidates, g.candidate_within) };
         let distinct = Distinct { count, within, radius_m: g.distinct_radius_m, angle_rad: g.distinct_angle_rad };

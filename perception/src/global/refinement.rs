@@ -45,7 +45,7 @@ impl GlobalLocalizer {
     /// rightly rejects), so a start within a cell of the truth is needed: one of these is.
     fn polish(&self, points_in_base: &[[f64; 2]], search: Pose2, angle_step_rad: f64, rule: &Rule) -> Polished {
         let p = self.refiner.params();
-        let gate = crate::localize::Gate { min_inliers: rule.min_inliers, ..p.gate };
+        let gate = crate::localize::Gate { min_inliers: rule.min_inliers, max_rms_to_sensor: rule.max_rms_to_sensor, ..p.gate };
         let sub_cell = self.field.refine(points_in_base, search, FIELD_INLIER_M, 30);
         let cell = self.map.resolution;
         let offsets = [(0.0, 0.0), (cell, 0.0), (-cell, 0.0), (0.0, cell), (0.0, -cell)];
