@@ -45,7 +45,7 @@ impl GlobalLocalizer {
     /// rightly rejects), so a start within a cell of the truth is needed: one of these is.
     fn polish(&self, points_in_base: &[[f64; 2]], search: Pose2, angle_step_rad: f64, rule: &Rule) -> Polished {
         let p = self.refiner.params();
-        let gate = crate::localize::Gate { min_inliers: rule.min_inliers, ..p.gate };
+        let gate = crate::localize::Gate { min_inliers: rule.min_inliers, max_rms_to_sensor: rule.max_rms_to_sensor, ..p.gate };
         let sub_cell = self.field.refine(points_in_base, search, FIELD_INLIER_M, 30);
         let cell = self.map.resolution;
         let offsets = [(0.0, 0.0), (cell, 0.0), (-cell, 0.0), (0.0, cell), (0.0, -cell)];
@@ -105,7 +105,7 @@ impl GlobalLocalizer {
             let best = Candidate { search: Match { pose: refined.pose, score: best.score }, beams };
             return Err(NotLocalized::BeamsDisagree { best, min_agreement: self.global.min_fix_agreement.max(rule.min_beams) });
         }
-        Ok(GlobalFix { pose: refined.pose, search: best, sub_cell: polished.sub_cell, beams, refined, candidates })
+        Ok(GlobalFix { pose: refined.pose, search: best, sub_cell: polished.sub_cell, beams, refined, outcome: *chosen, candidates })
     }
 
     fn settle_one(&self, points_in_base: &[[f64; 2]], c: &Candidate, ranges: &[f64], geometry: &ScanGeometry, angle_step_rad: f64, rule: &Rule) -> Settled {

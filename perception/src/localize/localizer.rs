@@ -5,8 +5,10 @@ use shared_types::config::perception::{Filters, Icp, Obstacles};
 use shared_types::config::PerceptionConfig;
 use shared_types::Pose2;
 
+use super::few_points::FewPointProof;
 use super::occlusion::through_walls;
 use super::points::is_valid_range;
+pub use super::miss::Miss;
 use super::refine::{refine, Gate, MatchOutcome, Rejection};
 use super::wall_match::match_on_walls;
 use super::{extract_obstacles, median_filter, reduction_filter, scan_to_points, unknown_object_filter};
@@ -92,72 +94,6 @@ impl From<&PerceptionConfig> for LocalizeParams {
     }
 }
 
-/// Why a scan gave no pose fix, in the two kinds the LOST rule tells apart (issue 18).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Miss {
-    /// Fewer than 3 points were left to match.
-    NoPoints,
-    /// The quality gate rejected the match.
-    Rejected(Rejection),
-    /// The gate rejected the match for its residuals, but fewer points matched than the gate
-    /// needs: no evidence either way (the depot's open floor: RMS 15–25 mm on 46–48 points, all
-    /// near the map, between scans rejected for their 46–49 points).
-    Weak {
-        /// Why the gate rejected it.
-        rejection: Rejection,
-        /// Points matched.
-        inliers: usize,
-    },
-    /// The gate accepted the match, but the map explains less than `[icp] min_inlier_ratio` of
-    /// the whole scan (the fraction explained).
-    Unexplained(f64),
-    /// The match was rejected for its residuals or inliers, or explains too little of the scan,
-    /// yet hardly a beam passed through a wall of the map at the guess or the match (fewer
-    /// than `MAX_THROUGH_FRACTION` of the points): what the map does not explain lies short of its
-    /// walls, unknown objects occluding them, which cannot contradict the map (issue 13 soak:
-    /// boxes in view, true error 1 cm, "residual RMS 15.7 mm too high" three times: LOST).
-    Occluded {
-        /// The gate's reason; `None` when the gate accepted but the map explained too little.
-        rejection: Option<Rejection>,
-        /// The fraction of the whole scan the map explained at the match.
-        explained: f64,
-        /// The fraction of the points beyond a mapped wall (at the better of guess and match).
-        through_walls: f64,
-    },
-}
-
-impl Miss {
-    /// The scan contradicts the map at the match (see [`Rejection::contradicts_map`]); otherwise
-    /// it only lacks the evidence to pin the pose.
-    pub fn contradicts_map(&self) -> bool {
-        match self {
-            Miss::NoPoints => false,
-            Miss::Rejected(r) => r.contradicts_map(),
-            Miss::Weak { .. } => false,
-            Miss::Unexplained(_) => true,
-            Miss::Occluded { .. } => false,
-        }
-    }
-}
-
-impl std::fmt::Display for Miss {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Miss::NoPoints => write!(f, "fewer than 3 points to match"),
-            Miss::Rejected(r) => write!(f, "{r}"),
-            Miss::Weak { rejection, inliers } => write!(f, "{rejection} (on only {inliers} matched points)"),
-            Miss::Unexplained(e) => write!(f, "the map explains only {:.0} % of the scan", e * 1e2),
-            Miss::Occluded { rejection, explained, through_walls } => {
-                match rejection {
-                    Some(r) => write!(f, "{r}")?,
-                    None => write!(f, "the map explains only {:.0} % of the scan", explained * 1e2)?,
-                }
-                write!(f, ", but only {:.1} % of the beams pass through a mapped wall: occluded, not contradicting the map", through_walls * 1e2)
-            }
-        }
-    }
-}
-
 /// What one scan gave.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ScanOutcome {
@@ -195,13 +131,22 @@ pub struct Localizer {
     params: LocalizeParams,
     base_from_laser: Pose2,
     previous_in_map: Option<Cloud>,
+    /// Decides scans under the gate's `min_inliers` ([`super::few_points`]); `None`: refused.
+    few: Option<Box<FewPointProof>>,
 }
 
 impl Localizer {
     /// A localiser on `map` (see [`super::map_cloud()`]) for a laser mounted at `base_from_laser`.
     pub fn new(map: Cloud, params: LocalizeParams, base_from_laser: Pose2) -> Localizer {
         let field = DistanceGrid::new(&map);
-        Localizer { map, field, params, base_from_laser, previous_in_map: None }
+        Localizer { map, field, params, base_from_laser, previous_in_map: None, few: None }
+    }
+
+    /// Scans with fewer points than the gate needs are decided by `proof` (the global
+    /// few-point rule on the tracker's window, [`super::few_points`]) instead of refused.
+    pub fn with_few_point_proof(mut self, proof: FewPointProof) -> Localizer {
+        self.few = Some(Box::new(proof));
+        self
     }
 
     /// The map cloud.
@@ -300,6 +245,14 @@ impl Localizer {
         }
     }
 
+    /// A scan under the gate's `min_inliers` decided by the few-point proof around `guess`
+    /// ([`super::few_points`]); `None`: refused, or no proof or raw scan to run it on.
+    fn few_point_match(&mut self, points: &[[f64; 2]], scan: Option<(&[f64], &ScanGeometry)>, guess: Pose2) -> Option<Candidate> {
+        let (scan, proof) = (scan?, self.few.as_mut()?);
+        let (refined, obstacles, explained) = proof.decide(points, scan, guess, &self.map, &self.params)?;
+        Some(Candidate { refined, obstacles, explained, source_is_all: true })
+    }
+
     /// The fraction of `points` (in `base`) within [`NEAR_WALL_M`] of a wall at `guess`, read off
     /// the pre-alignment's field (one lookup per point).
     fn near_wall_fraction(&self, points: &[[f64; 2]], guess: Pose2) -> f64 {
@@ -320,12 +273,19 @@ impl Localizer {
             return Err(LocalizeError::BadScan(format!("non-finite initial guess {guess:?}")));
         }
         let points_in_base = filtered_points(ranges, geometry, &self.base_from_laser, &self.params.filters)?;
-        self.locate(points_in_base, guess)
+        self.locate_scan(points_in_base, Some((ranges, geometry)), guess)
     }
 
     /// Steps 5–7 on already filtered points (from [`filtered_points`], in `base`), so a caller can
-    /// time the filters and the match separately.
+    /// time the filters and the match separately. Without the raw scan a few-point scan is
+    /// refused (the proof checks beams, [`Localizer::locate_scan`]).
     pub fn locate(&mut self, points_in_base: Vec<[f64; 2]>, guess: Pose2) -> Result<ScanOutcome, LocalizeError> {
+        self.locate_scan(points_in_base, None, guess)
+    }
+
+    /// As [`Localizer::locate`], with the raw scan the points came from (`ranges`, m, and their
+    /// geometry), which a few-point scan's proof needs.
+    pub fn locate_scan(&mut self, points_in_base: Vec<[f64; 2]>, scan: Option<(&[f64], &ScanGeometry)>, guess: Pose2) -> Result<ScanOutcome, LocalizeError> {
         if !guess.is_finite() {
             return Err(LocalizeError::BadScan(format!("non-finite initial guess {guess:?}")));
         }
@@ -354,6 +314,15 @@ impl Localizer {
                     localized = true;
                 }
                 Err(why) => tracing::trace!(?why, "no match on the wall points"),
+            }
+        }
+        if !localized {
+            if let Some(c) = self.few_point_match(&points_in_base, scan, guess) {
+                matched_in_base.clone_from(&points_in_base);
+                localized = c.explained >= self.params.icp.min_inlier_ratio;
+                if localized {
+                    best = c;
+                }
             }
         }
         let inliers = best.refined.icp.inliers;
