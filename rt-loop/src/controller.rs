@@ -218,8 +218,7 @@ impl Controller {
         let pose = self.actual();
         match self.machine.state() {
             RunState::Aligning => {
-                let (theta_begin, _) = self.trajectory.headings();
-                let target = if self.trajectory.index() == 0 { theta_begin } else { self.trajectory.tangent() };
+                let target = self.trajectory.align_heading();
                 let (omega, aligned) = turn_towards(pose.theta, target, self.run.align_rate_radps, self.run.align_tolerance_rad);
                 if aligned {
                     self.machine.handle(Event::Aligned);

@@ -69,8 +69,10 @@ impl Controller {
         if path.plan_id == self.trajectory.plan_id() {
             return;
         }
-        self.trajectory.load(path, self.actual());
-        if self.machine.handle(Event::NewPlan).is_some() {
+        let pose = self.actual();
+        self.trajectory.load(path, pose);
+        let behind = wrap_angle(self.trajectory.align_heading() - pose.theta).abs() > core::f64::consts::FRAC_PI_2;
+        if self.machine.handle(if behind { Event::PlanBehind } else { Event::NewPlan }).is_some() {
             self.pd.reset();
         }
     }

@@ -19,6 +19,12 @@ pub enum Event {
     Reset,
     /// A new plan was loaded.
     NewPlan,
+    /// A new plan was loaded that continues more than 90° from the robot's heading: following
+    /// it at once would drive backwards (the PD's along-track error is negative), into the
+    /// sector behind the robot that the laser does not see. Soak seed 1 run 12 (session 9): a
+    /// plan 170° behind, made after a box had left the ±120° view, was followed backwards to
+    /// 5.7 cm from that box. So the run aligns first, turning in place under the turn zones.
+    PlanBehind,
     /// The heading is within 5° of θ_begin.
     Aligned,
     /// The set point is at the end and the model within 2 cm of the goal.
@@ -103,6 +109,12 @@ impl Machine {
             (S::FinalTurn, E::FinalAligned) => (S::Done, reason::NONE),
             // A replan at the goal (new goal): drive the new path.
             (S::FinalTurn, E::NewPlan) => (S::Following, reason::NONE),
+            (S::Following | S::FinalTurn, E::PlanBehind) => (S::Aligning, reason::NONE),
+            // Blocked on the way: the run resumes by aligning to the new plan, not by following.
+            (S::Blocked, E::PlanBehind) if matches!(self.resume, S::Following | S::FinalTurn) => {
+                self.resume = S::Aligning;
+                (S::Blocked, self.reason)
+            }
             (_, E::TooClose | E::NoPath) if driving => {
                 self.resume = self.state;
                 self.stops = self.stops.saturating_add(1);
@@ -180,6 +192,9 @@ mod tests {
         (S::Following, E::GoalReached, S::FinalTurn, reason::NONE),
         (S::FinalTurn, E::FinalAligned, S::Done, reason::NONE),
         (S::FinalTurn, E::NewPlan, S::Following, reason::NONE),
+        (S::Following, E::PlanBehind, S::Aligning, reason::NONE),
+        (S::FinalTurn, E::PlanBehind, S::Aligning, reason::NONE),
+        (S::Blocked, E::PlanBehind, S::Blocked, reason::TOO_CLOSE),
         (S::Aligning, E::TooClose, S::Blocked, reason::TOO_CLOSE),
         (S::Following, E::TooClose, S::Blocked, reason::TOO_CLOSE),
         (S::FinalTurn, E::TooClose, S::Blocked, reason::TOO_CLOSE),
@@ -251,6 +266,17 @@ mod tests {
     }
 
     #[test]
+    fn a_plan_behind_a_blocked_run_makes_it_resume_by_aligning() {
+        let mut m = machine_in(S::Blocked);
+        assert_eq!(m.handle(E::PlanBehind), Some(S::Blocked));
+        assert_eq!((m.stops(), m.handle(E::Clear)), (1, Some(S::Aligning)));
+        // Blocked while aligning already resumes by aligning: nothing to change.
+        let mut m = machine_in(S::Aligning);
+        m.handle(E::TooClose);
+        assert_eq!(m.handle(E::PlanBehind), None);
+    }
+
+    #[test]
     fn lost_stands_then_resumes_by_aligning_and_is_not_a_stop() {
         for phase in [S::Aligning, S::Following, S::FinalTurn] {
             let mut m = machine_in(phase);
@@ -270,7 +296,7 @@ mod tests {
     fn every_other_pair_is_ignored() {
         let all_states = [S::Waiting, S::Aligning, S::Following, S::Blocked, S::FinalTurn, S::Done, S::Fault, S::Manual];
         let all_events = [
-            E::Start { has_path: true }, E::Start { has_path: false }, E::Stop, E::Reset, E::NewPlan, E::Aligned,
+            E::Start { has_path: true }, E::Start { has_path: false }, E::Stop, E::Reset, E::NewPlan, E::PlanBehind, E::Aligned,
             E::GoalReached, E::FinalAligned, E::TooClose, E::NoPath, E::Lost, E::Clear, E::HeartbeatLost, E::PoseFixLost,
             E::InvalidInput, E::MotorError, E::Teleop, E::Deadman, E::Blind,
         ];

@@ -41,6 +41,16 @@ impl Trajectory {
         (self.path.theta_begin, self.path.theta_end)
     }
 
+    /// The heading Aligning turns to: θ_begin at the path's start, else the tangent where the
+    /// set point continues (a new plan, a resume after LOST).
+    pub fn align_heading(&self) -> f64 {
+        if self.index == 0 {
+            self.path.theta_begin
+        } else {
+            self.tangent()
+        }
+    }
+
     /// Index of the point at or before the set point.
     pub fn index(&self) -> usize {
         self.index

@@ -9,6 +9,7 @@ use shared_types::channels::status::reason;
 use shared_types::channels::{Command, CommandKind, EncoderCounts, PathPoint, PoseFix, Safety, TimedPath};
 use shared_types::config::{self, repo_configs_dir, RobotConfig, RtLoopConfig};
 use shared_types::{Pose2, RunState, Stamp};
+use shared_types::geometry::wrap_angle;
 
 const DT: f64 = 0.001;
 
@@ -196,6 +197,36 @@ fn a_blocked_turn_direction_stops_that_turn_only() {
     verdict(&mut r, flags::TURN_LEFT_BLOCKED | flags::TURN_RIGHT_BLOCKED);
     assert_eq!(r.c.state(), RunState::Following);
     assert!(r.step().v > 0.0);
+}
+
+#[test]
+fn a_new_plan_behind_the_robot_is_aligned_to_not_driven_backwards() {
+    // Following along +x; the new plan runs back along −x through the robot (a replan after a
+    // box left the laser's view, soak seed 1 run 12): following it at once drove backwards.
+    let mut r = Rig::following();
+    let mut back = path(2, 0.0);
+    for i in 0..201 {
+        back.points[i].x = 2.0 - 0.01 * i as f64;
+    }
+    back.goal = Pose2::new(0.0, 0.0, std::f64::consts::PI);
+    back.theta_begin = std::f64::consts::PI;
+    r.c.path(r.now, &back);
+    assert_eq!(r.c.state(), RunState::Aligning, "a plan 180° behind is aligned to first");
+    let mut min_v = f64::INFINITY;
+    // configs/rt-loop.toml aligns at the thesis's 0.04 rad/s: π takes ~80 s.
+    for _ in 0..1200 {
+        min_v = min_v.min(r.drive(0.1).v);
+        if r.c.state() == RunState::Following {
+            break;
+        }
+    }
+    assert!(min_v >= 0.0, "drove backwards at {min_v} m/s");
+    assert_eq!(r.c.state(), RunState::Following, "aligned, it follows the new plan");
+    assert!(wrap_angle(r.c.model_pose().theta - std::f64::consts::PI).abs() < 0.1, "heading {}", r.c.model_pose().theta);
+    // A plan that continues ahead (1 cm aside) is followed at once, as before.
+    let mut r = Rig::following();
+    r.c.path(r.now, &path(3, 0.01));
+    assert_eq!(r.c.state(), RunState::Following);
 }
 
 #[test]
