@@ -13,3 +13,4 @@ pub mod plan;
 pub mod relocalise;
 pub mod replay;
 pub mod slam;
+pub mod track_deskew;

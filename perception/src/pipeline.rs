@@ -13,6 +13,7 @@ use shared_types::{Pose2, Stamp};
 
 use crate::localize::{map_cloud, IcpResult, LocalizeError, LocalizeParams, Localizer, ScanGeometry, TooCloseVerdict, TooCloseZone};
 use crate::plan::{Decision, PlanError, PlanSettings, Replanner};
+use crate::track_deskew::{deskewed_points, mid_sweep_s, SweepMotion};
 
 /// One scan as the pipeline needs it.
 #[derive(Debug, Clone, Copy)]
@@ -91,6 +92,8 @@ pub struct Pipeline {
     goal: Option<Pose2>,
     localized_once: bool,
     ranges_m: Vec<f64>,
+    /// The velocity the tracking scans are de-skewed with (crate::track_deskew).
+    motion: SweepMotion,
 }
 
 impl Pipeline {
@@ -110,6 +113,7 @@ impl Pipeline {
             goal: None,
             localized_once: false,
             ranges_m: Vec::with_capacity(crate::lidar::MAX_BEAMS),
+            motion: SweepMotion::new(),
         })
     }
 
@@ -132,6 +136,7 @@ impl Pipeline {
     pub fn reset_localization(&mut self) {
         self.localized_once = false;
         self.localizer.forget_previous();
+        self.motion.forget();
     }
 
     /// A match from the pose the operator gave, or from a global fix, has held (the per-scan
@@ -146,6 +151,7 @@ impl Pipeline {
     pub fn relocalised(&mut self, pose: Pose2, stamp: Stamp) -> Result<bool, PlanError> {
         self.localized_once = true;
         self.localizer.forget_previous();
+        self.motion.forget();
         let Some(goal) = self.goal else { return Ok(false) };
         self.replanner.plan_to(pose, goal, stamp, &mut self.path).map(|_| true)
     }
@@ -180,8 +186,16 @@ impl Pipeline {
         self.load_ranges(scan);
         out.too_close = self.zone.as_ref().map(|(_, _, zone)| zone.check(&self.ranges_m));
 
-        match self.localize(&scan.geometry, scan.guess, &mut out) {
+        let twist = self.motion.twist_at(scan.scan_stamp, &scan.guess);
+        match self.localize(&scan.geometry, scan.guess, &twist, &mut out) {
             Ok(outcome) => {
+                if outcome.localized {
+                    let deskewed = twist.theta != 0.0 || twist.x != 0.0 || twist.y != 0.0;
+                    let after = if deskewed { 0.0 } else { mid_sweep_s(&scan.geometry, scan.ranges_mm.len()) };
+                    self.motion.matched(scan.scan_stamp, after, outcome.pose_in_map);
+                } else {
+                    self.motion.forget();
+                }
                 out.icp = outcome.icp;
                 out.pose_in_map = outcome.pose_in_map;
                 out.pose_fix = outcome.localized.then_some(outcome.pose_in_map);
@@ -189,7 +203,10 @@ impl Pipeline {
                 out.points_in_map = outcome.points_in_base.iter().map(|p| to_map(&outcome.pose_in_map, p)).collect();
                 out.obstacles_in_map = if outcome.localized { outcome.obstacles_in_map } else { Vec::new() };
             }
-            Err(e) => out.error = Some(e.to_string()),
+            Err(e) => {
+                self.motion.forget();
+                out.error = Some(e.to_string());
+            }
         }
 
         let started = Instant::now();
@@ -216,12 +233,13 @@ impl Pipeline {
 
     /// Filters once, then matches (timed apart into `out`); the same result as
     /// `Localizer::process` per candidate, since the filters do not depend on the guess.
-    fn localize(&mut self, geometry: &ScanGeometry, guess: Pose2, out: &mut ScanResult) -> Result<crate::localize::ScanOutcome, LocalizeError> {
+    fn localize(&mut self, geometry: &ScanGeometry, guess: Pose2, twist: &Pose2, out: &mut ScanResult) -> Result<crate::localize::ScanOutcome, LocalizeError> {
         if !guess.is_finite() {
             return Err(LocalizeError::BadScan(format!("non-finite initial guess {guess:?}")));
         }
         let started = Instant::now();
-        let points = crate::localize::filtered_points(&self.ranges_m, geometry, self.localizer.base_from_laser(), &self.localizer.params().filters);
+        // De-skewed by the motion of the last matches while tracking (none before the first).
+        let points = deskewed_points(&self.ranges_m, geometry, self.localizer.base_from_laser(), &self.localizer.params().filters, twist);
         out.filter_ns = started.elapsed().as_nanos() as u64;
         let started = Instant::now();
         let result = self.locate(points?, guess);

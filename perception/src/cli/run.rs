@@ -3,8 +3,9 @@
 //!
 //! Publishes `robot/safety` every scan (the heartbeat; also every 50 ms while the lidar is down,
 //! with `LIDAR_OK` cleared), `robot/pose_fix` per accepted match, `robot/path` per plan and
-//! `robot/scan` per scan. Reads `robot/odometry` (the ICP guess at the scan's stamp),
-//! `robot/command` (goal, initial pose) and `robot/status` (the robot's path index).
+//! `robot/scan` per scan. Reads `robot/odometry` (the ICP guess: the last fix moved by the
+//! model's motion to the scan's stamp), `robot/command` (goal, initial pose) and `robot/status`
+//! (the robot's path index).
 
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -238,6 +239,10 @@ pub fn run(args: Args) -> Result<()> {
     let mut rt_heard: Option<std::time::Instant> = None;
     let mut initial_pose: Option<Pose2> = None;
     let mut last_fix: Option<Pose2> = None;
+    // The newest tracking fix with its scan's stamp: the guess moves it by the model's motion
+    // since (odom_history::tracking_guess). Used only while it still is `last_fix` (a global
+    // reset or an initial pose replaces that).
+    let mut tracked: Option<(Stamp, Pose2)> = None;
     let mut path_index = 0usize;
     let mut lidar_ok = false;
     let mut ready = false;
@@ -304,7 +309,10 @@ pub fn run(args: Args) -> Result<()> {
                 let guess = match global.recovery.mode() {
                     Mode::Searching { .. } => None,
                     Mode::Confirming { fix, .. } => Some(fix),
-                    Mode::Tracking if last_fix.is_some() => history.at(scan.scan_stamp, MAX_EXTRAPOLATION_S).or(last_fix),
+                    Mode::Tracking if last_fix.is_some() => {
+                        let fix = tracked.filter(|(_, pose)| Some(*pose) == last_fix);
+                        history.tracking_guess(scan.scan_stamp, fix, MAX_EXTRAPOLATION_S).or(last_fix)
+                    }
                     Mode::Tracking => initial_pose,
                 };
                 let Some(guess) = guess else {
@@ -340,6 +348,7 @@ pub fn run(args: Args) -> Result<()> {
                 }
                 if let (Some(pose), Some(icp)) = (result.pose_fix, result.icp) {
                     last_fix = Some(pose);
+                    tracked = Some((scan.scan_stamp, pose));
                     out.fix_seq += 1;
                     let fix = PoseFix {
                         scan_stamp: scan.scan_stamp,
