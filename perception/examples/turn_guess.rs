@@ -7,7 +7,11 @@
 //! at mid-sweep (+33 ms: 682 steps × 97.66 µs / 2, scip2.md), and the guess "last fix moved by the
 //! model's motion since the last fix's stamp" ([`perception::odom_history::OdomHistory::guess`]).
 //!
-//! `cargo run -p perception --example turn_guess -- RUN.mcap [--csv]`
+//! `cargo run -p perception --example turn_guess -- RUN.mcap [CONFIG_DIR] [--csv] [--export FROM_S TO_S OUT.txt.gz]`
+//!
+//! `--export` writes the scans from FROM_S to TO_S (seconds after the first scan) with the
+//! odometry (every 5th sample), the truth at each stamp and the recorded guess and fix, as text
+//! for `perception/tests/track_turning.rs`.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a diagnostic: a failure is a message
 
 use std::path::Path;
@@ -192,6 +196,10 @@ fn main() {
             last_fix = Some((stamp, f));
         }
     }
+    if let Some(i) = args.iter().position(|a| a == "--export") {
+        let (from, to) = (args[i + 1].parse::<f64>().unwrap(), args[i + 2].parse::<f64>().unwrap());
+        export(&rec, &truth, &odom, t0, from, to, Path::new(&args[i + 3]));
+    }
     for (name, g) in ["turning in place", "driving", "standing"].iter().zip(&groups) {
         eprintln!(
             "{name:17} scans {:4} fixed {:4} |ω| p50 {:.3} | guess Δθ p50 {:.4} p90 {:.4} Δxy p50 {:.4} | delta-guess Δθ p50 {:.4} p90 {:.4} Δxy p50 {:.4} | match Δθ p50 {:.4} p90 {:.4} Δxy p50 {:.4} | match vs mid-sweep Δθ p50 {:.4} | replayed: fixed {} Δθ p50 {:.4} p90 {:.4} Δxy p50 {:.4}",
@@ -214,4 +222,33 @@ fn main() {
             g.replay_xy.q(0.5),
         );
     }
+}
+
+/// The stretch `from`…`to` s of the recording as text lines (see `perception/tests/track_turning.rs`).
+fn export(rec: &perception::replay::Recording, truth: &[(u64, Pose2)], odom: &[(u64, Pose2)], t0: u64, from: f64, to: f64, out: &Path) {
+    use std::fmt::Write as _;
+    use std::io::Write as _;
+    let inside = |stamp: u64| (from..to).contains(&((stamp as f64 - t0 as f64) * 1e-9));
+    let scans: Vec<_> = rec.scans.iter().filter(|s| inside(s.scan_stamp)).collect();
+    let (first, last) = (scans[0].scan_stamp, scans[scans.len() - 1].picked_stamp());
+    let mut text = String::from("# turning scans of soak seed 1 run 12 (main 7788430), see turn_guess.rs\n");
+    let p = |p: &Pose2| format!("{:.6} {:.6} {:.6}", p.x, p.y, p.theta);
+    // The fix before the first scan: where tracking starts from.
+    let before = rec.fixes.iter().rfind(|f| f.scan_stamp < first).unwrap();
+    writeln!(text, "start {} {}", before.scan_stamp, p(&before.pose_in_map)).unwrap();
+    for (k, (stamp, pose)) in odom.iter().enumerate() {
+        if *stamp + 2_000_000_000 >= first && *stamp <= last && k % 5 == 0 {
+            writeln!(text, "odom {stamp} {}", p(pose)).unwrap();
+        }
+    }
+    for s in scans {
+        let fix = rec.fixes.iter().find(|f| f.scan_stamp == s.scan_stamp).map_or("none".to_string(), |f| p(&f.pose_in_map));
+        writeln!(text, "scan {} {} {:.9} {:.9}", s.scan_stamp, s.picked_stamp(), s.angle_min, s.angle_increment).unwrap();
+        writeln!(text, "truth {}", p(&at(truth, s.scan_stamp))).unwrap();
+        writeln!(text, "recorded {} {fix}", p(&s.guess_in_map)).unwrap();
+        writeln!(text, "ranges {}", s.ranges_mm.iter().map(|r| r.to_string()).collect::<Vec<_>>().join(" ")).unwrap();
+    }
+    let mut gz = flate2::write::GzEncoder::new(std::fs::File::create(out).unwrap(), flate2::Compression::best());
+    gz.write_all(text.as_bytes()).unwrap();
+    gz.finish().unwrap();
 }
