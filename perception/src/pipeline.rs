@@ -186,7 +186,7 @@ impl Pipeline {
         self.load_ranges(scan);
         out.too_close = self.zone.as_ref().map(|(_, _, zone)| zone.check(&self.ranges_m));
 
-        let twist = self.motion.twist_at(scan.scan_stamp, &scan.guess);
+        let twist = if self.config.filters.deskew_turns { self.motion.twist_at(scan.scan_stamp, &scan.guess) } else { Pose2::default() };
         match self.localize(&scan.geometry, scan.guess, &twist, &mut out) {
             Ok(outcome) => {
                 if outcome.localized {

@@ -89,6 +89,11 @@ pub struct Filters {
     pub self_hit_radius_m: f64,
     /// Ranges beyond this are dropped (m).
     pub max_range_m: f64,
+    /// Tracking scans taken while turning are de-skewed by the turn rate of the last matches
+    /// (perception `track_deskew.rs`, issues 13/17). Absent (false) in the configs attached to
+    /// older recordings, so `perception replay` still reproduces their fixes bit for bit.
+    #[serde(default)]
+    pub deskew_turns: bool,
 }
 
 /// `[obstacles]`, thesis §6.5/§6.7.
