@@ -8,6 +8,7 @@
 //! On main the guess was the model pose at the stamp: in these scans a median 0.14 rad from the
 //! truth; the matches, fitted to the skewed sweep, 0.012 rad. Both numbers are in the file (the
 //! recorded guess and fix) and checked here too, so the test shows what it mends.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests may unwrap (developers' guide)
 
 use std::io::Read as _;
 use std::path::Path;
@@ -35,8 +36,11 @@ fn pose(words: &[&str]) -> Pose2 {
     Pose2::new(v[0], v[1], v[2])
 }
 
+/// A stamp (ns) and a pose.
+type Stamped = (u64, Pose2);
+
 /// (start fix stamp and pose, odometry, scans).
-fn load() -> ((u64, Pose2), Vec<(u64, Pose2)>, Vec<Scan>) {
+fn load() -> (Stamped, Vec<Stamped>, Vec<Scan>) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/turning_depot.txt.gz");
     let mut text = String::new();
     flate2::read::GzDecoder::new(std::fs::File::open(&path).unwrap()).read_to_string(&mut text).unwrap();
