@@ -142,11 +142,17 @@ impl Outputs {
 
     /// Sends `fix` (publish stamp set) into the pre-loaned sample, wakes the relay, then loans
     /// the next sample, after the notification.
-    fn send_fix(&mut self, fix: PoseFix) -> Result<()> {
+    /// Publishes `fix`, stamping `publish_stamp` here, on a sample already loaned: the stamp is
+    /// the moment of the send, as publish → applied (issue 17) means. Stamped before the loan
+    /// and the payload's build, a fix that rt-loop's cycle preempted in between (it runs FIFO on
+    /// this core) was counted late for time it had not yet been published (session 9: 127 of
+    /// 128 late fixes were sent only after the cycle that should have taken them).
+    fn send_fix(&mut self, mut fix: PoseFix) -> Result<()> {
         let sample = match self.next_fix.take() {
             Some(sample) => sample,
             None => self.pose_fix.loan_uninit()?,
         };
+        fix.publish_stamp = Stamp::now();
         sample.write_payload(fix).send()?;
         let _ = self.rt_wake.notify(); // unheard, the relay's own 1 ms tick still takes it
         self.next_fix = self.pose_fix.loan_uninit().ok();
@@ -164,8 +170,10 @@ impl Outputs {
     fn safety(&mut self, mut safety: Safety) -> Result<()> {
         self.safety_seq += 1;
         safety.seq = self.safety_seq;
+        // Stamped after the loan, just before the send (as in `send_fix`).
+        let sample = self.safety.loan_uninit()?;
         safety.publish_stamp = Stamp::now();
-        self.safety.loan_uninit()?.write_payload(safety).send()?;
+        sample.write_payload(safety).send()?;
         let _ = self.rt_wake.notify(); // unheard, the relay's own 1 ms tick still takes it
         self.last_safety = safety;
         Ok(())
@@ -353,7 +361,7 @@ pub fn run(args: Args) -> Result<()> {
                     let fix = PoseFix {
                         scan_stamp: scan.scan_stamp,
                         scan_received_stamp: scan.received_stamp,
-                        publish_stamp: Stamp::now(),
+                        publish_stamp: Stamp::ZERO, // stamped by send_fix
                         pose_in_map: pose,
                         rms_m: icp.rms_m,
                         inlier_ratio: icp.inlier_ratio,

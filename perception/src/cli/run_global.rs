@@ -114,7 +114,7 @@ impl Global {
                 let msg = PoseFix {
                     scan_stamp,
                     scan_received_stamp: Stamp::ZERO,
-                    publish_stamp: Stamp::now(),
+                    publish_stamp: Stamp::ZERO, // stamped by send_fix
                     pose_in_map: fix,
                     rms_m: global.refined.rms_m,
                     inlier_ratio: global.refined.inlier_ratio,

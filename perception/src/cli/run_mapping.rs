@@ -93,7 +93,7 @@ pub(super) fn run(args: &Args, config: &PerceptionConfig, robot: &RobotConfig) -
                             let fix = PoseFix {
                                 scan_stamp: scan.scan_stamp,
                                 scan_received_stamp: scan.received_stamp,
-                                publish_stamp: Stamp::now(),
+                                publish_stamp: Stamp::ZERO, // stamped by send_fix
                                 pose_in_map: pose,
                                 rms_m: mapped.rms_m,
                                 inlier_ratio: mapped.inlier_ratio,
