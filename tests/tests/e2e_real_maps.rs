@@ -38,15 +38,18 @@ fn thesis_run_on_the_5cm_lab_map() {
 
 /// (b) The Nav2 depot map itself, (2, 2, 0) → (12, 8, 0): arrives without a replan (nothing in
 /// that world is unknown: a replan means walls were taken for obstacles) and without going LOST:
-/// its open floor gives scans of 45–49 points the gate rejects, which must leave the robot to
-/// rt-loop's bounded dead reckoning, not stand it (issue 18).
+/// its open floor gives scans of 45–49 points, which must not stand the robot. Since session 9
+/// tracking proves such scans by the global few-point rule (issue 13, `localize/few_points.rs`);
+/// a scan it cannot prove leaves the robot to rt-loop's bounded dead reckoning (issue 18, tested
+/// on its own in `rt-loop/tests/dead_reckoning.rs`), so either may carry it here.
 #[test]
 fn depot_drive_on_the_nav2_map() {
     let prefix = unique_prefix("depot");
     let (out, s) = robot_run(&["configs/scenarios/depot_a_to_b.toml", "--config-dir", "configs/fast", "--timeout", "400", "--prefix", &prefix], Duration::from_secs(600));
     arrived(&out, &s);
     assert_eq!(s["replans"], 0, "walls taken for obstacles");
-    assert!(f(&s, "dead_reckoning_episodes") >= 1.0, "the open floor was meant to need dead reckoning");
+    assert_eq!(s["lost"], 0, "went LOST on the open floor");
+    eprintln!("dead reckoning episodes: {} (max {} m)", s["dead_reckoning_episodes"], s["dead_reckoning_m_max"]);
     assert!(f(&s, "planned_path_length_m") > 10.0, "planned {} m", f(&s, "planned_path_length_m"));
     assert!(f(&s, "driven_distance_m") > 10.0, "drove {} m", f(&s, "driven_distance_m"));
 }
