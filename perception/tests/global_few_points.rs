@@ -9,9 +9,9 @@
 
 mod global_common;
 
-use global_common::{perception_config, raycast, robot_config};
+use global_common::{perception_config, robot_config, scan, urg};
 use perception::global::{GlobalLocalizer, GlobalParams, NotLocalized};
-use perception::localize::{filtered_points, LocalizeParams, ScanGeometry};
+use perception::localize::{filtered_points, LocalizeParams};
 use shared_types::geometry::wrap_angle;
 use shared_types::map::{OccupancyGrid, FREE, OCCUPIED};
 use shared_types::Pose2;
@@ -45,18 +45,6 @@ fn hall(shelves: &[(f64, f64)]) -> OccupancyGrid {
         }
     }
     grid
-}
-
-/// The URG's 240°, 682-beam geometry at 5.6 m.
-fn urg() -> ScanGeometry {
-    ScanGeometry { start_angle: -120f64.to_radians(), angle_increment: 240f64.to_radians() / 681.0, max_range: 5.6 }
-}
-
-/// A noiseless scan of `grid` from `truth` (`map_from_base`): 0 ("no return") beyond 5.6 m.
-fn scan(grid: &OccupancyGrid, truth: Pose2) -> Vec<f64> {
-    let laser = truth.compose(&robot_config().laser.base_from_laser());
-    let g = urg();
-    (0..682).map(|i| raycast(grid, laser.x, laser.y, laser.theta + g.angle(i), 5.6).unwrap_or(0.0)).collect()
 }
 
 fn localizer(grid: &OccupancyGrid) -> GlobalLocalizer {

@@ -12,9 +12,9 @@
 
 mod global_common;
 
-use global_common::{perception_config, raycast, robot_config};
+use global_common::{perception_config, robot_config, scan, urg};
 use perception::global::{GlobalLocalizer, GlobalParams};
-use perception::localize::{filtered_points, map_cloud, FewPointProof, LocalizeParams, Localizer, Miss, Rejection, ScanGeometry, ScanOutcome};
+use perception::localize::{filtered_points, map_cloud, FewPointProof, LocalizeParams, Localizer, Miss, Rejection, ScanOutcome};
 use shared_types::geometry::wrap_angle;
 use shared_types::map::{OccupancyGrid, FREE, OCCUPIED};
 use shared_types::Pose2;
@@ -73,17 +73,6 @@ fn ring(missing: &[usize]) -> Vec<(f64, f64, f64, f64)> {
 /// laser, 0.15 m ahead of `base`, is what must stay put for the scan to repeat).
 fn at_ring(deg: f64) -> Pose2 {
     Pose2::new(RING.0, RING.1, deg.to_radians()).compose(&robot_config().laser.base_from_laser().inverse())
-}
-
-fn urg() -> ScanGeometry {
-    ScanGeometry { start_angle: -120f64.to_radians(), angle_increment: 240f64.to_radians() / 681.0, max_range: 5.6 }
-}
-
-/// A noiseless scan of `grid` from `truth`: 0 ("no return") beyond 5.6 m.
-fn scan(grid: &OccupancyGrid, truth: Pose2) -> Vec<f64> {
-    let laser = truth.compose(&robot_config().laser.base_from_laser());
-    let g = urg();
-    (0..682).map(|i| raycast(grid, laser.x, laser.y, laser.theta + g.angle(i), 5.6).unwrap_or(0.0)).collect()
 }
 
 /// The tracker of `perception run` on `grid`, with the few-point proof or (as before) without.

@@ -115,3 +115,16 @@ pub fn dataset(map: &str, n: usize, seed: u64) -> Vec<(Pose2, LaserScan)> {
 pub fn geometry(scan: &LaserScan) -> ScanGeometry {
     ScanGeometry { start_angle: scan.start_angle, angle_increment: scan.angle_increment, max_range: scan.max_range }
 }
+
+/// The URG-04LX's 240°, 682-beam geometry at 5.6 m.
+pub fn urg() -> ScanGeometry {
+    ScanGeometry { start_angle: -120f64.to_radians(), angle_increment: 240f64.to_radians() / 681.0, max_range: 5.6 }
+}
+
+/// A noiseless URG scan of `grid` from `truth` (`map_from_base`, the laser where robot.toml
+/// mounts it): 0 ("no return") beyond 5.6 m.
+pub fn scan(grid: &OccupancyGrid, truth: Pose2) -> Vec<f64> {
+    let laser = truth.compose(&robot_config().laser.base_from_laser());
+    let g = urg();
+    (0..682).map(|i| raycast(grid, laser.x, laser.y, laser.theta + g.angle(i), 5.6).unwrap_or(0.0)).collect()
+}
