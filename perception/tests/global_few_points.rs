@@ -9,43 +9,12 @@
 
 mod global_common;
 
-use global_common::{perception_config, robot_config, scan, urg};
+use global_common::{hall, perception_config, robot_config, scan, shelves, urg};
 use perception::global::{GlobalLocalizer, GlobalParams, NotLocalized};
 use perception::localize::{filtered_points, LocalizeParams};
 use shared_types::geometry::wrap_angle;
-use shared_types::map::{OccupancyGrid, FREE, OCCUPIED};
+use shared_types::map::OccupancyGrid;
 use shared_types::Pose2;
-
-/// Hall side (m): its walls stay beyond the lidar's reach from the test's poses.
-const HALL_M: f64 = 28.0;
-
-/// A walled `HALL_M` square hall (5 cm), free inside, with an L-shaped shelf (arms 0.6 m along x
-/// and 0.3 m along y, 10 cm thick) with its corner at each of `shelves`, and a 20 cm post 3.2 m
-/// beside it (the L alone pins its own pose, not the heading about it: the gate found the pose
-/// "uncertain, 0.56°").
-fn hall(shelves: &[(f64, f64)]) -> OccupancyGrid {
-    let res = 0.05;
-    let cells = ((HALL_M + 1.0) / res).round() as usize;
-    let mut grid = OccupancyGrid::filled(cells, cells, res, Pose2::new(-0.5, -0.5, 0.0), -1);
-    for iy in 0..cells as i64 {
-        for ix in 0..cells as i64 {
-            let (x, y) = grid.cell_center(ix, iy);
-            let inside = (0.0..=HALL_M).contains(&x) && (0.0..=HALL_M).contains(&y);
-            let wall = (-0.1..=HALL_M + 0.1).contains(&x) && (-0.1..=HALL_M + 0.1).contains(&y);
-            let shelf = shelves.iter().any(|&(sx, sy)| {
-                let (dx, dy) = (x - sx, y - sy);
-                let l = ((0.0..=0.6).contains(&dx) && (0.0..=0.1).contains(&dy)) || ((0.0..=0.1).contains(&dx) && (0.0..=0.3).contains(&dy));
-                l || ((-0.5..=-0.3).contains(&dx) && (3.1..=3.3).contains(&dy))
-            });
-            if inside && !shelf {
-                grid.set(ix, iy, FREE);
-            } else if wall {
-                grid.set(ix, iy, OCCUPIED);
-            }
-        }
-    }
-    grid
-}
 
 fn localizer(grid: &OccupancyGrid) -> GlobalLocalizer {
     GlobalLocalizer::new(grid, LocalizeParams::from(&perception_config()), robot_config().laser.base_from_laser(), GlobalParams::default()).unwrap()
@@ -65,7 +34,7 @@ const TRUTH: Pose2 = Pose2 { x: 8.6, y: 13.2, theta: -2.4 };
 
 #[test]
 fn a_few_point_scan_of_a_unique_place_is_claimed() {
-    let grid = hall(&[(6.0, 10.0)]);
+    let grid = hall(&shelves(&[(6.0, 10.0)]));
     let ranges = scan(&grid, TRUTH);
     let n = few_points(&ranges);
     let fix = localizer(&grid).localize(&ranges, &urg()).unwrap().result.unwrap_or_else(|why| panic!("{n} points: {why}"));
@@ -76,7 +45,7 @@ fn a_few_point_scan_of_a_unique_place_is_claimed() {
 #[test]
 fn a_few_point_scan_with_a_look_alike_is_refused() {
     // The same shelf and post 12 m away along x: the scan from TRUTH + 12 m is the same scan.
-    let grid = hall(&[(6.0, 10.0), (18.0, 10.0)]);
+    let grid = hall(&shelves(&[(6.0, 10.0), (18.0, 10.0)]));
     let ranges = scan(&grid, TRUTH);
     let n = few_points(&ranges);
     let twin = Pose2::new(TRUTH.x + 12.0, TRUTH.y, TRUTH.theta);

@@ -12,41 +12,12 @@
 
 mod global_common;
 
-use global_common::{perception_config, robot_config, scan, urg};
+use global_common::{hall, perception_config, robot_config, scan, shelves, urg};
 use perception::global::{GlobalLocalizer, GlobalParams};
 use perception::localize::{filtered_points, map_cloud, FewPointProof, LocalizeParams, Localizer, Miss, Rejection, ScanOutcome};
 use shared_types::geometry::wrap_angle;
-use shared_types::map::{OccupancyGrid, FREE, OCCUPIED};
+use shared_types::map::OccupancyGrid;
 use shared_types::Pose2;
-
-/// Hall side (m).
-const HALL_M: f64 = 28.0;
-
-/// A walled hall, free inside but for the rectangles `(x0, y0, x1, y1)` (m).
-fn hall(objects: &[(f64, f64, f64, f64)]) -> OccupancyGrid {
-    let res = 0.05;
-    let cells = ((HALL_M + 1.0) / res).round() as usize;
-    let mut grid = OccupancyGrid::filled(cells, cells, res, Pose2::new(-0.5, -0.5, 0.0), -1);
-    for iy in 0..cells as i64 {
-        for ix in 0..cells as i64 {
-            let (x, y) = grid.cell_center(ix, iy);
-            let inside = (0.0..=HALL_M).contains(&x) && (0.0..=HALL_M).contains(&y);
-            let wall = (-0.1..=HALL_M + 0.1).contains(&x) && (-0.1..=HALL_M + 0.1).contains(&y);
-            let object = objects.iter().any(|&(x0, y0, x1, y1)| (x0..=x1).contains(&x) && (y0..=y1).contains(&y));
-            if inside && !object {
-                grid.set(ix, iy, FREE);
-            } else if wall || object {
-                grid.set(ix, iy, OCCUPIED);
-            }
-        }
-    }
-    grid
-}
-
-/// The global few-point test's L-shaped shelf (corner at (6, 10)) and its post.
-fn shelf() -> Vec<(f64, f64, f64, f64)> {
-    vec![(6.0, 10.0, 6.6, 10.1), (6.0, 10.0, 6.1, 10.3), (5.5, 13.1, 5.7, 13.3)]
-}
 
 /// Its truth: 4 m from the shelf's corner, looking at it.
 const SHELF_TRUTH: Pose2 = Pose2 { x: 8.6, y: 13.2, theta: -2.4 };
@@ -116,7 +87,7 @@ fn assert_refused(n: usize, outcome: &ScanOutcome) {
 
 #[test]
 fn a_unique_few_point_scan_near_the_guess_is_accepted() {
-    let grid = hall(&shelf());
+    let grid = hall(&shelves(&[(6.0, 10.0)]));
     let guess = Pose2::new(SHELF_TRUTH.x + 0.08, SHELF_TRUTH.y - 0.05, SHELF_TRUTH.theta + 3f64.to_radians());
     let (n, outcome) = track(&grid, true, SHELF_TRUTH, guess);
     assert_accepted(n, &outcome, SHELF_TRUTH);
@@ -125,7 +96,7 @@ fn a_unique_few_point_scan_near_the_guess_is_accepted() {
 #[test]
 fn without_the_proof_the_gate_refuses_it_for_its_points() {
     // What tracking did before: the same scan refused for too few matched points.
-    let grid = hall(&shelf());
+    let grid = hall(&shelves(&[(6.0, 10.0)]));
     let (n, outcome) = track(&grid, false, SHELF_TRUTH, SHELF_TRUTH);
     assert!(!outcome.localized, "{n} points accepted without the proof");
     let too_few = |m: &Miss| matches!(m, Miss::Rejected(Rejection::TooFewPoints { .. }) | Miss::Weak { .. });

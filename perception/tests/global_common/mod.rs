@@ -128,3 +128,35 @@ pub fn scan(grid: &OccupancyGrid, truth: Pose2) -> Vec<f64> {
     let g = urg();
     (0..682).map(|i| raycast(grid, laser.x, laser.y, laser.theta + g.angle(i), 5.6).unwrap_or(0.0)).collect()
 }
+
+/// Hall side (m).
+pub const HALL_M: f64 = 28.0;
+
+/// A walled `HALL_M` square hall (5 cm cells), free inside but for the rectangles `(x0, y0, x1, y1)` (m).
+pub fn hall(objects: &[(f64, f64, f64, f64)]) -> OccupancyGrid {
+    let res = 0.05;
+    let cells = ((HALL_M + 1.0) / res).round() as usize;
+    let mut grid = OccupancyGrid::filled(cells, cells, res, Pose2::new(-0.5, -0.5, 0.0), -1);
+    for iy in 0..cells as i64 {
+        for ix in 0..cells as i64 {
+            let (x, y) = grid.cell_center(ix, iy);
+            let inside = (0.0..=HALL_M).contains(&x) && (0.0..=HALL_M).contains(&y);
+            let wall = (-0.1..=HALL_M + 0.1).contains(&x) && (-0.1..=HALL_M + 0.1).contains(&y);
+            let object = objects.iter().any(|&(x0, y0, x1, y1)| (x0..=x1).contains(&x) && (y0..=y1).contains(&y));
+            if inside && !object {
+                grid.set(ix, iy, FREE);
+            } else if wall || object {
+                grid.set(ix, iy, OCCUPIED);
+            }
+        }
+    }
+    grid
+}
+
+/// The rectangles of [`hall`] for an L-shaped shelf (arms 0.6 m along x and 0.3 m
+/// along y, 10 cm thick) with its corner at each of `corners`, and a 20 cm post 3.2 m beside it
+/// (the L alone pins its own pose, not the heading about it: the gate found the pose
+/// "uncertain, 0.56°").
+pub fn shelves(corners: &[(f64, f64)]) -> Vec<(f64, f64, f64, f64)> {
+    corners.iter().flat_map(|&(x, y)| [(x, y, x + 0.6, y + 0.1), (x, y, x + 0.1, y + 0.3), (x - 0.5, y + 3.1, x - 0.3, y + 3.3)]).collect()
+}
