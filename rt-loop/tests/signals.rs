@@ -102,6 +102,16 @@ fn duration_ends_the_run_and_writes_the_timing_summary() {
     assert!(cycles > 0 && cycles + json["overruns"].as_u64().unwrap() <= 300, "{json}");
 }
 
+/// rt-loop for 0.1 s on `config` with the null motor and `extra` flags, on a prefix of its own.
+fn run_briefly(config: &std::path::Path, prefix: &str, extra: &[&str]) -> std::process::Output {
+    Process::new(env!("CARGO_BIN_EXE_rt-loop"))
+        .args(["--config", config.to_str().unwrap(), "--robot", repo_configs_dir().join("robot.toml").to_str().unwrap()])
+        .args(["--prefix", &format!("{prefix}_{}", std::process::id()), "--motor", "null", "--duration", "0.1"])
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
 #[test]
 fn require_rt_refuses_what_best_effort_warns_about() {
     // A core that does not exist (1023 is the largest the config accepts): pinning fails whatever
@@ -110,14 +120,7 @@ fn require_rt_refuses_what_best_effort_warns_about() {
     let text = std::fs::read_to_string(repo_configs_dir().join("rt-loop.toml")).unwrap().replace("core = 1", "core = 1023");
     let config = dir.path().join("rt-loop.toml");
     std::fs::write(&config, text).unwrap();
-    let run = |extra: &[&str]| {
-        Process::new(env!("CARGO_BIN_EXE_rt-loop"))
-            .args(["--config", config.to_str().unwrap(), "--robot", repo_configs_dir().join("robot.toml").to_str().unwrap()])
-            .args(["--prefix", &format!("rt_require_{}", std::process::id()), "--motor", "null", "--duration", "0.1"])
-            .args(extra)
-            .output()
-            .unwrap()
-    };
+    let run = |extra: &[&str]| run_briefly(&config, "rt_require", extra);
     let strict = run(&["--require-rt"]);
     let stderr = String::from_utf8_lossy(&strict.stderr);
     assert_eq!(strict.status.code(), Some(1), "{stderr}");
@@ -137,14 +140,7 @@ fn require_rt_refuses_a_relay_that_cannot_be_pinned() {
     assert!(text.contains("relay_core = 1023 "), "fixture: no relay_core line");
     let config = dir.path().join("rt-loop.toml");
     std::fs::write(&config, text).unwrap();
-    let run = |extra: &[&str]| {
-        Process::new(env!("CARGO_BIN_EXE_rt-loop"))
-            .args(["--config", config.to_str().unwrap(), "--robot", repo_configs_dir().join("robot.toml").to_str().unwrap()])
-            .args(["--prefix", &format!("rt_require_relay_{}", std::process::id()), "--motor", "null", "--duration", "0.1"])
-            .args(extra)
-            .output()
-            .unwrap()
-    };
+    let run = |extra: &[&str]| run_briefly(&config, "rt_require_relay", extra);
     let strict = run(&["--require-rt"]);
     let stderr = String::from_utf8_lossy(&strict.stderr);
     assert_eq!(strict.status.code(), Some(1), "{stderr}");
