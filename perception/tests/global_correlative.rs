@@ -5,7 +5,7 @@
 mod global_common;
 
 use global_common::{l_room, rectangle, scan_points};
-use perception::correlative::{CorrelativeError, CorrelativeMatcher, Exclusion, GridParams, MatchGrid, Pyramid, SearchWindow};
+use perception::correlative::{CellBox, CorrelativeError, CorrelativeMatcher, Exclusion, GridParams, MatchGrid, Pyramid, SearchWindow};
 use proptest::prelude::*;
 use shared_types::geometry::wrap_angle;
 use shared_types::map::{OccupancyGrid, FREE};
@@ -37,6 +37,28 @@ fn pyramid_levels_are_block_maxima() {
                 assert_eq!(pyramid.any_free(level, ix, iy), free, "level {level} cell ({ix}, {iy})");
             }
         }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(128))]
+    /// The fast sum (linear offsets, one box check) equals the per-point sum of each cell's
+    /// value on every level, whether the shifted scan lies inside the stored grid or reaches
+    /// over its edge (where the fast path falls back).
+    #[test]
+    fn offset_sums_equal_per_point_values(
+        cells in proptest::collection::vec((-10i32..50, -10i32..40), 1..30),
+        ox in -300i64..300, oy in -300i64..300, level in 0usize..6,
+    ) {
+        let grid = MatchGrid::from_occupancy(&l_room(0.1), &GridParams { resolution_m: 0.1, sigma_m: 0.15 }).unwrap();
+        let pyramid = Pyramid::new(&grid, 6);
+        let cells: Vec<[i32; 2]> = cells.into_iter().map(|(x, y)| [x, y]).collect();
+        let mut offsets = Vec::new();
+        pyramid.offsets(&cells, &mut offsets);
+        let fast = pyramid.sum_offsets(level, &cells, &offsets, &CellBox::of(&cells), ox, oy);
+        let each: u32 = cells.iter().map(|c| u32::from(pyramid.value(level, i64::from(c[0]) + ox, i64::from(c[1]) + oy))).sum();
+        prop_assert_eq!(fast, each);
+        prop_assert_eq!(pyramid.sum(level, &cells, ox, oy), each);
     }
 }
 

@@ -25,7 +25,7 @@ mod refine;
 mod search;
 
 pub use grid::{GridParams, MatchGrid};
-pub use pyramid::Pyramid;
+pub use pyramid::{CellBox, Pyramid};
 pub use refine::{DistanceField, SubCell};
 pub use search::{CorrelativeMatcher, Distinct, Exclusion, Match, SearchStats, SearchWindow};
 

@@ -2,12 +2,26 @@
 //! (i, j), the maximum of the base grid over the block [i, i + 2^k) × [j, j + 2^k). A scan
 //! placed with translation offset (ox, oy) and scored at level k with one lookup per point
 //! therefore bounds, from above, the score of every offset in [ox, ox + 2^k) × [oy, oy + 2^k).
-//! Level k is padded by 2^k − 1 cells on the low sides so that blocks reaching over the map's
-//! edge keep their in-map part. A parallel "any free" grid bounds where the robot can stand.
+//! Every level is padded on all sides by [`REACH_CELLS`] (at least the widest block's reach,
+//! 2^(depth−1) − 1 cells, which keeps the in-map part of blocks reaching over the map's low
+//! edges), and all levels share one row stride: a scan's cells become one linear offset each,
+//! valid on every level ([`Pyramid::offsets`]), and scoring a block is one add and one load per
+//! point whenever the placed scan lies inside the stored grid, which with that padding is every
+//! placement whose points lie within [`REACH_CELLS`] of the map (the whole-map search's hot loop,
+//! issue 13: it spent most of its time in per-point bounds checks and index arithmetic). A
+//! parallel "any free" grid
+//! bounds where the robot can stand.
 
 use super::MatchGrid;
 
-/// One level: `width × height` cells starting at grid cell (−pad, −pad).
+/// Padding (cells) on every side of every level: 128 cells are 6.4 m at the search's 5 cm, beyond
+/// the URG-04LX's 5.6 m, so whole-map placements of a scan stay on the fast path. The cost is
+/// memory only (zeros the lookups of a good placement never touch): 2.6 → 6.8 MB for the Nav2
+/// depot's 604 × 307 cells and 7 levels.
+pub const REACH_CELLS: i64 = 128;
+
+/// One level: `width × height` cells starting at grid cell (−pad, −pad); every level of a
+/// pyramid has the same pad, width and height.
 #[derive(Debug, Clone)]
 struct Level {
     pad: i64,
@@ -28,6 +42,22 @@ impl Level {
     }
 }
 
+/// A scan's cells as linear offsets into the levels ([`Pyramid::offsets`]), with the box they span.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CellBox {
+    /// Smallest x and y of the cells.
+    pub min: [i32; 2],
+    /// Largest x and y of the cells.
+    pub max: [i32; 2],
+}
+
+impl CellBox {
+    /// The box of `cells` (an empty slice gives an empty box that fits anywhere).
+    pub fn of(cells: &[[i32; 2]]) -> CellBox {
+        cells.iter().fold(CellBox { min: [i32::MAX; 2], max: [i32::MIN; 2] }, |b, c| CellBox { min: [b.min[0].min(c[0]), b.min[1].min(c[1])], max: [b.max[0].max(c[0]), b.max[1].max(c[1])] })
+    }
+}
+
 /// Max-grids of a [`MatchGrid`] for block widths 1, 2, 4, … 2^(depth − 1).
 #[derive(Debug, Clone)]
 pub struct Pyramid {
@@ -38,33 +68,43 @@ impl Pyramid {
     /// Builds `depth` levels (≥ 1; level 0 is the grid itself). Each level is the max of four
     /// shifted cells of the one below, so building costs O(depth × cells).
     pub fn new(grid: &MatchGrid, depth: usize) -> Pyramid {
-        let base = Level {
-            pad: 0,
-            width: grid.width() as i64,
-            height: grid.height() as i64,
-            values: grid.values().to_vec(),
-            any_free: grid.free().to_vec(),
-        };
-        let mut levels = vec![base];
-        for k in 1..depth.max(1) {
+        let depth = depth.max(1);
+        let pad = ((1i64 << (depth - 1)) - 1).max(REACH_CELLS);
+        let (width, height) = (grid.width() as i64 + 2 * pad, grid.height() as i64 + 2 * pad);
+        let cells = (width * height) as usize;
+        let (mut values, mut any_free) = (vec![0u8; cells], vec![false; cells]);
+        for iy in 0..grid.height() as i64 {
+            let from = (iy * grid.width() as i64) as usize;
+            let to = ((iy + pad) * width + pad) as usize;
+            values[to..to + grid.width()].copy_from_slice(&grid.values()[from..from + grid.width()]);
+            any_free[to..to + grid.width()].copy_from_slice(&grid.free()[from..from + grid.width()]);
+        }
+        let mut levels = vec![Level { pad, width, height, values, any_free }];
+        for k in 1..depth {
             let below = &levels[k - 1];
-            let half = 1i64 << (k - 1);
-            let pad = (1i64 << k) - 1;
-            let (width, height) = (grid.width() as i64 + pad, grid.height() as i64 + pad);
-            let mut values = vec![0u8; (width * height) as usize];
-            let mut any_free = vec![false; (width * height) as usize];
-            for y in 0..height {
-                for x in 0..width {
-                    let (ix, iy) = (x - pad, y - pad);
-                    let (mut v, mut f) = (0u8, false);
-                    for (dx, dy) in [(0, 0), (half, 0), (0, half), (half, half)] {
-                        if let Some(i) = below.index(ix + dx, iy + dy) {
-                            v = v.max(below.values[i]);
-                            f |= below.any_free[i];
+            let half = 1usize << (k - 1);
+            let (w, h) = (width as usize, height as usize);
+            let (mut values, mut any_free) = (below.values.clone(), below.any_free.clone());
+            // Same pad and stride on every level: the block at (x, y) is the max of the cells
+            // (x, y), (x + half, y), (x, y + half), (x + half, y + half) of the level below, and a
+            // cell past the stored grid counts as 0 / not free.
+            for y in 0..h {
+                for x in 0..w {
+                    let i = y * w + x;
+                    let right = x + half < w;
+                    if right {
+                        values[i] = values[i].max(below.values[i + half]);
+                        any_free[i] |= below.any_free[i + half];
+                    }
+                    if y + half < h {
+                        let j = i + half * w;
+                        values[i] = values[i].max(below.values[j]);
+                        any_free[i] |= below.any_free[j];
+                        if right {
+                            values[i] = values[i].max(below.values[j + half]);
+                            any_free[i] |= below.any_free[j + half];
                         }
                     }
-                    values[(y * width + x) as usize] = v;
-                    any_free[(y * width + x) as usize] = f;
                 }
             }
             levels.push(Level { pad, width, height, values, any_free });
@@ -93,6 +133,13 @@ impl Pyramid {
         l.index(ix, iy).is_some_and(|i| l.any_free[i])
     }
 
+    /// The linear offset of each cell on every level (`cells` as [`Pyramid::sum`] takes them),
+    /// for [`Pyramid::sum_offsets`].
+    pub fn offsets(&self, cells: &[[i32; 2]], out: &mut Vec<i64>) {
+        let stride = self.levels[0].width;
+        out.extend(cells.iter().map(|c| i64::from(c[1]) * stride + i64::from(c[0])));
+    }
+
     /// Sum over `cells` of [`Pyramid::value`] at `level`, shifted by (ox, oy): the upper bound of
     /// the block's score (exact at level 0).
     #[inline]
@@ -108,5 +155,22 @@ impl Pyramid {
             }
         }
         total
+    }
+
+    /// [`Pyramid::sum`] with the cells also given as their `offsets` ([`Pyramid::offsets`]) and
+    /// their `bounds`: when the shifted box lies inside the stored level, one load per point
+    /// and no per-point bounds arithmetic; otherwise [`Pyramid::sum`]. Same result either way.
+    #[inline]
+    pub fn sum_offsets(&self, level: usize, cells: &[[i32; 2]], offsets: &[i64], bounds: &CellBox, ox: i64, oy: i64) -> u32 {
+        let l = &self.levels[level];
+        let (sx, sy) = (ox + l.pad, oy + l.pad);
+        let inside = sx + i64::from(bounds.min[0]) >= 0 && sy + i64::from(bounds.min[1]) >= 0 && sx + i64::from(bounds.max[0]) < l.width && sy + i64::from(bounds.max[1]) < l.height;
+        if !inside {
+            return self.sum(level, cells, ox, oy);
+        }
+        // Every offset lands inside `values` (the box check above), so the slice index never
+        // fails; it is kept (safe code) and costs one predicted compare.
+        let base = sy * l.width + sx;
+        offsets.iter().map(|&o| u32::from(l.values[(base + o) as usize])).sum()
     }
 }

@@ -10,6 +10,7 @@ use shared_types::geometry::wrap_angle;
 use shared_types::Pose2;
 
 use super::grid::MAX_VALUE;
+use super::pyramid::CellBox;
 use super::{CorrelativeError, MatchGrid, Pyramid};
 
 /// Where to search: poses within `half_x_m` / `half_y_m` (along the grid axes) and
@@ -98,6 +99,10 @@ struct Candidate {
 struct Discretised {
     headings: Vec<f64>,
     cells: Vec<[i32; 2]>,
+    /// `cells` as linear offsets into the pyramid's levels ([`Pyramid::offsets`]).
+    offsets: Vec<i64>,
+    /// The box of each heading's cells.
+    bounds: Vec<CellBox>,
     points: usize,
     centre_cell: (i64, i64),
     min: (i64, i64),
@@ -108,6 +113,11 @@ impl Discretised {
     fn heading_cells(&self, heading: u32) -> &[[i32; 2]] {
         let start = heading as usize * self.points;
         &self.cells[start..start + self.points]
+    }
+
+    fn heading_offsets(&self, heading: u32) -> &[i64] {
+        let start = heading as usize * self.points;
+        &self.offsets[start..start + self.points]
     }
 }
 
@@ -168,13 +178,12 @@ impl CorrelativeMatcher {
         let d = self.discretise(points_in_base, window)?;
         let mut best: Option<Candidate> = None;
         for heading in 0..d.headings.len() as u32 {
-            let cells = d.heading_cells(heading);
             for ox in d.min.0..=d.max.0 {
                 for oy in d.min.1..=d.max.1 {
                     if !self.grid.is_free(d.centre_cell.0 + ox, d.centre_cell.1 + oy) {
                         continue;
                     }
-                    let score = self.pyramid.sum(0, cells, ox, oy);
+                    let score = self.block_score(&d, 0, heading, ox, oy);
                     if best.is_none_or(|b| score > b.score) {
                         best = Some(Candidate { heading, ox: ox as i32, oy: oy as i32, score });
                     }
@@ -230,7 +239,7 @@ impl CorrelativeMatcher {
                 let mut oy = d.min.1;
                 while oy <= d.max.1 {
                     if self.pyramid.any_free(top, d.centre_cell.0 + ox, d.centre_cell.1 + oy) {
-                        let score = self.pyramid.sum(top, d.heading_cells(heading), ox, oy);
+                        let score = self.block_score(d, top, heading, ox, oy);
                         candidates.push(Candidate { heading, ox: ox as i32, oy: oy as i32, score });
                     }
                     oy += step;
@@ -276,7 +285,7 @@ impl CorrelativeMatcher {
                 if state.exclusion.is_some_and(|e| self.block_excluded(d, &child, child_level, window, e)) {
                     continue;
                 }
-                let score = self.pyramid.sum(child_level, d.heading_cells(c.heading), ox, oy);
+                let score = self.block_score(d, child_level, c.heading, ox, oy);
                 state.stats.scored += 1;
                 if score >= state.threshold {
                     children.push(Candidate { score, ..child });
@@ -294,6 +303,12 @@ impl CorrelativeMatcher {
             let corner = Candidate { ox: c.ox + dx, oy: c.oy + dy, ..*c };
             exclusion.contains(&self.pose_of(d, &corner, window))
         })
+    }
+
+    /// The pyramid's bound at `level` for `heading`'s cells shifted by (ox, oy).
+    #[inline]
+    fn block_score(&self, d: &Discretised, level: usize, heading: u32, ox: i64, oy: i64) -> u32 {
+        self.pyramid.sum_offsets(level, d.heading_cells(heading), d.heading_offsets(heading), &d.bounds[heading as usize], ox, oy)
     }
 
     fn pose_of(&self, d: &Discretised, c: &Candidate, window: &SearchWindow) -> Pose2 {
@@ -340,9 +355,14 @@ impl CorrelativeMatcher {
             }
         }
         let (nx, ny) = ((w.half_x_m / res).ceil() as i64, (w.half_y_m / res).ceil() as i64);
+        let mut offsets = Vec::with_capacity(cells.len());
+        self.pyramid.offsets(&cells, &mut offsets);
+        let bounds = cells.chunks(points_in_base.len()).map(CellBox::of).collect();
         Ok(Discretised {
             headings,
             cells,
+            offsets,
+            bounds,
             points: points_in_base.len(),
             centre_cell: self.grid.cell_of(w.centre.x, w.centre.y),
             min: (-nx, -ny),
