@@ -10,7 +10,7 @@
 //! Environment (all optional, defaults = `SlamConfig::for_resolution(RES)`): `RES` (output grid,
 //! m, default 0.02), `SUBMAP_RES`, `HIT_SIGMA`, `SUBMAP_SCANS`, `LOOP_MIN_SCORE`,
 //! `VOXEL`, `PRIOR_T`, `PRIOR_R`, `LOOP_SIGMA_T`, `LOOP_SIGMA_R`, `LASER_X` (mount x for logs without robot.toml), `EVERY`
-//! (print the pose error of every N-th scan, default 25); `NO_DESKEW` (scans as measured),
+//! (print the pose error of every N-th scan, default 25); `NO_DESKEW` (scans as measured), `FINE_ANCHOR=off|translation|full`,
 //! `ODOM_TRUTH` (the true poses as odometry: does the front end keep a perfect prediction?).
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a diagnostic: a failure is a message
 
@@ -86,6 +86,9 @@ fn main() {
     c.fine.voxel = env("FINE_VOXEL", c.fine.voxel);
     c.fine.source_half_width = env("FINE_SOURCE_HALF_WIDTH", c.fine.source_half_width as f64) as usize;
     c.fine.min_sigma = (env("FINE_SIGMA_T", c.fine.min_sigma.0), env("FINE_SIGMA_R", c.fine.min_sigma.1));
+    if let Ok(v) = std::env::var("FINE_ANCHOR") {
+        c.fine.anchor = match v.as_str() { "off" => perception::slam::fine::Anchor::Off, "translation" => perception::slam::fine::Anchor::Translation, _ => perception::slam::fine::Anchor::Full };
+    }
     let truth = sim_truth::read(mcap);
     let (mut scans, _) = perception::slam::mcap_input::scans_from_recording(mcap, Pose2::new(env("LASER_X", 0.0), 0.0, 0.0)).unwrap();
     for scan in &mut scans {

@@ -43,11 +43,31 @@ pub struct FineConfig {
     pub min_sigma: (f64, f64),
     /// A round that moves no node more than this (m) is the last.
     pub converged_m: f64,
+    /// How the finished map is re-anchored on the first scan's gated fit (see [`Anchor`]).
+    pub anchor: Anchor,
+}
+
+/// What of the first scan's fit in the finished map is used to move the map. The default is the
+/// translation: on four simulated lab drives (session 10, `examples/map_error_walls.rs`) the fit's
+/// turn was 0.03–0.15° even from the simulator's true poses, a single view's error that, applied
+/// to the whole map about its first scan, moved walls 3–4 m away by up to 10 mm, a 2 cm cell into
+/// free space (occupied in true free 2.8 / 7.1 / 6.7 / 10.8 % with the turn, 1.3 / 1.6 / 1.3 / 3.2 %
+/// with the translation alone, 1.2 / 1.7 / 1.2 / 3.5 % from the true poses; no re-anchoring at all:
+/// 1.3 / 3.7 / 1.2 / 4.0 %). The graph's rotation about node 0 is pinned by the whole drive's
+/// matches instead.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub enum Anchor {
+    /// The map stays where the graph put it (node 0 fixed).
+    Off,
+    /// The map is shifted by the fit's translation only.
+    Translation,
+    /// The map is moved by the whole fit (translation and rotation about the first scan).
+    Full,
 }
 
 impl Default for FineConfig {
     fn default() -> FineConfig {
-        FineConfig { rounds: 2, candidates: 6, radius: 5.0, target_half_width: 10, source_half_width: 0, voxel: 0.01, min_sigma: (0.002, 0.002), converged_m: 0.0005 }
+        FineConfig { rounds: 2, candidates: 6, radius: 5.0, target_half_width: 10, source_half_width: 0, voxel: 0.01, min_sigma: (0.002, 0.002), converged_m: 0.0005, anchor: Anchor::Translation }
     }
 }
 
@@ -233,19 +253,20 @@ pub fn run(
             break;
         }
     }
-    if config.rounds > 0 && nodes.len() > 1 {
+    if config.rounds > 0 && nodes.len() > 1 && config.anchor != Anchor::Off {
         let poses = poses_of(nodes);
         let scans = deskew(&poses);
         let input = Input { scans: &scans, ..*input_base };
         match anchor(&input, &poses, config) {
-            Ok(first) => {
+            Ok(fit) => {
+                let first = if config.anchor == Anchor::Translation { Pose2::new(fit.x, fit.y, nodes[0].theta) } else { fit };
                 // Move the map so that the first scan fits it at its own (odometry) pose.
                 let correction = nodes[0].compose(&first.inverse());
                 for node in nodes.iter_mut().skip(1) {
                     *node = correction.compose(node);
                 }
                 stats.anchor_shift_m = Some(first.distance_to(&nodes[0]));
-                stats.anchor_shift_rad = Some(shared_types::geometry::wrap_angle(first.theta - nodes[0].theta));
+                stats.anchor_shift_rad = Some(shared_types::geometry::wrap_angle(fit.theta - nodes[0].theta));
             }
             Err(why) => stats.anchor_rejected = Some(why),
         }
@@ -259,7 +280,7 @@ pub fn run(
 /// scan's pose; the graph holds that pose fixed and places the rest by a chain of early
 /// front-end matches, whose few millimetres then offset the whole map from it (lab drives: the
 /// refined poses sat (+3.5, −1.5) mm off the truth nearly everywhere, example `slam_vs_truth`).
-fn anchor(input: &Input<'_>, poses: &[Pose2], config: &FineConfig) -> Result<Pose2, String> {
+pub fn anchor(input: &Input<'_>, poses: &[Pose2], config: &FineConfig) -> Result<Pose2, String> {
     let odom0 = input.scans[0].odom;
     let still = input.scans.iter().take(input.gap).take_while(|s| s.odom.distance_to(&odom0) < 1e-3 && shared_types::geometry::wrap_angle(s.odom.theta - odom0.theta).abs() < 1e-3).count();
     let in_range = |p: &&[f64; 2]| p[0].hypot(p[1]) <= input.range;

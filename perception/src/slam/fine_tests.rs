@@ -111,3 +111,33 @@ fn voxel_means_average_each_cell() {
     assert!((means[0][0] - 0.002).abs() < 1e-12 && (means[0][1] - 0.003).abs() < 1e-12, "{means:?}");
     assert_eq!(means[1], [0.015, 0.0]);
 }
+
+#[test]
+fn a_biased_first_scan_shifts_the_map_but_does_not_turn_it() {
+    // The first scan alone, seen a little turned (0.2°: on the session-10 lab drives its fit
+    // against the finished map turned 0.03–0.15° even when every pose was the simulator's
+    // true one): turning the whole map about it by that much moved the far walls up to 15 mm
+    // at 4.5 m, a 2 cm cell into free space; its translation is kept.
+    let walls = room();
+    let truth = two_passes();
+    let mut scans: Vec<ScanInput> = truth.iter().enumerate().map(|(i, p)| scan(&walls, *p, 0.1 * i as f64)).collect();
+    let turn = Pose2::new(0.0, 0.0, 0.2f64.to_radians());
+    scans[0].points = scans[0].points.iter().map(|p| { let (x, y) = turn.transform_point(p[0], p[1]); [x, y] }).collect();
+    let node_scans: Vec<usize> = (0..truth.len()).collect();
+    let input = Input { scans: &scans, node_scans: &node_scans, range: 8.0, gap: 10, huber: 2.0 };
+    let edges: Vec<Edge> = (1..truth.len())
+        .map(|i| Edge { from: i - 1, to: i, measurement: truth[i - 1].inverse().compose(&truth[i]), information: [1e4, 1e4, 1e4], huber: None })
+        .collect();
+    let worst = |config: &FineConfig| {
+        let mut nodes = truth.clone();
+        let stats = run(&input, &mut nodes, &edges, config, &|n| n.to_vec(), &|_| scans.clone());
+        assert!(stats.anchor_shift_rad.is_some_and(|r| r.abs() > 0.001), "the fit must see the turned first scan: {stats:?}");
+        nodes.iter().zip(&truth).map(|(n, t)| n.distance_to(t)).fold(0.0, f64::max)
+    };
+    let full = worst(&FineConfig { anchor: Anchor::Full, ..FineConfig::default() });
+    assert!(full > 0.005, "turning the map by the first scan's fit moves the far nodes: {:.1} mm", 1e3 * full);
+    // What is left is node 0's own turned matches against the other pass, which the graph
+    // shares out (no re-anchoring: the same).
+    let default = worst(&FineConfig::default());
+    assert!(default < 0.5 * full && default < 0.005, "the default re-anchoring moved a node {:.1} mm off the truth (turned: {:.1} mm)", 1e3 * default, 1e3 * full);
+}
