@@ -89,7 +89,7 @@ pub struct FineStats {
     /// How far the first scan's fit in the finished map lay from its pose (m, rad): the map was
     /// moved by that much to put it back.
     pub anchor_shift_m: Option<f64>,
-    /// … the heading part (rad).
+    /// … the heading part (rad); the map is turned by it only with [`Anchor::Full`].
     pub anchor_shift_rad: Option<f64>,
     /// Why the first scan's fit was refused (the map was then left where the graph put it).
     pub anchor_rejected: Option<String>,
