@@ -13,6 +13,7 @@ use shared_types::{Pose2, Stamp};
 use crate::controller::{Controller, Output};
 use crate::io::{Io, IoError, Seen};
 use crate::relay::RelaySetup;
+use crate::relay_backup::{self, BackupSetup};
 use crate::motor::{Motor, OpenError, PwmSysfs, SimMotor};
 use crate::rt_setup::{self, RtError, RtGuard};
 use crate::timing::{HistogramError, Input, TimingStats};
@@ -84,8 +85,12 @@ impl RtLoop {
             require: opts.require_rt,
             scan_poll_cap_ns: rt.scan_poll_cap_us * 1000,
             scan_poll_gap_ns: rt.scan_poll_gap_us * 1000,
+            backup_only: relay_backup::backup_only(rt.backup_relay_core.is_some()),
         };
-        let mut io = Io::open(&opts.prefix, backend == MotorBackend::Sim, relay)?;
+        // The backup relay (issue #17): 20 below the cycle, 10 below the main relay, above
+        // perception's SCHED_OTHER threads on the cycle's core (relay_backup.rs).
+        let backup_relay = rt.backup_relay_core.map(|core| BackupSetup { priority: opts.realtime.then_some((rt.priority - 20).max(1)), core: opts.realtime.then_some(core), require: opts.require_rt });
+        let mut io = Io::open(&opts.prefix, backend == MotorBackend::Sim, relay, backup_relay)?;
         let motor = match (backend, io.take_motor()) {
             (MotorBackend::Sim, Some(duties)) => Motor::Sim(SimMotor::new(duties)),
             (MotorBackend::Sim, None) => return Err(ConfigureError::Io(IoError::Node("no sim/motor queue".into()))),
@@ -257,6 +262,12 @@ impl RtLoop {
     /// `examples/input_latency.rs`). Configure time.
     pub fn take_relay_trace(&mut self) -> Option<crate::spsc::Consumer<crate::relay_trace::TraceRecord>> {
         self.io.take_trace()
+    }
+
+    /// What the cycle's merge of the two relays' pose fixes and verdicts did (`None`: no backup
+    /// relay, `[realtime] backup_relay_core`).
+    pub fn relay_merge(&self) -> Option<[crate::relay_merge::Merge; 2]> {
+        self.io.merged()
     }
 
     /// Outputs dropped because the relay thread fell behind.

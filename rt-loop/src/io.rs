@@ -6,10 +6,12 @@ use shared_types::channels::{CommandKind, MotorDuties, Odometry, Status, TimingB
 use shared_types::Stamp;
 
 use crate::controller::Controller;
-use crate::relay::{self, CycleSide, RelaySetup, RelayThread};
+use crate::relay::{self, CycleSide, Extra, NextDeadline, RelaySetup, RelayThread};
+use crate::relay_backup::{self, BackupRings, BackupSetup, BackupThread};
+use crate::relay_merge::{Merge, Source};
 // Defined beside the ports that fail with it; `io` depends on `relay`, never the reverse.
 pub use crate::relay::IoError;
-use crate::relay_trace::TraceRecord;
+use crate::relay_trace::{ring_tracer, TraceRecord, Via};
 use crate::spsc::{Consumer, Producer};
 
 /// What the cycle read, for its timing record.
@@ -27,19 +29,48 @@ pub struct Seen {
     pub stop: Stamp,
 }
 
-/// The cycle's ends of the relay rings, and the relay thread.
+/// The backup relay's rings and thread, and the merges of its inputs with the main relay's.
+struct Backup {
+    rings: BackupRings,
+    thread: BackupThread,
+    /// Pose fixes, safety verdicts.
+    merge: [Merge; 2],
+}
+
+/// The cycle's ends of the relay rings, and the relay threads.
 pub struct Io {
     rings: CycleSide,
     thread: RelayThread,
+    /// `[realtime] backup_relay_core` (issue #17).
+    backup: Option<Backup>,
     seen: Seen,
 }
 
 impl Io {
     /// Starts the relay thread, which opens every channel under `prefix` (with `sim/motor` when
-    /// `with_motor`) and connects to the peers that exist now.
-    pub fn open(prefix: &str, with_motor: bool, relay: RelaySetup) -> Result<Io, IoError> {
-        let (rings, thread) = relay::spawn(prefix, with_motor, relay)?;
-        Ok(Io { rings, thread, seen: Seen::default() })
+    /// `with_motor`) and connects to the peers that exist now, and the backup relay when asked.
+    pub fn open(prefix: &str, with_motor: bool, relay: RelaySetup, backup: Option<BackupSetup>) -> Result<Io, IoError> {
+        let next_deadline = NextDeadline::default();
+        // The main relay first: its subscribers then come first in each publisher's list, so a
+        // send makes a fix visible to it before the backup's copy is queued (the main relay's
+        // window between perception's stamp and a visible sample does not grow), and perception's
+        // notify reaches its listener first too.
+        let (backup_tracer, backup_trace) = match backup {
+            Some(_) => {
+                let (tracer, reader) = ring_tracer(Via::Backup);
+                (Some(tracer), Some(reader))
+            }
+            None => (None, None),
+        };
+        let (rings, thread) = relay::spawn(prefix, with_motor, relay, Extra { next_deadline: next_deadline.clone(), backup_trace })?;
+        let backup = match (backup, backup_tracer) {
+            (Some(setup), Some(tracer)) => {
+                let (rings, thread) = relay_backup::spawn(prefix, setup, next_deadline, tracer)?;
+                Some(Backup { rings, thread, merge: [Merge::default(); 2] })
+            }
+            _ => None,
+        };
+        Ok(Io { rings, thread, backup, seen: Seen::default() })
     }
 
     /// The `sim/motor` producer, for the sim backend (once).
@@ -52,9 +83,29 @@ impl Io {
         self.rings.trace.take()
     }
 
-    /// Sends what is queued and stops the relay thread (end of run; not real-time).
+    /// Sends what is queued and stops the relay threads (end of run; not real-time). The backup
+    /// first, so the main relay's last pass keeps the backup's last trace records.
     pub fn finish(&mut self) {
+        if let Some(b) = &mut self.backup {
+            b.thread.finish();
+            let [fix, safety] = b.merge;
+            tracing::info!(
+                pose_fixes_from_main = fix.used[Source::Main as usize],
+                pose_fixes_from_backup = fix.used[Source::Backup as usize],
+                pose_fixes_dropped = fix.dropped,
+                verdicts_from_main = safety.used[Source::Main as usize],
+                verdicts_from_backup = safety.used[Source::Backup as usize],
+                verdicts_dropped = safety.dropped,
+                "the cycle's merge of the two relays (dropped: the other relay's copy, or older than one used)"
+            );
+        }
         self.thread.finish();
+    }
+
+    /// Pose fixes and safety verdicts the cycle used from the main relay's ring and the backup's,
+    /// and the copies it dropped (`None`: no backup relay).
+    pub fn merged(&self) -> Option<[Merge; 2]> {
+        self.backup.as_ref().map(|b| b.merge)
     }
 
     /// Everything the relay queued since the last cycle, into `controller`: plans (read in
@@ -65,15 +116,34 @@ impl Io {
         while r.path.pop_with(|path| controller.path(now, path)).is_some() {}
         self.seen.applied_fix_seq = 0;
         (self.seen.safety_publish, self.seen.stop) = (Stamp::ZERO, Stamp::ZERO);
-        while let Some(fix) = r.pose_fix.pop() {
-            controller.pose_fix(now, &fix);
-            self.seen.pose_fix = self.seen.pose_fix.max((fix.scan_stamp, fix.publish_stamp));
-            self.seen.applied_fix_seq = fix.seq;
+        let seen = &mut self.seen;
+        // Only a fix or verdict the controller is given counts as seen: the backup relay's copy
+        // of one already used must not count again (a second, one cycle later latency).
+        let mut on_fix = |controller: &mut Controller, fix: &shared_types::channels::PoseFix| {
+            controller.pose_fix(now, fix);
+            seen.pose_fix = seen.pose_fix.max((fix.scan_stamp, fix.publish_stamp));
+            seen.applied_fix_seq = fix.seq;
+        };
+        match &mut self.backup {
+            None => {
+                while let Some(fix) = r.pose_fix.pop() {
+                    on_fix(controller, &fix);
+                }
+            }
+            Some(b) => b.merge[0].drain(&mut r.pose_fix, &mut b.rings.pose_fix, |f| (f.publish_stamp.nanos, f.seq), |fix, _| on_fix(controller, fix)),
         }
-        while let Some(safety) = r.safety.pop() {
-            controller.safety(now, &safety);
-            self.seen.safety_scan = self.seen.safety_scan.max(safety.scan_stamp);
-            self.seen.safety_publish = self.seen.safety_publish.max(safety.publish_stamp);
+        let mut on_safety = |controller: &mut Controller, safety: &shared_types::channels::Safety| {
+            controller.safety(now, safety);
+            seen.safety_scan = seen.safety_scan.max(safety.scan_stamp);
+            seen.safety_publish = seen.safety_publish.max(safety.publish_stamp);
+        };
+        match &mut self.backup {
+            None => {
+                while let Some(safety) = r.safety.pop() {
+                    on_safety(controller, &safety);
+                }
+            }
+            Some(b) => b.merge[1].drain(&mut r.safety, &mut b.rings.safety, |s| (s.publish_stamp.nanos, s.seq), |safety, _| on_safety(controller, safety)),
         }
         while let Some(counts) = r.encoder.pop() {
             controller.encoder(now, &counts);

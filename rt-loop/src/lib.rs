@@ -14,6 +14,8 @@ pub mod manual;
 pub mod model;
 pub mod motor;
 pub mod relay;
+pub mod relay_backup;
+pub mod relay_merge;
 pub mod relay_poll;
 mod relay_ports;
 pub mod relay_report;

@@ -36,6 +36,9 @@ pub enum IoError {
     /// The relay's SCHED_FIFO priority or core pin failed under `--require-rt`.
     #[error("relay thread: {0}")]
     Realtime(#[from] crate::rt_setup::RtError),
+    /// The backup relay's SCHED_FIFO priority or core pin failed under `--require-rt`.
+    #[error("backup relay thread: {0}")]
+    BackupRealtime(crate::rt_setup::RtError),
     /// A port on a service.
     #[error("channel `{name}`: cannot create the {port}: {reason}")]
     Port {
@@ -129,6 +132,18 @@ pub struct RelaySetup {
     pub scan_poll_cap_ns: u64,
     /// The least time between two scan polls' starts (ns), `[realtime] scan_poll_gap_us`.
     pub scan_poll_gap_ns: u64,
+    /// Leave pose fixes and safety verdicts to the backup relay (`RT_LOOP_BACKUP_ONLY=1`, only
+    /// with a backup relay): no scan polls either. To test and measure the backup alone.
+    pub backup_only: bool,
+}
+
+/// What the main relay is handed besides its setup when a backup relay runs.
+#[derive(Default)]
+pub struct Extra {
+    /// The cycle's next deadline, shared with the backup relay (for its trace).
+    pub next_deadline: NextDeadline,
+    /// The backup relay's trace, drained into this relay's on each tick.
+    pub backup_trace: Option<Consumer<TraceRecord>>,
 }
 
 /// The running relay; [`RelayThread::finish`] (or drop) sends what is queued and joins.
@@ -139,8 +154,9 @@ pub struct RelayThread {
 
 /// Opens all ports on a new thread (SCHED_FIFO at `priority` and pinned to `core` when given:
 /// best effort, or required with `require`) and returns once they exist or failed. Configure time.
-pub fn spawn(prefix: &str, with_motor: bool, setup: RelaySetup) -> Result<(CycleSide, RelayThread), IoError> {
-    let RelaySetup { priority, core, require, scan_poll_cap_ns, scan_poll_gap_ns } = setup;
+pub fn spawn(prefix: &str, with_motor: bool, setup: RelaySetup, extra: Extra) -> Result<(CycleSide, RelayThread), IoError> {
+    let RelaySetup { priority, core, require, scan_poll_cap_ns, scan_poll_gap_ns, backup_only } = setup;
+    let Extra { next_deadline, backup_trace } = extra;
     let (command_tx, command) = ring(64, Command::default());
     let (path_tx, path) = ring(2, TimedPath::EMPTY);
     let (pose_fix_tx, pose_fix) = ring(64, PoseFix::default());
@@ -151,7 +167,6 @@ pub fn spawn(prefix: &str, with_motor: bool, setup: RelaySetup) -> Result<(Cycle
     let (timing, timing_rx) = ring(16, TimingBatch::EMPTY);
     let (motor, motor_rx) = ring(1024, MotorDuties::default());
     let (trace, trace_rx) = tracer();
-    let next_deadline = NextDeadline::default();
     let mut relay = RelaySide {
         command: command_tx,
         path: path_tx,
@@ -166,6 +181,8 @@ pub fn spawn(prefix: &str, with_motor: bool, setup: RelaySetup) -> Result<(Cycle
         trace,
         deadline: next_deadline.clone(),
         safety_seq: 0,
+        takes_fixes: !backup_only,
+        backup_trace,
     };
     let stop = Arc::new(AtomicBool::new(false));
     let deadline = next_deadline.clone();
@@ -175,8 +192,8 @@ pub fn spawn(prefix: &str, with_motor: bool, setup: RelaySetup) -> Result<(Cycle
     let handle = std::thread::Builder::new()
         .name("rt-loop-relay".into())
         .spawn(move || {
-            if let Err(e) = relay_realtime(priority, core, require) {
-                let _ = ready_tx.send(Err(e));
+            if let Err(e) = thread_realtime(priority, core, require, "relay thread", "`[realtime] relay_core` or `core`") {
+                let _ = ready_tx.send(Err(e.into()));
                 return;
             }
             let ports = match open_ports(&prefix, with_motor) {
@@ -212,7 +229,7 @@ pub fn spawn(prefix: &str, with_motor: bool, setup: RelaySetup) -> Result<(Cycle
                     let scan = ports.take_wakes();
                     relay.trace.pass = (Via::Wake, Stamp::now());
                     ports.receive(&mut relay);
-                    if let Some(cpu) = scan {
+                    if let Some(cpu) = scan.filter(|_| relay.takes_fixes) {
                         tick = ports.poll_scan(&mut relay, &mut polls, cpu, tick, lead_ns);
                     }
                 } else if Stamp::now() < tick {
@@ -247,27 +264,27 @@ pub fn spawn(prefix: &str, with_motor: bool, setup: RelaySetup) -> Result<(Cycle
     }
 }
 
-/// The relay thread's SCHED_FIFO `priority` and `core` pin (calling thread): a failure is a
-/// warning (unpinned or at normal priority it still works, only less well), or with `require`
-/// (`--require-rt`) the error.
-fn relay_realtime(priority: Option<i32>, core: Option<usize>, require: bool) -> Result<(), IoError> {
+/// A relay thread's SCHED_FIFO `priority` and `core` pin (calling thread; `name` and `core_key`
+/// for the warnings): a failure is a warning (unpinned or at normal priority it still works,
+/// only less well), or with `require` (`--require-rt`) the error. Also the backup relay's.
+pub(crate) fn thread_realtime(priority: Option<i32>, core: Option<usize>, require: bool, name: &str, core_key: &str) -> Result<(), crate::rt_setup::RtError> {
     if let Some(p) = priority {
         let param = libc::sched_param { sched_priority: p };
         // SAFETY: valid param, calling thread. Failure leaves it at normal priority.
         if unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) } != 0 {
             let e = crate::rt_setup::RtError { step: "SCHED_FIFO", reason: format!("priority {p}: {}", std::io::Error::last_os_error()) };
             if require {
-                return Err(e.into());
+                return Err(e);
             }
-            tracing::warn!("relay thread: {e}; it runs at normal priority");
+            tracing::warn!("{name}: {e}; it runs at normal priority");
         }
     }
     if let Some(core) = core {
         if let Err(e) = crate::rt_setup::pin(core) {
             if require {
-                return Err(e.into());
+                return Err(e);
             }
-            tracing::warn!("relay thread (`[realtime] relay_core` or `core` {core}): {e}; it runs unpinned");
+            tracing::warn!("{name} ({core_key} {core}): {e}; it runs unpinned");
         }
     }
     Ok(())

@@ -25,6 +25,7 @@
 //! preempted by the cycle's wake between its publish stamp and its send), so no relay poll could
 //! have taken them sooner (rt-loop/README.md, issue #17).
 
+use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::*;
 use shared_types::channels::rt_wake;
 use shared_types::Stamp;
@@ -94,21 +95,9 @@ pub(crate) fn own_cpu() -> Option<usize> {
 }
 
 impl Ports {
-    /// Waits until `robot/rt_wake` is readable or `timeout_ns` passed; true when readable.
-    /// `ppoll` on the listener's socket, because its timeout is an hrtimer at ns resolution:
-    /// iceoryx2 0.10's WaitSet rounds a timeout up to whole milliseconds (`epoll_wait`) and the
-    /// listener's own timed wait goes by socket timeouts in jiffies, either of which put the
-    /// relay's tick up to 1 ms after its slot, so inputs taken there waited a cycle (measured:
-    /// 105 of 197 stop commands late, issue #17).
+    /// Waits until `robot/rt_wake` is readable or `timeout_ns` passed ([`wait_readable`]).
     pub(crate) fn wait_for_wake(&self, timeout_ns: u64) -> bool {
-        // SAFETY: the fd lives as long as the listener, which outlives this call; ppoll only
-        // reads it.
-        let fd = unsafe { self.wake.file_descriptor().native_handle() };
-        let mut pfd = libc::pollfd { fd, events: libc::POLLIN, revents: 0 };
-        let ts = libc::timespec { tv_sec: (timeout_ns / 1_000_000_000) as libc::time_t, tv_nsec: (timeout_ns % 1_000_000_000) as libc::c_long };
-        // SAFETY: one valid pollfd, a valid timespec, no signal mask change.
-        let n = unsafe { libc::ppoll(&mut pfd, 1, &ts, core::ptr::null()) };
-        n > 0 && pfd.revents & libc::POLLIN != 0
+        wait_readable(&self.wake, timeout_ns)
     }
 
     /// Drains the notifications (level-triggered, or the next wait returns at once); returns
@@ -158,6 +147,22 @@ impl Ports {
         let _ = self.take_wakes();
         tick
     }
+}
+
+/// Waits until the `robot/rt_wake` listener `wake` is readable or `timeout_ns` passed; true when
+/// readable. `ppoll` on the listener's socket, because its timeout is an hrtimer at ns
+/// resolution: iceoryx2 0.10's WaitSet rounds a timeout up to whole milliseconds (`epoll_wait`)
+/// and the listener's own timed wait goes by socket timeouts in jiffies, either of which put the
+/// relay's tick up to 1 ms after its slot, so inputs taken there waited a cycle (measured: 105 of
+/// 197 stop commands late, issue #17). Also the backup relay's only wait (`relay_backup.rs`).
+pub(crate) fn wait_readable(wake: &Listener<ipc::Service>, timeout_ns: u64) -> bool {
+    // SAFETY: the fd lives as long as the listener, which outlives this call; ppoll only reads it.
+    let fd = unsafe { wake.file_descriptor().native_handle() };
+    let mut pfd = libc::pollfd { fd, events: libc::POLLIN, revents: 0 };
+    let ts = libc::timespec { tv_sec: (timeout_ns / 1_000_000_000) as libc::time_t, tv_nsec: (timeout_ns % 1_000_000_000) as libc::c_long };
+    // SAFETY: one valid pollfd, a valid timespec, no signal mask change.
+    let n = unsafe { libc::ppoll(&mut pfd, 1, &ts, core::ptr::null()) };
+    n > 0 && pfd.revents & libc::POLLIN != 0
 }
 
 /// The relay thread's CPU time so far (ns), for its cost in the stop log.

@@ -31,6 +31,10 @@ pub(crate) struct RelaySide {
     pub(crate) deadline: NextDeadline,
     /// Safety verdicts forwarded so far (the scan poll ends on the next one).
     pub(crate) safety_seq: u64,
+    /// False with `RT_LOOP_BACKUP_ONLY`: pose fixes and verdicts are the backup relay's alone.
+    pub(crate) takes_fixes: bool,
+    /// The backup relay's trace records, kept with this relay's (`relay_backup.rs`).
+    pub(crate) backup_trace: Option<Consumer<crate::relay_trace::TraceRecord>>,
 }
 
 pub(crate) struct Ports {
@@ -48,7 +52,7 @@ pub(crate) struct Ports {
     pub(crate) _node: Node<ipc::Service>,
 }
 
-fn subscriber<T: Channel>(node: &Node<ipc::Service>, prefix: &str) -> Result<Subscriber<ipc::Service, T, ()>, IoError> {
+pub(crate) fn subscriber<T: Channel>(node: &Node<ipc::Service>, prefix: &str) -> Result<Subscriber<ipc::Service, T, ()>, IoError> {
     shared_types::channel::open::<ipc::Service, T>(node, prefix)?
         .subscriber_builder()
         .create()
@@ -95,7 +99,7 @@ fn forward<T: Channel + Copy + Send>(sub: &Subscriber<ipc::Service, T, ()>, ring
 
 /// [`forward`] for the inputs whose latency is measured, each recorded in the trace with its
 /// seq and publish stamp (`stamps`). Returns how many came.
-fn forward_traced<T: Channel + Copy + Send>(
+pub(crate) fn forward_traced<T: Channel + Copy + Send>(
     sub: &Subscriber<ipc::Service, T, ()>,
     ring: &mut Producer<T>,
     trace: &mut Tracer,
@@ -135,8 +139,10 @@ impl Ports {
     /// safety verdicts, commands. What the polls repeat.
     pub(crate) fn receive_inputs(&self, r: &mut RelaySide) {
         let (t, d) = (&mut r.trace, &r.deadline);
-        forward_traced(&self.pose_fix, &mut r.pose_fix, t, TracedInput::PoseFix, d, |f: &PoseFix| (f.seq, f.publish_stamp));
-        r.safety_seq += forward_traced(&self.safety, &mut r.safety, t, TracedInput::Safety, d, |s: &Safety| (s.seq, s.publish_stamp));
+        if r.takes_fixes {
+            forward_traced(&self.pose_fix, &mut r.pose_fix, t, TracedInput::PoseFix, d, |f: &PoseFix| (f.seq, f.publish_stamp));
+            r.safety_seq += forward_traced(&self.safety, &mut r.safety, t, TracedInput::Safety, d, |s: &Safety| (s.seq, s.publish_stamp));
+        }
         forward_traced(&self.command, &mut r.command, t, TracedInput::Command, d, |c: &Command| (c.seq, c.stamp));
     }
 
@@ -154,6 +160,11 @@ impl Ports {
             let _ = self.status.send_copy(s);
         }
         let trace = &mut r.trace;
+        if let Some(backup) = &mut r.backup_trace {
+            while let Some(rec) = backup.pop() {
+                trace.absorb(rec);
+            }
+        }
         while r.timing.pop_with(|t| {
             if trace.dumping() {
                 trace.cycles(t.valid_records());

@@ -45,6 +45,9 @@ pub enum Via {
     Wake,
     /// Its scan poll, between a scan's start and its verdict (`relay_poll.rs`).
     Scan,
+    /// The backup relay (`relay_backup.rs`, `[realtime] backup_relay_core`), woken by
+    /// `robot/rt_wake`; its records reach the dump through the main relay ([`Tracer::absorb`]).
+    Backup,
 }
 
 /// One input as the relay took it.
@@ -99,7 +102,12 @@ impl Tracer {
     /// Records `input` just pushed, in the current pass.
     pub fn record(&mut self, input: TracedInput, seq: u64, publish: Stamp, deadline: Stamp) {
         let (via, pass_start) = self.pass;
-        let rec = TraceRecord { input, seq, publish, pass_start, pushed: Stamp::now(), deadline, via };
+        self.absorb(TraceRecord { input, seq, publish, pass_start, pushed: Stamp::now(), deadline, via });
+    }
+
+    /// Keeps a record made elsewhere (the backup relay's, drained from its ring by the main relay
+    /// on each tick), as if recorded here.
+    pub fn absorb(&mut self, rec: TraceRecord) {
         match &mut self.dump {
             // Never grows past what was reserved: the relay must not stall on a reallocation.
             Some(d) if d.inputs.len() < d.inputs.capacity() => d.inputs.push(rec),
@@ -151,6 +159,13 @@ impl Tracer {
         }
         tracing::info!("relay trace written to {} and {}", d.path.display(), csv.display());
     }
+}
+
+/// A tracer whose records only go into its ring (the backup relay's: the main relay drains it
+/// into its own sink, so one dump has both). Configure time.
+pub fn ring_tracer(via: Via) -> (Tracer, Consumer<TraceRecord>) {
+    let (out, reader) = ring(TRACE_CAPACITY, TraceRecord::default());
+    (Tracer { out, pass: (via, Stamp::ZERO), dump: None }, reader)
 }
 
 /// A tracer and its reader (configure time: allocates the ring, and the dump's vectors when

@@ -101,6 +101,19 @@ impl<T: Copy + Send> Consumer<T> {
         Some(result)
     }
 
+    /// A copy of the oldest value, left in the ring (the merge of two relays' rings looks at
+    /// both heads before it takes one, `relay_merge.rs`). Real-time safe.
+    pub fn peek(&self) -> Option<T> {
+        let r = &self.0;
+        let tail = r.tail.load(Ordering::Relaxed);
+        let head = r.head.load(Ordering::Acquire);
+        if tail == head {
+            return None;
+        }
+        // SAFETY: as in `pop`; the slot stays ours (tail does not move) while it is copied.
+        Some(unsafe { *r.slots[tail % r.slots.len()].get() })
+    }
+
     /// The oldest value, if any.
     pub fn pop(&mut self) -> Option<T> {
         let r = &self.0;
@@ -129,7 +142,8 @@ mod tests {
         }
         assert!(!tx.push(99), "full");
         assert_eq!(tx.dropped(), 1);
-        assert_eq!(rx.pop(), Some(0));
+        assert_eq!(rx.peek(), Some(0));
+        assert_eq!(rx.pop(), Some(0), "peek left it in the ring");
         assert!(tx.push(4));
         assert_eq!((1..=4).map(|_| rx.pop().unwrap()).collect::<Vec<_>>(), vec![1, 2, 3, 4]);
         assert_eq!(rx.pop(), None);

@@ -1,7 +1,8 @@
 //! design.md "Real-time rules": after `configure` the cycle allocates nothing. A counting global
 //! allocator counts allocations made on the loop's thread while it runs 10,500 cycles with live
 //! iceoryx2 channels (`ipc::Service`): commands, two plans, pose fixes, heartbeats and encoder
-//! counts coming in, odometry, status, timing and sim/motor going out, read by another thread.
+//! counts coming in (fixes and verdicts notified on `robot/rt_wake`, and taken by the backup
+//! relay too, so the cycle merges two rings), odometry, status, timing and sim/motor going out, read by another thread.
 //! The first allocation, if any, is printed with its backtrace.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests may unwrap (developers' guide)
@@ -78,6 +79,8 @@ fn traffic(prefix: String, ready: Arc<Barrier>, stop: Arc<AtomicBool>) {
     let fix = open::<ipc::Service, PoseFix>(&node, &prefix).unwrap().publisher_builder().create().unwrap();
     let safety = open::<ipc::Service, Safety>(&node, &prefix).unwrap().publisher_builder().create().unwrap();
     let encoder = open::<ipc::Service, EncoderCounts>(&node, &prefix).unwrap().publisher_builder().create().unwrap();
+    // As perception: a notification after each fix and verdict (the backup relay's only wake).
+    let wake = shared_types::channels::rt_wake::open(&node, &prefix).unwrap().notifier_builder().create().unwrap();
     ready.wait();
     let cmd = |kind: CommandKind, seq| Command::new(kind, Pose2::default(), seq);
     path.send_copy(*straight_path(1, 0.0)).unwrap();
@@ -89,11 +92,13 @@ fn traffic(prefix: String, ready: Arc<Barrier>, stop: Arc<AtomicBool>) {
         encoder.send_copy(EncoderCounts { stamp: now, left_pulses: k as i64, right_pulses: k as i64 }).unwrap();
         if k % 100 == 1 {
             safety.send_copy(Safety { scan_stamp: now, publish_stamp: now, nearest_m: 1.0, seq: k, ..Default::default() }).unwrap();
+            wake.notify().unwrap();
         }
         if k.is_multiple_of(300) {
             let pose_in_map = Pose2::new(0.001 * (k % 7) as f64, 0.0, 0.0);
             let scan_stamp = Stamp::from_nanos(now.nanos - 200_000_000);
             fix.send_copy(PoseFix { scan_stamp, publish_stamp: now, pose_in_map, rms_m: 0.01, inlier_ratio: 0.9, seq: k, ..Default::default() }).unwrap();
+            wake.notify().unwrap();
         }
         match k {
             50 => command.send_copy(cmd(CommandKind::Start, 1)).unwrap(),
@@ -134,7 +139,10 @@ fn drain(prefix: String, ready: Arc<Barrier>, stop: Arc<AtomicBool>) -> [u64; 5]
 #[test]
 fn ten_thousand_cycles_with_live_channels_allocate_nothing() {
     let prefix = format!("rt_no_alloc_{}", std::process::id());
-    let config = config::load(&repo_configs_dir().join("rt-loop.toml")).unwrap();
+    let mut config: shared_types::config::RtLoopConfig = config::load(&repo_configs_dir().join("rt-loop.toml")).unwrap();
+    // With the backup relay (issue #17): the cycle then merges two rings per input, which must
+    // not allocate either (any core but the main relay's; not pinned without the real-time setup).
+    config.realtime.backup_relay_core = Some(1);
     let robot = config::load(&repo_configs_dir().join("robot.toml")).unwrap();
     let opts = Options { config, robot, prefix: prefix.clone(), motor: Some(MotorBackend::Sim), realtime: false, require_rt: false };
 
@@ -163,6 +171,8 @@ fn ten_thousand_cycles_with_live_channels_allocate_nothing() {
     assert_eq!(summary.cycles, 10_500, "{summary:?}");
     // The traffic really went through the cycle.
     assert!(c.counters().pose_fixes_applied >= 20, "{:?}", c.counters());
+    let [fixes, _] = rt.relay_merge().expect("the backup relay ran");
+    assert!(fixes.used[1] + fixes.dropped >= 20, "the backup relay's ring was merged: {fixes:?}");
     assert_eq!(c.plan().0, 2, "the second plan was taken");
     assert!(c.goal().is_some(), "SetGoal was seen");
     assert!(manual >= 10, "the teleop commands drove the cycle in Manual ({manual} status samples)");

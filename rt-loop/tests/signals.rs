@@ -151,3 +151,26 @@ fn require_rt_refuses_a_relay_that_cannot_be_pinned() {
     assert_eq!(lenient.status.code(), Some(0), "{stderr}");
     assert!(stderr.contains("relay thread") && stderr.contains("1023") && stderr.contains("runs unpinned"), "{stderr}");
 }
+
+#[test]
+fn require_rt_refuses_a_backup_relay_that_cannot_be_pinned() {
+    // The backup relay (issue #17) on a core that does not exist: best effort warns and runs it
+    // unpinned, `--require-rt` refuses to start, as for the main relay.
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(repo_configs_dir().join("rt-loop.toml")).unwrap();
+    let key = |l: &str| l.trim_start_matches(['#', ' ']).starts_with("backup_relay_core");
+    assert!(text.lines().any(key), "fixture: no backup_relay_core line");
+    let text: String = text.lines().map(|l| if key(l) { "backup_relay_core = 1023\n".to_string() } else { format!("{l}\n") }).collect();
+    let config = dir.path().join("rt-loop.toml");
+    std::fs::write(&config, text).unwrap();
+    let run = |extra: &[&str]| run_briefly(&config, "rt_require_backup", extra);
+    let strict = run(&["--require-rt"]);
+    let stderr = String::from_utf8_lossy(&strict.stderr);
+    assert_eq!(strict.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("backup relay thread: real-time setup: pin core") && stderr.contains("1023"), "{stderr}");
+    assert!(!String::from_utf8_lossy(&strict.stdout).contains("rt-loop: ready"), "{stderr}");
+    let lenient = run(&[]);
+    let stderr = String::from_utf8_lossy(&lenient.stderr);
+    assert_eq!(lenient.status.code(), Some(0), "{stderr}");
+    assert!(stderr.contains("backup relay thread") && stderr.contains("1023") && stderr.contains("runs unpinned"), "{stderr}");
+}

@@ -124,6 +124,18 @@ fn out_of_range_value_is_named_with_its_line() {
     let e = parse_as::<RtLoopConfig>("rt-loop.toml", &bad);
     assert!(e.to_string().contains("relay_core"), "{e}");
 
+    // The backup relay: a CPU number, and not the main relay's core (relay_core = 0 shipped).
+    let bad = replace(&text, "relay_core = 0 ", "relay_core = 0\nbackup_relay_core = 0 #");
+    let e = parse_as::<RtLoopConfig>("rt-loop.toml", &bad);
+    assert_eq!(e.key.as_deref(), Some("realtime.backup_relay_core"), "{e}");
+    assert!(e.reason.contains("must differ from the main relay's core"), "{e}");
+    let bad = replace(&text, "relay_core = 0 ", "relay_core = 0\nbackup_relay_core = 1024 #");
+    let e = parse_as::<RtLoopConfig>("rt-loop.toml", &bad);
+    assert_eq!(e.key.as_deref(), Some("realtime.backup_relay_core"), "{e}");
+    let bad = replace(&text, "relay_core = 0 ", "relay_core = 0\nbackup_relay_core = \"one\" #");
+    let e = parse_as::<RtLoopConfig>("rt-loop.toml", &bad);
+    assert!(e.to_string().contains("backup_relay_core"), "{e}");
+
     let (_, text) = shipped("perception.toml");
     let bad = replace(&text, "median_window = 5", "median_window = 4");
     let e = parse_as::<PerceptionConfig>("perception.toml", &bad);

@@ -23,7 +23,9 @@ use crate::channel::ChannelError;
 pub const NAME: &str = "robot/rt_wake";
 /// Notifiers at once: perception, a restarted perception beside its stale predecessor, tests.
 const MAX_NOTIFIERS: usize = 8;
-/// Listeners at once: rt-loop and a restarted one.
+/// Listeners at once: rt-loop's relay and its backup relay (`[realtime] backup_relay_core`), and
+/// a restarted rt-loop's two. Kept at 4: the service is opened with the same limits on every side,
+/// and an rt-loop asking for more than a running perception created it with would fail to open.
 const MAX_LISTENERS: usize = 4;
 /// Nodes that may open it at once.
 const MAX_NODES: usize = 16;

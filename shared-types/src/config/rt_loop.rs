@@ -177,6 +177,13 @@ pub struct Realtime {
     /// cycle's timer, and the scan poll spins where perception is not (issue #17).
     #[serde(default)]
     pub relay_core: Option<usize>,
+    /// Core of the backup relay (absent: none; `rt-loop/src/relay_backup.rs`): a second relay
+    /// thread for pose fixes and safety verdicts only, SCHED_FIFO at `priority` − 20 (below the
+    /// cycle, above perception), woken by `robot/rt_wake` and never spinning. On the cycle's core,
+    /// where perception is pinned, perception's notify makes it preempt perception at once, so it
+    /// does not depend on the main relay's core being scheduled by the hypervisor (issue #17).
+    #[serde(default)]
+    pub backup_relay_core: Option<usize>,
     /// The longest scan poll (µs): the relay spins for a scan's fix and verdict at most this
     /// long after perception's scan-started event (rt-loop/src/relay_poll.rs).
     #[serde(default = "default_scan_poll_cap_us")]
@@ -305,6 +312,16 @@ impl Validate for RtLoopConfig {
         }
         if rt.relay_core.is_some_and(|c| c >= 1024) {
             p.push("realtime.relay_core", format!("must be a CPU number below 1024, got {:?}", rt.relay_core));
+        }
+        if let Some(b) = rt.backup_relay_core {
+            let main = rt.relay_core.unwrap_or(rt.core);
+            if b >= 1024 {
+                p.push("realtime.backup_relay_core", format!("must be a CPU number below 1024, got {b}"));
+            } else if b == main {
+                // The main relay there already runs above everything but the cycle: a second
+                // one on its core takes nothing sooner.
+                p.push("realtime.backup_relay_core", format!("must differ from the main relay's core (`relay_core`, else `core`) {main}, got {b}"));
+            }
         }
         if rt.core >= 1024 {
             p.push("realtime.core", format!("must be a CPU number below 1024, got {}", rt.core));
