@@ -9,8 +9,7 @@
 //! point whenever the placed scan lies inside the stored grid, which with that padding is every
 //! placement whose points lie within [`REACH_CELLS`] of the map (the whole-map search's hot loop,
 //! issue 13: it spent most of its time in per-point bounds checks and index arithmetic). A
-//! parallel "any free" grid
-//! bounds where the robot can stand.
+//! parallel "any free" grid bounds where the robot can stand.
 
 use super::MatchGrid;
 
@@ -42,7 +41,7 @@ impl Level {
     }
 }
 
-/// A scan's cells as linear offsets into the levels ([`Pyramid::offsets`]), with the box they span.
+/// The box a scan's cells span: [`Pyramid::sum_offsets`] takes the fast path when it fits.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct CellBox {
     /// Smallest x and y of the cells.
