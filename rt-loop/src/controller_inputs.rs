@@ -125,20 +125,23 @@ impl Controller {
             Some(left) => self.turn_blocked[usize::from(!left)],
             None => false,
         };
-        let event = if msg.too_close || turn_refused {
+        // LOST first: it stands the robot like the others, and it must show while something is
+        // also too close, or the operator waits for a clear floor while the robot needs a pose
+        // (CI stop 26: kidnapped beside a table, the run stood for TOO_CLOSE, never for LOST).
+        let event = if msg.flags & safety_flags::LOST != 0 {
+            Event::Lost
+        } else if msg.too_close || turn_refused {
             Event::TooClose
         } else if self.blind(now) {
             // A heartbeat re-sending an old scan's "clear" does not clear anything.
             Event::Blind
-        } else if msg.flags & safety_flags::LOST != 0 {
-            Event::Lost
         } else if msg.flags & safety_flags::NO_PATH != 0 {
             Event::NoPath
         } else {
             Event::Clear
         };
         let was_blocked = self.machine.state() == RunState::Blocked;
-        let was_lost = self.machine.reason() == shared_types::channels::status::reason::LOST;
+        let was_lost = self.machine.lost_in_stop();
         if self.machine.handle(event).is_some() && was_blocked && self.machine.state() != RunState::Blocked {
             // Resuming: the pose-fix timeout counts from here, not from before the stop.
             self.start_driving(now);

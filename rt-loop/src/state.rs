@@ -63,11 +63,14 @@ pub struct Machine {
     resume: RunState,
     reason: u32,
     stops: u32,
+    /// This stop was (at some point) for LOST: the pose may have jumped (a reset fix), so the
+    /// run resumes from the plan's point nearest the new pose.
+    lost_in_stop: bool,
 }
 
 impl Default for Machine {
     fn default() -> Self {
-        Machine { state: RunState::Waiting, resume: RunState::Waiting, reason: reason::NONE, stops: 0 }
+        Machine { state: RunState::Waiting, resume: RunState::Waiting, reason: reason::NONE, stops: 0, lost_in_stop: false }
     }
 }
 
@@ -90,6 +93,11 @@ impl Machine {
     /// Times Blocked was entered.
     pub fn stops(&self) -> u32 {
         self.stops
+    }
+
+    /// Blocked, and stood for LOST at some point of this stop (whatever stands it now).
+    pub fn lost_in_stop(&self) -> bool {
+        self.state == RunState::Blocked && self.lost_in_stop
     }
 
     /// Applies `event`; returns the new state when it changed.
@@ -130,6 +138,16 @@ impl Machine {
                 self.resume = S::Aligning;
                 (S::Blocked, reason::LOST)
             }
+            // Relocalised, but something else still stands the robot: say what. The stop is the
+            // same one (not counted again) and still resumes by aligning.
+            (S::Blocked, E::TooClose | E::NoPath | E::Blind) if self.reason == reason::LOST => {
+                let why = match event {
+                    E::TooClose => reason::TOO_CLOSE,
+                    E::NoPath => reason::NO_PATH,
+                    _ => reason::BLIND,
+                };
+                (S::Blocked, why)
+            }
             // Blind: stand like for an obstacle, and resume when a fresh verdict says clear.
             (_, E::Blind) if driving => {
                 self.resume = self.state;
@@ -152,6 +170,11 @@ impl Machine {
             (S::Fault, E::Reset) => (S::Waiting, reason::NONE),
             _ => return None,
         };
+        if next != S::Blocked {
+            self.lost_in_stop = false;
+        } else if why == reason::LOST {
+            self.lost_in_stop = true;
+        }
         self.state = next;
         self.reason = why;
         Some(next)
@@ -290,6 +313,29 @@ mod tests {
         let mut m = machine_in(S::Blocked);
         assert_eq!(m.handle(E::Lost), Some(S::Blocked));
         assert_eq!((m.reason(), m.handle(E::Clear)), (reason::LOST, Some(S::Aligning)));
+    }
+
+    /// CI stop 26: kidnapped next to a table, the robot stood for TOO_CLOSE and the LOST flag
+    /// never showed (too close took precedence). Now LOST shows, and once relocalised the stop
+    /// says what still stands it, resumes by aligning, and remembers it was lost.
+    #[test]
+    fn relocalised_but_still_blocked_says_why_and_still_resumes_by_aligning() {
+        for (event, why) in [(E::TooClose, reason::TOO_CLOSE), (E::NoPath, reason::NO_PATH), (E::Blind, reason::BLIND)] {
+            let mut m = machine_in(S::Following);
+            m.handle(E::TooClose);
+            assert!(!m.lost_in_stop());
+            assert_eq!(m.handle(E::Lost), Some(S::Blocked));
+            assert_eq!(m.handle(event), Some(S::Blocked), "{event:?}");
+            assert_eq!((m.reason(), m.stops(), m.lost_in_stop()), (why, 1, true), "{event:?}");
+            assert_eq!(m.handle(event), None, "{event:?} again changes nothing");
+            assert_eq!(m.handle(E::Lost), Some(S::Blocked), "lost again after {event:?}");
+            assert_eq!(m.reason(), reason::LOST);
+            m.handle(event);
+            assert_eq!(m.handle(E::Clear), Some(S::Aligning), "after {event:?}");
+            assert!(!m.lost_in_stop(), "a new stop starts unlost");
+            m.handle(E::TooClose);
+            assert!(!m.lost_in_stop(), "a new stop starts unlost");
+        }
     }
 
     #[test]

@@ -166,6 +166,36 @@ fn too_close_blocks_with_neutral_and_resumes_when_clear() {
     assert!(!is_neutral(out));
 }
 
+/// CI stop 26: kidnapped beside a table, the robot's verdicts said too close and LOST at once,
+/// and rt-loop stood for TOO_CLOSE only, so the operator never saw LOST. LOST shows first; once
+/// relocalised the stop names what still holds it, and it resumes by aligning.
+#[test]
+fn lost_shows_while_also_too_close_and_the_stop_resumes_by_aligning() {
+    use shared_types::channels::safety::flags;
+    let verdict = |r: &mut Rig, too_close: bool, f: u32| {
+        let now = r.now;
+        r.c.safety(now, &Safety { scan_stamp: now, publish_stamp: now, nearest_m: 0.1, too_close, flags: f, ..Default::default() });
+    };
+    let mut r = Rig::following();
+    verdict(&mut r, true, 0);
+    assert_eq!((r.c.state(), r.c.reason()), (RunState::Blocked, reason::TOO_CLOSE));
+    verdict(&mut r, true, flags::LOST);
+    assert_eq!((r.c.state(), r.c.reason()), (RunState::Blocked, reason::LOST), "LOST hidden behind too close");
+    for _ in 0..100 {
+        assert!(is_neutral(r.step()));
+    }
+    verdict(&mut r, true, 0);
+    assert_eq!((r.c.state(), r.c.reason()), (RunState::Blocked, reason::TOO_CLOSE), "relocalised: now it stands for the obstacle");
+    assert!(is_neutral(r.step()));
+    verdict(&mut r, false, 0);
+    assert_eq!(r.c.state(), RunState::Aligning, "a stop that was lost resumes by aligning");
+    // Lost while driving with something too close: LOST too.
+    let mut r = Rig::following();
+    verdict(&mut r, true, flags::LOST);
+    assert_eq!((r.c.state(), r.c.reason()), (RunState::Blocked, reason::LOST));
+    assert!(is_neutral(r.step()));
+}
+
 /// Issue 17: `TURN_LEFT_BLOCKED` / `TURN_RIGHT_BLOCKED` stop a turn that way (Aligning turns in
 /// place), not a turn the other way, not straight motion.
 #[test]
