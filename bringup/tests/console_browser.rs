@@ -55,7 +55,9 @@ fn process_binary(name: &str) -> PathBuf {
     let dir = robot.parent().unwrap().to_path_buf();
     if !dir.join(name).is_file() {
         let mut build = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
-        build.current_dir(repo()).args(["build", "-p", "sim", "-p", "perception", "-p", "rt-loop"]);
+        // `--workspace --bins`, as `robot run` and the system tests build them: the same package set
+        // resolves the same features, so CI builds the dependencies once for all three, not twice.
+        build.current_dir(repo()).args(["build", "--workspace", "--bins"]);
         if dir.file_name().is_some_and(|n| n == "release") {
             build.arg("--release");
         }

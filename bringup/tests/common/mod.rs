@@ -34,7 +34,9 @@ pub fn ensure_siblings() {
     let dir = Path::new(env!("CARGO_BIN_EXE_robot")).parent().unwrap().to_path_buf();
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let mut build = Command::new(cargo);
-    build.current_dir(repo()).args(["build", "-p", "sim", "-p", "perception", "-p", "rt-loop"]);
+    // `--workspace --bins`, as `robot run` and the system tests build them: the same package set
+    // resolves the same features, so CI builds the dependencies once for all three, not twice.
+    build.current_dir(repo()).args(["build", "--workspace", "--bins"]);
     if dir.file_name().is_some_and(|n| n == "release") {
         build.arg("--release");
     }
