@@ -59,6 +59,11 @@ proptest! {
         let each: u32 = cells.iter().map(|c| u32::from(pyramid.value(level, i64::from(c[0]) + ox, i64::from(c[1]) + oy))).sum();
         prop_assert_eq!(fast, each);
         prop_assert_eq!(pyramid.sum(level, &cells, ox, oy), each);
+        // The branch and bound's split: the four children of a block in one pass.
+        let half = 1i64 << level;
+        let quad = pyramid.sum_quad(level, &cells, &offsets, &CellBox::of(&cells), (ox, oy), half);
+        let children = [(0, 0), (half, 0), (0, half), (half, half)].map(|(dx, dy)| pyramid.sum(level, &cells, ox + dx, oy + dy));
+        prop_assert_eq!(quad, children);
     }
 }
 

@@ -172,4 +172,30 @@ impl Pyramid {
         let base = sy * l.width + sx;
         offsets.iter().map(|&o| u32::from(l.values[(base + o) as usize])).sum()
     }
+
+    /// [`Pyramid::sum_offsets`] at (ox, oy), (ox + half, oy), (ox, oy + half) and
+    /// (ox + half, oy + half) in one pass over the points: the four children of a block that the
+    /// branch and bound splits. Per point the four cells lie on two rows `half` apart (for the
+    /// finest splits on the same cache lines), so one pass costs about what one child did.
+    #[inline]
+    pub fn sum_quad(&self, level: usize, cells: &[[i32; 2]], offsets: &[i64], bounds: &CellBox, (ox, oy): (i64, i64), half: i64) -> [u32; 4] {
+        let l = &self.levels[level];
+        let (sx, sy) = (ox + l.pad, oy + l.pad);
+        let inside = sx + i64::from(bounds.min[0]) >= 0 && sy + i64::from(bounds.min[1]) >= 0 && sx + half + i64::from(bounds.max[0]) < l.width && sy + half + i64::from(bounds.max[1]) < l.height;
+        if !inside {
+            return [(0, 0), (half, 0), (0, half), (half, half)].map(|(dx, dy)| self.sum(level, cells, ox + dx, oy + dy));
+        }
+        let (base, right, up) = ((sy * l.width + sx) as usize, half as usize, (half * l.width) as usize);
+        let v = &l.values;
+        let mut sums = [0u32; 4];
+        for &o in offsets {
+            // Inside the level (the box check above): the indices never fail.
+            let i = (base as i64 + o) as usize;
+            sums[0] += u32::from(v[i]);
+            sums[1] += u32::from(v[i + right]);
+            sums[2] += u32::from(v[i + up]);
+            sums[3] += u32::from(v[i + up + right]);
+        }
+        sums
+    }
 }

@@ -200,11 +200,11 @@ impl CorrelativeMatcher {
         let d = self.discretise(points_in_base, window)?;
         let top = self.pyramid.depth() - 1;
         let mut stats = SearchStats { headings: d.headings.len(), angle_step_rad: angle_step(&d.headings), scored: 0 };
-        let candidates = self.top_candidates(&d, top);
+        let mut candidates = self.top_candidates(&d, top);
         stats.scored += candidates.len() as u64;
         let threshold = (min_score.max(0.0) * f64::from(MAX_VALUE) * d.points as f64).ceil() as u32;
         let mut state = Bound { threshold, best: None, exclusion, top: None, stats: &mut stats };
-        self.descend(&d, window, top, candidates, &mut state);
+        self.descend(&d, window, top, &mut candidates, &mut state);
         let best = state.best.map(|c| self.to_match(&d, &c, window));
         Ok((best, stats))
     }
@@ -220,12 +220,12 @@ impl CorrelativeMatcher {
         let d = self.discretise(points_in_base, window)?;
         let top_level = self.pyramid.depth() - 1;
         let mut stats = SearchStats { headings: d.headings.len(), angle_step_rad: angle_step(&d.headings), scored: 0 };
-        let candidates = self.top_candidates(&d, top_level);
+        let mut candidates = self.top_candidates(&d, top_level);
         stats.scored += candidates.len() as u64;
         let floor = (min_score.max(0.0) * f64::from(MAX_VALUE) * d.points as f64).ceil() as u32;
         let top = TopK { distinct: *distinct, floor, entries: Vec::with_capacity(distinct.count + 1) };
         let mut state = Bound { threshold: floor, best: None, exclusion: None, top: Some(top), stats: &mut stats };
-        self.descend(&d, window, top_level, candidates, &mut state);
+        self.descend(&d, window, top_level, &mut candidates, &mut state);
         let entries = state.top.map(|t| t.entries).unwrap_or_default();
         Ok((entries.iter().map(|(c, _)| self.to_match(&d, c, window)).collect(), stats))
     }
@@ -250,9 +250,9 @@ impl CorrelativeMatcher {
         candidates
     }
 
-    fn descend(&self, d: &Discretised, window: &SearchWindow, level: usize, mut candidates: Vec<Candidate>, state: &mut Bound) {
+    fn descend(&self, d: &Discretised, window: &SearchWindow, level: usize, candidates: &mut [Candidate], state: &mut Bound) {
         candidates.sort_unstable_by_key(|c| std::cmp::Reverse(c.score));
-        for c in candidates {
+        for &c in candidates.iter() {
             if c.score < state.threshold {
                 break;
             }
@@ -270,28 +270,28 @@ impl CorrelativeMatcher {
                 }
                 continue;
             }
-            let half = 1i64 << (level - 1);
-            let mut children = Vec::with_capacity(4);
-            for (dx, dy) in [(0, 0), (half, 0), (0, half), (half, half)] {
+            let (child_level, half) = (level - 1, 1i64 << (level - 1));
+            // The four children in one pass over the points (`Pyramid::sum_quad`); on the stack,
+            // since a whole-map search splits some 10^5 blocks.
+            let sums = self.pyramid.sum_quad(child_level, d.heading_cells(c.heading), d.heading_offsets(c.heading), &d.bounds[c.heading as usize], (i64::from(c.ox), i64::from(c.oy)), half);
+            let mut children = [c; 4];
+            let mut kept = 0;
+            for (&(dx, dy), score) in [(0, 0), (half, 0), (0, half), (half, half)].iter().zip(sums) {
                 let (ox, oy) = (i64::from(c.ox) + dx, i64::from(c.oy) + dy);
-                if ox > d.max.0 || oy > d.max.1 {
+                if ox > d.max.0 || oy > d.max.1 || !self.pyramid.any_free(child_level, d.centre_cell.0 + ox, d.centre_cell.1 + oy) {
                     continue;
                 }
-                let child_level = level - 1;
-                if !self.pyramid.any_free(child_level, d.centre_cell.0 + ox, d.centre_cell.1 + oy) {
-                    continue;
-                }
-                let child = Candidate { heading: c.heading, ox: ox as i32, oy: oy as i32, score: 0 };
+                let child = Candidate { heading: c.heading, ox: ox as i32, oy: oy as i32, score };
                 if state.exclusion.is_some_and(|e| self.block_excluded(d, &child, child_level, window, e)) {
                     continue;
                 }
-                let score = self.block_score(d, child_level, c.heading, ox, oy);
                 state.stats.scored += 1;
                 if score >= state.threshold {
-                    children.push(Candidate { score, ..child });
+                    children[kept] = child;
+                    kept += 1;
                 }
             }
-            self.descend(d, window, level - 1, children, state);
+            self.descend(d, window, child_level, &mut children[..kept], state);
         }
     }
 
