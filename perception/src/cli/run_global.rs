@@ -93,6 +93,13 @@ impl Global {
     /// loss is logged; returns whether the robot was found lost.
     pub fn poll(&mut self, out: &mut Outputs, pipeline: &mut Pipeline, history: &mut OdomHistory, last_fix: &mut Option<Pose2>) -> Result<bool> {
         let Some(answer) = self.relocaliser.as_mut().and_then(Relocaliser::poll) else { return Ok(false) };
+        if let (Mode::Tracking, Some((tracked, _))) = (self.recovery.mode(), answer.tracked) {
+            match &answer.result {
+                Ok(Ok(fix)) => tracing::debug!("check while tracking: the search claims {:?}, {:.3} m from the tracked {tracked:?}", fix.pose, fix.pose.distance_to(&tracked)),
+                Ok(Err(why)) => tracing::debug!("check while tracking: {why}"),
+                Err(e) => tracing::debug!("check while tracking: {e}"),
+            }
+        }
         let decision = self.recovery.answer(&answer);
         self.log_refusal(&answer);
         match decision {
