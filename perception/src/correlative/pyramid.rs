@@ -185,12 +185,12 @@ impl Pyramid {
         if !inside {
             return [(0, 0), (half, 0), (0, half), (half, half)].map(|(dx, dy)| self.sum(level, cells, ox + dx, oy + dy));
         }
-        let (base, right, up) = ((sy * l.width + sx) as usize, half as usize, (half * l.width) as usize);
+        let (base, right, up) = (sy * l.width + sx, half as usize, (half * l.width) as usize);
         let v = &l.values;
         let mut sums = [0u32; 4];
         for &o in offsets {
             // Inside the level (the box check above): the indices never fail.
-            let i = (base as i64 + o) as usize;
+            let i = (base + o) as usize;
             sums[0] += u32::from(v[i]);
             sums[1] += u32::from(v[i + right]);
             sums[2] += u32::from(v[i + up]);
