@@ -15,6 +15,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+use common::repo;
 use console_common::console_with;
 use fantoccini::actions::{InputSource, MouseActions, PointerAction, MOUSE_BUTTON_LEFT};
 use fantoccini::{Client, ClientBuilder, Locator};
@@ -26,10 +27,6 @@ const CHROMEDRIVER: &str = "/usr/bin/chromedriver";
 /// The thesis start A (configs/scenarios/thesis_a_to_b.toml) and a goal on the way to B.
 const START: (f64, f64, f64) = (0.5, 1.0, std::f64::consts::FRAC_PI_4);
 const GOAL: (f64, f64, f64) = (2.0, 4.0, 0.0);
-
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
-}
 
 /// Children killed (rt-loop first: neutral duties) when the test ends, however it ends.
 struct Processes(Vec<Child>);
@@ -49,21 +46,12 @@ impl Drop for Processes {
     }
 }
 
-/// The process binaries beside `robot`, built by the cargo running this test when missing.
+/// The process binaries beside `robot`, built from this tree in its profile
+/// ([`common::ensure_siblings`], once per test process).
 fn process_binary(name: &str) -> PathBuf {
-    let robot = PathBuf::from(env!("CARGO_BIN_EXE_robot"));
-    let dir = robot.parent().unwrap().to_path_buf();
-    if !dir.join(name).is_file() {
-        let mut build = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
-        // `--workspace --bins`, as `robot run` and the system tests build them: the same package set
-        // resolves the same features, so CI builds the dependencies once for all three, not twice.
-        build.current_dir(repo()).args(["build", "--workspace", "--bins"]);
-        if dir.file_name().is_some_and(|n| n == "release") {
-            build.arg("--release");
-        }
-        assert!(build.status().is_ok_and(|s| s.success()), "cannot build the process binaries");
-    }
-    dir.join(name)
+    static BUILT: std::sync::Once = std::sync::Once::new();
+    BUILT.call_once(common::ensure_siblings);
+    PathBuf::from(env!("CARGO_BIN_EXE_robot")).with_file_name(name)
 }
 
 /// Spawns `program args…` and waits (60 s) for its stdout line starting with `ready`.
