@@ -15,6 +15,12 @@ const FIELD_INLIER_M: f64 = 0.15;
 /// At most this many look-alike candidates (beams within the ambiguity margin of the best) are
 /// refined to tell them apart …
 const MAX_CONTENDERS: usize = 4;
+/// A candidate is a look-alike when its beams at the search's pose come within this multiple
+/// of the rule's margin of the best's: at a lattice pose (up to half a cell and half an angle
+/// step off its place) the beams are blunt, and refined they sharpen for the true place and a
+/// twin alike (depot seed 17 scan 94: a twin 4.9 m along a shelf row at 0.982, the truth at
+/// 0.947, 3.4 σ behind; both 1.000 refined) …
+const CONTENDER_WIDEN: f64 = 2.0;
 /// … and, when the gate rejects all of them, further candidates are refined one at a time up to
 /// this many in all: at the search's cell and angle step the true place's beams can trail a
 /// look-alike's by more than the margin (depot: 0.897 against 0.952 at 0.7° off), and refined
@@ -83,15 +89,12 @@ impl GlobalLocalizer {
     /// An accepted refinement elsewhere with a cost of at least the gate's ambiguity ratio times
     /// the chosen one's is a worse local minimum (a wall one cell off), not a rival.
     fn claim(&self, best: Match, polished: Polished, ranges: &[f64], geometry: &ScanGeometry, candidates: usize, rule: &Rule) -> Result<GlobalFix, NotLocalized> {
-        let Some(chosen) = polished.accepted.first() else {
+        let Some(lowest) = polished.accepted.first() else {
             let fittest = polished.fittest;
             let why = fittest.rejection.map(|r| r.to_string()).unwrap_or_default();
             return Err(NotLocalized::RefinementRejected { best, refined: Some(Box::new(fittest.icp)), why });
         };
-        let rival = |o: &&MatchOutcome| o.pose.distance_to(&chosen.pose) > self.global.refine_consistency_m && o.cost < self.cost_ratio() * chosen.cost;
-        if let Some(other) = polished.accepted.iter().find(rival) {
-            return Err(NotLocalized::RefinementInconsistent { best, refined: chosen.pose, other: other.pose });
-        }
+        let chosen = self.tell_minima_apart(best, &polished.accepted, lowest, ranges, geometry, rule)?;
         let refined = chosen.icp;
         let moved_m = refined.pose.distance_to(&best.pose);
         let turned_rad = wrap_angle(refined.pose.theta - best.pose.theta).abs();
@@ -106,6 +109,38 @@ impl GlobalLocalizer {
             return Err(NotLocalized::BeamsDisagree { best, min_agreement: self.global.min_fix_agreement.max(rule.min_beams) });
         }
         Ok(GlobalFix { pose: refined.pose, search: best, sub_cell: polished.sub_cell, beams, refined, outcome: *chosen, candidates })
+    }
+
+    /// The accepted refinement to claim among `accepted` (lowest cost first): the lowest-cost one,
+    /// unless another that fits about as well (cost below the gate's ambiguity ratio times the
+    /// lowest) lies elsewhere. Two such ICP minima (along a shelf row, a wall one cell off) are
+    /// two answers of the scan's points; the beams decide between them as between the search's
+    /// candidates ([`Self::settle`]): the minimum whose beams beat every other's by the rule's
+    /// margin is claimed, otherwise the pose depends on its start and nothing is claimed
+    /// (depot seed 16 scan 196: minima 10 cm apart, the truth's beams 1.000).
+    fn tell_minima_apart<'a>(&self, best: Match, accepted: &'a [MatchOutcome], lowest: &'a MatchOutcome, ranges: &[f64], geometry: &ScanGeometry, rule: &Rule) -> Result<&'a MatchOutcome, NotLocalized> {
+        let fits = |o: &&MatchOutcome| o.cost < self.cost_ratio() * lowest.cost;
+        // One representative per distinct pose, the lowest-cost refinement of each.
+        let mut minima: Vec<&MatchOutcome> = Vec::new();
+        for o in accepted.iter().filter(fits) {
+            if minima.iter().all(|m| m.pose.distance_to(&o.pose) > self.global.refine_consistency_m) {
+                minima.push(o);
+            }
+        }
+        if minima.len() == 1 {
+            return Ok(lowest);
+        }
+        let mut judged: Vec<(&MatchOutcome, super::BeamCheck)> = minima.into_iter().map(|o| (o, self.beams(o.pose, ranges, geometry))).collect();
+        judged.sort_by(|a, b| b.1.agreement().total_cmp(&a.1.agreement()));
+        let (winner, beams) = judged[0];
+        for (other, other_beams) in &judged[1..] {
+            let sigmas = separation(&beams, other_beams);
+            tracing::trace!(x = other.pose.x, y = other.pose.y, theta = other.pose.theta, agreement = other_beams.agreement(), winner_agreement = beams.agreement(), sigmas, "global refinement minima");
+            if sigmas < rule.sigmas {
+                return Err(NotLocalized::RefinementInconsistent { best, refined: winner.pose, other: other.pose });
+            }
+        }
+        Ok(winner)
     }
 
     fn settle_one(&self, points_in_base: &[[f64; 2]], c: &Candidate, ranges: &[f64], geometry: &ScanGeometry, angle_step_rad: f64, rule: &Rule) -> Settled {
@@ -137,7 +172,7 @@ impl GlobalLocalizer {
     pub(super) fn settle(&self, points_in_base: &[[f64; 2]], candidates: &[Candidate], ranges: &[f64], geometry: &ScanGeometry, angle_step_rad: f64, rule: &Rule) -> Result<GlobalFix, NotLocalized> {
         let g = self.global;
         let best = candidates[0];
-        let contenders = candidates.iter().filter(|c| separation(&best.beams, &c.beams) < rule.sigmas).take(MAX_CONTENDERS).count().max(1);
+        let contenders = candidates.iter().filter(|c| separation(&best.beams, &c.beams) < CONTENDER_WIDEN * rule.sigmas).take(MAX_CONTENDERS).count().max(1);
         let mut settled: Vec<Settled> = candidates[..contenders].iter().map(|c| self.settle_one(points_in_base, c, ranges, geometry, angle_step_rad, rule)).collect();
         for c in candidates[contenders..].iter().take(MAX_REFINED.saturating_sub(contenders)) {
             if settled.iter().any(|s| !s.polished.accepted.is_empty()) || c.agreement() < g.min_agreement {
