@@ -118,7 +118,7 @@ fn compare(args: &CompareArgs) -> Result<()> {
         println!("{}", serde_json::to_string(&c)?);
     } else {
         println!(
-            "true wall cells covered within {} cells: {:.1} % ({}/{}); built occupied in true free space: {:.2} % ({}/{}, {} more than a cell from a true wall)",
+            "true wall cells covered within {} cells: {:.1} % ({}/{}); built occupied in true free space: {:.2} % ({}/{}, {} more than a cell from a true wall; by the cell centre alone {:.2} %)",
             c.tolerance_cells,
             100.0 * c.wall_coverage,
             c.true_wall_covered,
@@ -126,7 +126,8 @@ fn compare(args: &CompareArgs) -> Result<()> {
             100.0 * c.occupied_in_free,
             c.built_occupied_in_free,
             c.built_occupied,
-            c.built_occupied_in_free_far
+            c.built_occupied_in_free_far,
+            100.0 * c.occupied_centre_in_free
         );
     }
     Ok(())

@@ -76,8 +76,13 @@ fn f(v: &serde_json::Value, key: &str) -> f64 {
     v[key].as_f64().unwrap_or_else(|| panic!("no number `{key}` in {v:#}"))
 }
 
+/// Ignored until session 13: one debug pass in three or four put more than 2 % of the built
+/// occupied cells in true free space. Two causes (ARCHITECTURE.md, map builder): the figure
+/// counted a cell a true wall face halves by its centre's rounding, and the builder's
+/// millimetre rounds could walk off (one drive 6.1 %). Session 13, four debug passes with both
+/// mended: 0.20 / 1.06 / 0.68 / 0.76 % (by the centre 1.2–2.2 %), coverage 96.3–97.6 %, the run
+/// on the built map 6.6–7.0 mm, 0.48–0.50°, no collision; each pass about 3 minutes.
 #[test]
-#[ignore = "issue 12. Session 12: three passes in the debug profile CI uses (a soak running alongside): occupied in true free 1.22 / 1.31 / 2.32 % (the third over the 2 %: 46 of 1982 cells, every one beside a true wall, none far), coverage 97.3 / 97.8 / 97.9 %, the thesis run on the built map 6.8 / 6.8 / 6.4 mm, 0.49 / 0.48 / 0.45 deg, no collision; one pass in three over the line would fail CI, so it stays ignored. Session 10: the builder's drive-to-drive variance had one cause, the final re-anchoring turning the whole map about its first scan by that single view's fit (0.03-0.15 deg off even from sim/truth poses; the map then 0.15-0.19 deg turned, walls 3-4 m away 5-13 mm off, a 2 cm cell into free space). Fixed: the map is shifted by the fit, not turned (slam::fine::Anchor). Five fresh release drives (load 2.7-6.4), built with the fix and compared with `robot map compare` as here: occupied in true free 1.26 / 1.11 / 1.25 / 1.31 / 1.21 % (main's builder on the first four: 2.79 / 6.54 / 6.65 / 7.68 %), coverage 96.3-97.7 %, and the thesis run on each built map 6.6-6.9 mm / 0.49-0.50 deg, no collision. This test in release (load 2-4, while CI ran): passed, 0 interruptions, 1.22 %, 97.0 %, 6.8 mm. Still to do before un-ignoring: 3 passes in a row in the debug profile CI uses (a failure here would fail CI). Known weakness of the figure, left as is (the stricter reading): a built 2 cm cell aligned to the 1 cm truth has its centre on a true cell corner, so a built cell straddling a true wall face counts as in free or not by rounding; in-process alignments gave 2.7-3.5 % on two drives, even from the true poses. History: session 9 mended the initial-pose race and the script's waiting out of stops (robot teleop --script, --reset-heartbeat-faults); the final error at B is rt-loop's 6 mm tolerance plus the built map's offset near B"]
 fn drive_build_and_navigate_on_the_built_map() {
     for name in ["sim", "perception", "rt-loop"] {
         bin(name);
@@ -143,5 +148,8 @@ fn drive_build_and_navigate_on_the_built_map() {
     assert!(f(&s, "final_heading_error_deg") <= 1.0, "final heading error {}°", f(&s, "final_heading_error_deg"));
     // Checked last so a failing run still shows both the map figures and the run.
     assert!(f(&c, "wall_coverage") >= 0.95, "true wall cells with a built wall within 2 cells: {c}");
+    // A built cell lies in true free space when most of its area does (`occupied_in_free`); the
+    // figure by its centre alone (`occupied_centre_in_free`, printed above) also counts the cells
+    // a true wall face halves, by the grids' phase (perception/src/slam/compare.rs).
     assert!(f(&c, "occupied_in_free") <= 0.02, "built occupied cells in true free space: {c}");
 }

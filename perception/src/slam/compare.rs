@@ -18,16 +18,31 @@ pub struct MapComparison {
     pub wall_coverage: f64,
     /// Built occupied cells whose centre lies on the true grid.
     pub built_occupied: usize,
-    /// Of those, the ones whose centre is in a true free cell.
+    /// Of those, the ones lying in true free space: more than half of the cell's area is true
+    /// free (sampled at [`AREA_SAMPLES`] points per true cell width each way).
     pub built_occupied_in_free: usize,
     /// `built_occupied_in_free / built_occupied`.
     pub occupied_in_free: f64,
+    /// Built occupied cells whose centre alone is in a true free cell (the figure until
+    /// session 13, kept to compare): a built cell straddling a true wall face, half wall and
+    /// half free, counts by which side of the face its centre rounds to. Aligned to a grid of
+    /// half its size its centre is on a true cell corner, so this figure measures the phase of
+    /// the two grids as much as the map: a map built from the true poses gave 2.7–3.5 % on
+    /// two drives (`examples/map_error_walls.rs`).
+    pub built_occupied_centre_in_free: usize,
+    /// `built_occupied_centre_in_free / built_occupied`.
+    pub occupied_centre_in_free: f64,
     /// Built occupied cells in true free space more than one built cell from any true occupied
     /// cell (misplaced or phantom walls rather than thick ones).
     pub built_occupied_in_free_far: usize,
     /// The tolerance used (built cells).
     pub tolerance_cells: f64,
 }
+
+/// Sample points per true cell width (each way) over a built cell's area when asking whether
+/// most of it is true free: 2 puts a built cell of twice the true one on 4 × 4 points, a tie
+/// exactly when a true wall face halves it.
+pub const AREA_SAMPLES: usize = 2;
 
 /// Compares `built` with `truth`. `true_from_built` maps built-map coordinates into the true
 /// map; `tolerance_cells` is the wall-coverage radius in built cells (the 2).
@@ -64,19 +79,40 @@ pub fn compare(built: &OccupancyGrid, truth: &OccupancyGrid, true_from_built: Po
         }
     }
     let near_steps = (built.resolution / truth.resolution).ceil() as i64 + 1;
-    let (mut built_occupied, mut in_free, mut in_free_far) = (0, 0, 0);
+    // Sample points per built cell side: AREA_SAMPLES per true cell it spans.
+    let samples = AREA_SAMPLES * (built.resolution / truth.resolution).ceil().max(1.0) as usize;
+    let true_value = |bx: f64, by: f64| {
+        let (x, y) = true_from_built.transform_point(bx, by);
+        let (tx, ty) = truth.cell_of(x, y);
+        truth.get(tx, ty)
+    };
+    let (mut built_occupied, mut in_free, mut centre_in_free, mut in_free_far) = (0, 0, 0, 0);
     for iy in 0..built.height as i64 {
         for ix in 0..built.width as i64 {
             if built.get(ix, iy) != Some(OCCUPIED) {
                 continue;
             }
             let (bx, by) = built.cell_center(ix, iy);
-            let (x, y) = true_from_built.transform_point(bx, by);
-            let (tx, ty) = truth.cell_of(x, y);
-            let Some(value) = truth.get(tx, ty) else { continue };
+            let Some(value) = true_value(bx, by) else { continue };
             built_occupied += 1;
             if value == FREE {
+                centre_in_free += 1;
+            }
+            // The cell's area, sampled in the built grid's own axes (its origin may be turned).
+            let (mut on_grid, mut free) = (0, 0);
+            for sy in 0..samples {
+                for sx in 0..samples {
+                    let at = |i: i64, s: usize| (i as f64 + (s as f64 + 0.5) / samples as f64) * built.resolution;
+                    let (px, py) = built.origin.transform_point(at(ix, sx), at(iy, sy));
+                    if let Some(v) = true_value(px, py) {
+                        on_grid += 1;
+                        free += usize::from(v == FREE);
+                    }
+                }
+            }
+            if 2 * free > on_grid {
                 in_free += 1;
+                let (x, y) = true_from_built.transform_point(bx, by);
                 if !occupied_near(truth, (x, y), built.resolution, near_steps) {
                     in_free_far += 1;
                 }
@@ -91,6 +127,8 @@ pub fn compare(built: &OccupancyGrid, truth: &OccupancyGrid, true_from_built: Po
         built_occupied,
         built_occupied_in_free: in_free,
         occupied_in_free: ratio(in_free, built_occupied),
+        built_occupied_centre_in_free: centre_in_free,
+        occupied_centre_in_free: ratio(centre_in_free, built_occupied),
         built_occupied_in_free_far: in_free_far,
         tolerance_cells,
     }
@@ -217,6 +255,22 @@ mod tests {
         let aligned = compare(&built_in_own_frame, &truth, Pose2::new(0.1, 0.0, 0.0), 2.0);
         assert_eq!(aligned.wall_coverage, 1.0, "{aligned:?}");
         assert_eq!(aligned.built_occupied_in_free, 0);
+    }
+
+    #[test]
+    fn a_built_cell_halved_by_a_true_wall_face_is_not_in_free_space_but_one_mostly_free_is() {
+        let truth = room(0.01);
+        // Built 2 cm cells one true cell (and a hair) off in x: the built wall cells along the
+        // west face span true [−0.99, 1.01) cm, half wall and half free. Their centres lie a
+        // hair on the free side, so the centre rule counts every one in free space.
+        let halved = compare(&room(0.02), &truth, Pose2::new(0.0101, 0.0, 0.0), 2.0);
+        assert!(halved.built_occupied_centre_in_free > 90, "{halved:?}");
+        assert_eq!(halved.built_occupied_in_free, 0, "{halved:?}");
+        assert_eq!(halved.wall_coverage, 1.0, "{halved:?}");
+        // A cell and a half off: those cells are three quarters free and lie in free space.
+        let mostly_free = compare(&room(0.02), &truth, Pose2::new(0.0151, 0.0, 0.0), 2.0);
+        assert!(mostly_free.built_occupied_in_free > 90, "{mostly_free:?}");
+        assert_eq!(mostly_free.built_occupied_in_free, mostly_free.built_occupied_centre_in_free, "{mostly_free:?}");
     }
 
     #[test]

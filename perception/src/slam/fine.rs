@@ -74,7 +74,7 @@ impl Default for FineConfig {
 /// What the stage did.
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
 pub struct FineStats {
-    /// Rounds run.
+    /// Rounds whose poses were kept (see [`FineStats::undone`]).
     pub rounds: usize,
     /// Matches tried (all rounds).
     pub tried: usize,
@@ -86,6 +86,12 @@ pub struct FineStats {
     pub nodes_unmatched: usize,
     /// Largest node move per round (m).
     pub max_move_m: Vec<f64>,
+    /// Per round, the mean distance between the poses the round started from and its accepted
+    /// matches (m): how far the poses disagree with the other passes' views.
+    pub mean_disagreement_m: Vec<f64>,
+    /// The last round was undone: its poses disagreed with the other passes no less than the
+    /// ones before it ([`run`]), which were kept.
+    pub undone: bool,
     /// How far the first scan's fit in the finished map lay from its pose (m, rad): the map was
     /// moved by that much to put it back.
     pub anchor_shift_m: Option<f64>,
@@ -171,6 +177,7 @@ pub fn matches(input: &Input<'_>, poses: &[Pose2], nodes: &[Pose2], config: &Fin
     let mut targets: HashMap<usize, Option<Cloud>> = HashMap::new();
     let target = |m: usize| Cloud::new(window(input.node_scans[m], config.target_half_width), "fine-refinement target").ok();
     let mut edges = Vec::new();
+    let mut disagreement = 0.0;
     stats.nodes_unmatched = 0;
     for k in 0..nodes.len() {
         let sk = input.node_scans[k];
@@ -203,6 +210,7 @@ pub fn matches(input: &Input<'_>, poses: &[Pose2], nodes: &[Pose2], config: &Fin
                 continue;
             }
             stats.accepted += 1;
+            disagreement += outcome.pose.distance_to(&guess);
             matched = true;
             // An edge to node m alone, not shared out over the nodes of its window: on the lab
             // drives sharing gave 2.2–2.6 % occupied cells in free space, m alone 1.3 %.
@@ -219,6 +227,7 @@ pub fn matches(input: &Input<'_>, poses: &[Pose2], nodes: &[Pose2], config: &Fin
             targets.clear();
         }
     }
+    stats.mean_disagreement_m.push(if edges.is_empty() { 0.0 } else { disagreement / edges.len() as f64 });
     edges
 }
 
@@ -234,16 +243,35 @@ pub fn run(
     deskew: &dyn Fn(&[Pose2]) -> Vec<ScanInput>,
 ) -> FineStats {
     let mut stats = FineStats::default();
+    // The poses that agreed best with the other passes so far, with that mean disagreement.
+    let mut best: Option<(f64, Vec<Pose2>)> = None;
     for _ in 0..config.rounds {
         let poses = poses_of(nodes);
         let scans = deskew(&poses);
         let input = Input { scans: &scans, ..*input_base };
         let fine = matches(&input, &poses, nodes, config, &mut stats);
+        let disagreement = stats.mean_disagreement_m.last().copied().unwrap_or(0.0);
+        // The rounds are a fixed-point iteration that need not converge (new targets from the
+        // moved poses, new matches): on four simulated 2 cm lab drives (session 13) the nodes
+        // still moved 4–10 mm in the 4th and 6th round, and one drive walked off, the mean pose
+        // error 2.4 → 3.0 → 6.8 → 12.1 mm after 1, 2, 4, 8 rounds (occupied in true free
+        // 0.4 → 0.4 → 6.1 → 12 %). The mean disagreement of the poses with the matches tracked
+        // it: 2.96, 1.94, 1.74, then 2.00 mm. So a round whose poses disagree no less than the
+        // best poses before it is undone and the stage ends there.
+        if let Some((lowest, kept)) = &best {
+            if !fine.is_empty() && disagreement >= *lowest {
+                nodes.copy_from_slice(kept);
+                stats.rounds -= 1;
+                stats.undone = true;
+                break;
+            }
+        }
         stats.rounds += 1;
         if fine.is_empty() {
             stats.max_move_m.push(0.0);
             break;
         }
+        best = Some((disagreement, nodes.to_vec()));
         let before = nodes.to_vec();
         let all: Vec<Edge> = edges.iter().copied().chain(fine).collect();
         graph::optimise(nodes, &all, 20);

@@ -141,3 +141,44 @@ fn a_biased_first_scan_shifts_the_map_but_does_not_turn_it() {
     let default = worst(&FineConfig::default());
     assert!(default < 0.5 * full && default < 0.005, "the default re-anchoring moved a node {:.1} mm off the truth (turned: {:.1} mm)", 1e3 * default, 1e3 * full);
 }
+
+#[test]
+fn a_round_whose_poses_disagree_more_with_the_other_pass_is_undone() {
+    // Round 1 sees the true scans and pulls the drifted return pass back; from round 2 on the
+    // return pass's scans are seen 1° turned (a view that no pose explains as well): its matches
+    // disagree with the poses more than round 1's did with the drifted ones, so the stage ends
+    // and keeps the poses that agreed best. Anchor off: only the rounds move nodes.
+    let walls = room();
+    let truth = two_passes();
+    let scans: Vec<ScanInput> = truth.iter().enumerate().map(|(i, p)| scan(&walls, *p, 0.1 * i as f64)).collect();
+    let turn = Pose2::new(0.0, 0.0, 1f64.to_radians());
+    let turned: Vec<ScanInput> = scans
+        .iter()
+        .enumerate()
+        .map(|(i, s)| if i >= 30 { ScanInput { points: s.points.iter().map(|p| { let (x, y) = turn.transform_point(p[0], p[1]); [x, y] }).collect(), ..s.clone() } } else { s.clone() })
+        .collect();
+    let node_scans: Vec<usize> = (0..truth.len()).collect();
+    let input = Input { scans: &scans, node_scans: &node_scans, range: 8.0, gap: 10, huber: 2.0 };
+    let drift = Pose2::new(0.008, -0.006, 0.004);
+    let drifted: Vec<Pose2> = truth.iter().enumerate().map(|(i, p)| if i >= 30 { drift.compose(p) } else { *p }).collect();
+    let edges: Vec<Edge> = (1..drifted.len())
+        .map(|i| Edge { from: i - 1, to: i, measurement: drifted[i - 1].inverse().compose(&drifted[i]), information: [400.0, 400.0, 400.0], huber: None })
+        .collect();
+    let config = FineConfig { anchor: Anchor::Off, rounds: 4, ..FineConfig::default() };
+    let calls = std::cell::Cell::new(0);
+    let view = |_: &[Pose2]| {
+        calls.set(calls.get() + 1);
+        if calls.get() == 1 { scans.clone() } else { turned.clone() }
+    };
+    let mut nodes = drifted.clone();
+    let stats = run(&input, &mut nodes, &edges, &config, &|n| n.to_vec(), &view);
+    assert!(stats.undone, "{stats:?}");
+    assert_eq!(stats.rounds, 0, "{stats:?}");
+    assert!(stats.mean_disagreement_m.len() == 2 && stats.mean_disagreement_m[1] >= stats.mean_disagreement_m[0], "{stats:?}");
+    assert_eq!(nodes, drifted, "the poses that agreed best (before round 1) are kept");
+    // With every round seeing the true scans the rounds keep what they gained.
+    let mut nodes = drifted.clone();
+    let stats = run(&input, &mut nodes, &edges, &config, &|n| n.to_vec(), &|_| scans.clone());
+    assert!(stats.rounds >= 1, "{stats:?}");
+    assert!(nodes.iter().zip(&truth).all(|(n, t)| n.distance_to(t) < 0.002), "{stats:?}");
+}
