@@ -174,7 +174,8 @@ pub fn matches(input: &Input<'_>, poses: &[Pose2], nodes: &[Pose2], config: &Fin
         voxel_means(points, config.voxel)
     };
     let source = |k: usize| window(input.node_scans[k], config.source_half_width);
-    let mut targets: HashMap<usize, Option<Cloud>> = HashMap::new();
+    // Target clouds by node, with the node k that last used each (for the eviction below).
+    let mut targets: HashMap<usize, (Option<Cloud>, usize)> = HashMap::new();
     let target = |m: usize| Cloud::new(window(input.node_scans[m], config.target_half_width), "fine-refinement target").ok();
     let mut edges = Vec::new();
     let mut disagreement = 0.0;
@@ -200,7 +201,9 @@ pub fn matches(input: &Input<'_>, poses: &[Pose2], nodes: &[Pose2], config: &Fin
         let points = source(k);
         let mut matched = false;
         for m in chosen {
-            let Some(cloud) = targets.entry(m).or_insert_with(|| target(m)).as_ref() else { continue };
+            let entry = targets.entry(m).or_insert_with(|| (target(m), k));
+            entry.1 = k;
+            let Some(cloud) = entry.0.as_ref() else { continue };
             // Node poses are the graph's; the target is in scan m's frame, which is node m's.
             let guess = poses[input.node_scans[m]].inverse().compose(&poses[sk]);
             stats.tried += 1;
@@ -222,9 +225,12 @@ pub fn matches(input: &Input<'_>, poses: &[Pose2], nodes: &[Pose2], config: &Fin
             stats.nodes_unmatched += 1;
         }
         // A bounded cache: a long log's thousands of target clouds would not fit in memory
-        // (fr079: ~2,600 nodes); a node is a target of its few nearest other-pass nodes.
-        if targets.len() > MAX_CACHED_TARGETS {
-            targets.clear();
+        // (fr079: ~1,000 nodes, ~2,000 points each); a node is a target of its few nearest other-pass nodes.
+        // Evicted least recently used first: consecutive nodes share most of their targets
+        // (clearing the whole cache instead rebuilt 1424 targets for fr079's 988 nodes per round).
+        while targets.len() > MAX_CACHED_TARGETS {
+            let Some(oldest) = targets.iter().min_by_key(|(m, (_, used))| (*used, **m)).map(|(m, _)| *m) else { break };
+            targets.remove(&oldest);
         }
     }
     stats.mean_disagreement_m.push(if edges.is_empty() { 0.0 } else { disagreement / edges.len() as f64 });
