@@ -89,12 +89,12 @@ impl GlobalLocalizer {
     /// An accepted refinement elsewhere with a cost of at least the gate's ambiguity ratio times
     /// the chosen one's is a worse local minimum (a wall one cell off), not a rival.
     fn claim(&self, best: Match, polished: Polished, ranges: &[f64], geometry: &ScanGeometry, candidates: usize, rule: &Rule) -> Result<GlobalFix, NotLocalized> {
-        let Some(lowest) = polished.accepted.first() else {
+        let Some((lowest, others)) = polished.accepted.split_first() else {
             let fittest = polished.fittest;
             let why = fittest.rejection.map(|r| r.to_string()).unwrap_or_default();
             return Err(NotLocalized::RefinementRejected { best, refined: Some(Box::new(fittest.icp)), why });
         };
-        let chosen = self.tell_minima_apart(best, &polished.accepted, lowest, ranges, geometry, rule)?;
+        let chosen = self.tell_minima_apart(best, lowest, others, ranges, geometry, rule)?;
         let refined = chosen.icp;
         let moved_m = refined.pose.distance_to(&best.pose);
         let turned_rad = wrap_angle(refined.pose.theta - best.pose.theta).abs();
@@ -111,18 +111,18 @@ impl GlobalLocalizer {
         Ok(GlobalFix { pose: refined.pose, search: best, sub_cell: polished.sub_cell, beams, refined, outcome: *chosen, candidates })
     }
 
-    /// The accepted refinement to claim among `accepted` (lowest cost first): the lowest-cost one,
+    /// The accepted refinement to claim among `lowest` and the `others` (costlier): `lowest`,
     /// unless another that fits about as well (cost below the gate's ambiguity ratio times the
     /// lowest) lies elsewhere. Two such ICP minima (along a shelf row, a wall one cell off) are
     /// two answers of the scan's points; the beams decide between them as between the search's
     /// candidates ([`Self::settle`]): the minimum whose beams beat every other's by the rule's
     /// margin is claimed, otherwise the pose depends on its start and nothing is claimed
     /// (depot seed 16 scan 196: minima 10 cm apart, the truth's beams 1.000).
-    fn tell_minima_apart<'a>(&self, best: Match, accepted: &'a [MatchOutcome], lowest: &'a MatchOutcome, ranges: &[f64], geometry: &ScanGeometry, rule: &Rule) -> Result<&'a MatchOutcome, NotLocalized> {
+    fn tell_minima_apart<'a>(&self, best: Match, lowest: &'a MatchOutcome, others: &'a [MatchOutcome], ranges: &[f64], geometry: &ScanGeometry, rule: &Rule) -> Result<&'a MatchOutcome, NotLocalized> {
         let fits = |o: &&MatchOutcome| o.cost < self.cost_ratio() * lowest.cost;
         // One representative per distinct pose, the lowest-cost refinement of each.
         let mut minima: Vec<&MatchOutcome> = Vec::new();
-        for o in accepted.iter().filter(fits) {
+        for o in std::iter::once(lowest).chain(others).filter(fits) {
             if minima.iter().all(|m| m.pose.distance_to(&o.pose) > self.global.refine_consistency_m) {
                 minima.push(o);
             }

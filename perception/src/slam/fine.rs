@@ -277,11 +277,11 @@ pub fn run(
             stats.max_move_m.push(0.0);
             break;
         }
-        best = Some((disagreement, nodes.to_vec()));
         let before = nodes.to_vec();
         let all: Vec<Edge> = edges.iter().copied().chain(fine).collect();
         graph::optimise(nodes, &all, 20);
         let moved = before.iter().zip(nodes.iter()).map(|(a, b)| a.distance_to(b)).fold(0.0, f64::max);
+        best = Some((disagreement, before));
         stats.max_move_m.push(moved);
         if moved < config.converged_m {
             break;
